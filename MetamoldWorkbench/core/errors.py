@@ -1,0 +1,35 @@
+"""One error type for everything the user can act on.
+
+The CLI prints ``str(err)`` as a single line and exits with ``err.exit_code``.
+"""
+
+
+class MetamoldError(Exception):
+    """A failure the user can fix: the message says what is wrong and what to do.
+
+    Parameters
+    ----------
+    message : str
+        One line, no trailing period needed. Newlines are folded to spaces.
+    exit_code : int
+        Process exit status the CLI uses (2 = bad input, 3 = engine failure, 4 = resources).
+    """
+
+    BAD_INPUT = 2
+    ENGINE = 3
+    RESOURCES = 4
+
+    def __init__(self, message, exit_code=2):
+        message = " ".join(str(message).split())
+        super().__init__(message)
+        self.exit_code = int(exit_code)
+
+
+class StageMissing(MetamoldError):
+    """The pipeline reached a stage that is not implemented in this version."""
+
+    def __init__(self, stage):
+        super().__init__(
+            f"pipeline stopped before stage '{stage}': it is not implemented in this version "
+            f"of the engine; no result files were written", exit_code=3)
+        self.stage = stage

@@ -1,0 +1,170 @@
+"""Triangle-mesh basics shared by every stage: (V, F) arrays, adjacency, measures.
+
+Conventions (used throughout ``core``):
+
+- ``V``: (n, 3) float64 vertex positions in millimetres.
+- ``F``: (m, 3) int64 vertex indices, counter-clockwise seen from outside (outward normals).
+"""
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+
+
+def as_mesh(V, F):
+    """Coerce and check a mesh; returns (V float64 (n,3), F int64 (m,3))."""
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    F = np.ascontiguousarray(F, dtype=np.int64)
+    if V.ndim != 2 or V.shape[1] != 3:
+        raise ValueError(f"V must be (n, 3), got {V.shape}")
+    if F.ndim != 2 or F.shape[1] != 3:
+        raise ValueError(f"F must be (m, 3), got {F.shape}")
+    if F.size and (F.min() < 0 or F.max() >= len(V)):
+        raise ValueError("F indexes vertices that do not exist")
+    return V, F
+
+
+def face_normals_raw(V, F):
+    """Unnormalised face normals (cross products), (m, 3) float64; length = 2 * area."""
+    return np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+
+
+def face_areas(V, F):
+    """Face areas, (m,) float64."""
+    return 0.5 * np.linalg.norm(face_normals_raw(V, F), axis=1)
+
+
+def face_normals(V, F):
+    """Unit face normals, (m, 3) float64 (zero for degenerate faces)."""
+    n = face_normals_raw(V, F)
+    L = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, L, out=np.zeros_like(n), where=L > 0)
+
+
+def face_centroids(V, F):
+    """Face centroids, (m, 3) float64."""
+    return V[F].mean(axis=1)
+
+
+def vertex_normals(V, F):
+    """Area-weighted unit vertex normals, (n, 3) float64."""
+    n = face_normals_raw(V, F)
+    N = np.zeros_like(V)
+    for c in range(3):
+        np.add.at(N, F[:, c], n)
+    L = np.linalg.norm(N, axis=1, keepdims=True)
+    return np.divide(N, L, out=np.zeros_like(N), where=L > 0)
+
+
+def signed_volume(V, F):
+    """Enclosed volume by the divergence theorem (positive for outward orientation)."""
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+
+
+def bbox_diagonal(V):
+    """Length of the bounding-box diagonal."""
+    return float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+
+
+def edges(F):
+    """Unique undirected edges, (e, 2) int64 sorted per row, and face->edge map (m, 3).
+
+    Edge c of face f joins F[f, c] and F[f, (c + 1) % 3].
+    """
+    he = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+    he_sorted = np.sort(he, axis=1)
+    E, inv = np.unique(he_sorted, axis=0, return_inverse=True)
+    return E, inv.reshape(-1, 3)
+
+
+def edge_face_counts(F):
+    """How many faces use each unique edge: (E (e,2), counts (e,))."""
+    E, fe = edges(F)
+    counts = np.bincount(fe.ravel(), minlength=len(E))
+    return E, counts
+
+
+def face_adjacency(F):
+    """Pairs of faces sharing an edge on a manifold mesh.
+
+    Returns
+    -------
+    pairs : (p, 2) int64
+        Face index pairs (u < v), one per interior manifold edge.
+    edge_of_pair : (p, 2) int64
+        The shared edge's two vertex indices.
+    """
+    E, fe = edges(F)
+    m = len(F)
+    face_of = np.repeat(np.arange(m), 3)
+    e = fe.ravel()
+    order = np.argsort(e, kind="stable")
+    e_s, f_s = e[order], face_of[order]
+    counts = np.bincount(e, minlength=len(E))
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    two = np.flatnonzero(counts == 2)
+    u = f_s[starts[two]]
+    v = f_s[starts[two] + 1]
+    pairs = np.stack([np.minimum(u, v), np.maximum(u, v)], axis=1)
+    return pairs, E[two]
+
+
+def vertex_adjacency(V, F, weights=None):
+    """Symmetric sparse vertex graph with edge lengths (or given per-edge weights).
+
+    Returns (csr_matrix (n, n), E (e, 2)).
+    """
+    E, _ = edges(F)
+    w = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1) if weights is None else weights
+    n = len(V)
+    A = sp.coo_matrix((np.concatenate([w, w]), (np.concatenate([E[:, 0], E[:, 1]]),
+                                              np.concatenate([E[:, 1], E[:, 0]]))), shape=(n, n))
+    return A.tocsr(), E
+
+
+def euler_characteristic(V, F):
+    """V - E + F over the vertices that faces use."""
+    E, _ = edges(F)
+    nv = len(np.unique(F))
+    return int(nv - len(E) + len(F))
+
+
+def genus(V, F):
+    """Genus of a closed, connected, orientable surface from chi = 2 - 2g."""
+    chi = euler_characteristic(V, F)
+    return (2 - chi) // 2
+
+
+def face_components(F):
+    """Connected components of faces through shared edges: (count, labels (m,))."""
+    pairs, _ = face_adjacency(F)
+    m = len(F)
+    A = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
+    return connected_components(A, directed=False)
+
+
+def vertex_components(F, n):
+    """Connected components of vertices through faces: (count, labels (n,))."""
+    E, _ = edges(F)
+    A = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n))
+    return connected_components(A, directed=False)
+
+
+def boundary_edges(F):
+    """Edges used by exactly one face, (b, 2) int64."""
+    E, counts = edge_face_counts(F)
+    return E[counts == 1]
+
+
+def is_closed_manifold(F):
+    """True when every edge has exactly two faces."""
+    _, counts = edge_face_counts(F)
+    return bool(len(counts) and np.all(counts == 2))
+
+
+def compact(V, F):
+    """Drop unreferenced vertices; returns (V2, F2, old_index_of_new (n2,))."""
+    used = np.unique(F)
+    remap = -np.ones(len(V), dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return V[used], remap[F], used

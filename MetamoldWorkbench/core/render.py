@@ -1,0 +1,243 @@
+"""Pictures without a display: a small software rasterizer and a PNG writer.
+
+Used for the paper's figures (Fig. 4 visibility and moldability, Fig. 6 tubeness, Fig. 14
+segmentation with arrows, Fig. 2 exploded assembly). It needs only numpy and zlib, so it works
+in CI and on headless servers where OpenGL does not. Triangles are rasterized by sampling a
+barycentric lattice at least as dense as the pixel grid and resolving depth per pixel.
+"""
+import struct
+import zlib
+
+import numpy as np
+
+PIECE_COLORS = np.array([
+    [230, 97, 1], [94, 60, 153], [27, 158, 119], [231, 41, 138], [102, 166, 30],
+    [230, 171, 2], [31, 120, 180], [166, 118, 29], [200, 200, 200], [120, 120, 120]],
+    dtype=np.uint8)
+
+_VIRIDIS = np.array([[68, 1, 84], [72, 40, 120], [62, 74, 137], [49, 104, 142],
+                     [38, 130, 142], [31, 158, 137], [53, 183, 121], [109, 205, 89],
+                     [180, 222, 44], [253, 231, 37]], dtype=np.float64)
+
+
+def colormap(values, vmin=None, vmax=None):
+    """Map scalars to viridis-like colours.
+
+    Parameters
+    ----------
+    values : (m,) float
+    vmin, vmax : float, optional; default the finite min and max of ``values``.
+
+    Returns
+    -------
+    (m, 3) uint8
+    """
+    v = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(v)
+    lo = np.min(v[finite]) if vmin is None and finite.any() else (vmin or 0.0)
+    hi = np.max(v[finite]) if vmax is None and finite.any() else (vmax if vmax is not None else 1.0)
+    s = np.clip((np.where(finite, v, hi) - lo) / max(hi - lo, 1e-300), 0.0, 1.0)
+    x = s * (len(_VIRIDIS) - 1)
+    i = np.minimum(x.astype(np.int64), len(_VIRIDIS) - 2)
+    f = (x - i)[:, None]
+    return np.round(_VIRIDIS[i] * (1 - f) + _VIRIDIS[i + 1] * f).astype(np.uint8)
+
+
+def _camera(view_dir, up):
+    w = np.asarray(view_dir, dtype=np.float64)
+    w = w / np.linalg.norm(w)
+    u = np.cross(np.asarray(up, dtype=np.float64), w)
+    if np.linalg.norm(u) < 1e-9:
+        u = np.cross([1.0, 0.0, 0.0], w)
+    u /= np.linalg.norm(u)
+    v = np.cross(w, u)
+    return u, v, w
+
+
+def render_image(V, F, face_colors=None, view_dir=(1.0, -1.5, 0.8), up=(0.0, 0.0, 1.0),
+                 size=(800, 600), arrows=None, background=(255, 255, 255), bounds=None,
+                 colorbar=None):
+    """Render a shaded orthographic picture of a mesh.
+
+    Parameters
+    ----------
+    V : (n, 3) float, F : (m, 3) int
+    face_colors : (m, 3) uint8, optional; default light grey.
+    view_dir : (3,) direction from the model towards the camera.
+    up : (3,) world direction shown upwards.
+    size : (width, height) in pixels.
+    arrows : list of dict, optional
+        ``{"origin": (3,), "direction": (3,), "length": float, "color": (r, g, b)}``,
+        drawn over the mesh.
+    bounds : (2, 3) float, optional; world box to frame (default: the mesh and arrows).
+    colorbar : (vmin, vmax), optional; draws a vertical colour bar at the right edge.
+
+    Returns
+    -------
+    (height, width, 3) uint8
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    W, H = int(size[0]), int(size[1])
+    img = np.empty((H, W, 3), dtype=np.uint8)
+    img[:] = np.asarray(background, dtype=np.uint8)
+    if face_colors is None:
+        face_colors = np.full((len(F), 3), 200, dtype=np.uint8)
+    face_colors = np.asarray(face_colors, dtype=np.uint8)
+    u, v, w = _camera(view_dir, up)
+    pts = [V]
+    for a in arrows or []:
+        o = np.asarray(a["origin"], dtype=np.float64)
+        d = np.asarray(a["direction"], dtype=np.float64)
+        pts.append(np.stack([o, o + d / np.linalg.norm(d) * a["length"]]))
+    if bounds is not None:
+        b = np.asarray(bounds, dtype=np.float64)
+        pts = [np.array([[x, y, z] for x in b[:, 0] for y in b[:, 1] for z in b[:, 2]])]
+    allp = np.vstack(pts)
+    px, py = allp @ u, allp @ v
+    cx, cy = (px.max() + px.min()) / 2, (py.max() + py.min()) / 2
+    span = max(px.max() - px.min(), (py.max() - py.min()) * W / H, 1e-12)
+    scale = 0.9 * W / span
+
+    def to_screen(P):
+        return (np.stack([(P @ u - cx) * scale + W / 2, H / 2 - (P @ v - cy) * scale], axis=1),
+                P @ w)
+
+    if len(F):
+        S, depth = to_screen(V)
+        n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+        L = np.linalg.norm(n, axis=1)
+        n = np.divide(n, L[:, None], out=np.zeros_like(n), where=L[:, None] > 0)
+        light = w + 0.4 * v + 0.2 * u
+        light /= np.linalg.norm(light)
+        shade = 0.35 + 0.65 * np.abs(n @ light)
+        shaded = np.clip(face_colors * shade[:, None], 0, 255).astype(np.uint8)
+        T = S[F]
+        emax = np.max(np.linalg.norm(T - np.roll(T, 1, axis=1), axis=2), axis=1)
+        steps = np.maximum(1, np.ceil(emax * 1.5)).astype(np.int64)
+        buckets = np.minimum(np.ceil(np.log2(steps)).astype(np.int64), 12)
+        best_key = np.full(H * W, np.inf)
+        best_face = np.full(H * W, -1, dtype=np.int64)
+        for b in np.unique(buckets):
+            nsub = 2 ** int(b)
+            i, j = np.meshgrid(np.arange(nsub + 1), np.arange(nsub + 1), indexing="ij")
+            keep = i + j <= nsub
+            bary = np.stack([i[keep], j[keep]], axis=1) / nsub
+            faces = np.flatnonzero(buckets == b)
+            chunk = max(1, 4_000_000 // len(bary))
+            for s in range(0, len(faces), chunk):
+                fs = faces[s:s + chunk]
+                T0 = T[fs, 0][:, None, :]
+                P = T0 + bary[None, :, 0:1] * (T[fs, 1][:, None, :] - T0) \
+                    + bary[None, :, 1:2] * (T[fs, 2][:, None, :] - T0)
+                d0 = depth[F[fs, 0]][:, None]
+                D = d0 + bary[None, :, 0] * (depth[F[fs, 1]][:, None] - d0) \
+                    + bary[None, :, 1] * (depth[F[fs, 2]][:, None] - d0)
+                x = np.floor(P[..., 0]).astype(np.int64).ravel()
+                y = np.floor(P[..., 1]).astype(np.int64).ravel()
+                key = -D.ravel()
+                face = np.repeat(fs, len(bary))
+                ok = (x >= 0) & (x < W) & (y >= 0) & (y < H)
+                pix = y[ok] * W + x[ok]
+                key, face = key[ok], face[ok]
+                order = np.lexsort((face, key, pix))
+                pix, key, face = pix[order], key[order], face[order]
+                first = np.flatnonzero(np.r_[True, pix[1:] != pix[:-1]])
+                pix, key, face = pix[first], key[first], face[first]
+                better = key < best_key[pix]
+                best_key[pix[better]] = key[better]
+                best_face[pix[better]] = face[better]
+        hit = best_face >= 0
+        flat = img.reshape(-1, 3)
+        flat[hit] = shaded[best_face[hit]]
+    for a in arrows or []:
+        o = np.asarray(a["origin"], dtype=np.float64)
+        d = np.asarray(a["direction"], dtype=np.float64)
+        d = d / np.linalg.norm(d)
+        ends, _ = to_screen(np.stack([o, o + d * a["length"]]))
+        _draw_arrow(img, ends[0], ends[1], np.asarray(a.get("color", (220, 20, 20)), np.uint8),
+                    max(2.0, W / 250.0))
+    if colorbar is not None:
+        _draw_colorbar(img)
+    return img
+
+
+def _draw_arrow(img, p0, p1, color, width):
+    H, W, _ = img.shape
+    d = p1 - p0
+    L = np.linalg.norm(d)
+    if L < 1:
+        return
+    t = d / L
+    nrm = np.array([-t[1], t[0]])
+    head = min(L * 0.35, 12 * width)
+    base = p1 - t * head
+    yy, xx = np.mgrid[0:H, 0:W]
+    q = np.stack([xx + 0.5, yy + 0.5], axis=-1)
+    rel = q - p0
+    along = rel @ t
+    across = np.abs(rel @ nrm)
+    shaft = (along >= 0) & (along <= L - head) & (across <= width)
+    relh = q - base
+    ah = relh @ t
+    hw = (head - ah) * 0.5
+    tip = (ah >= 0) & (ah <= head) & (np.abs(relh @ nrm) <= hw)
+    img[shaft | tip] = color
+
+
+def _draw_colorbar(img):
+    H, W, _ = img.shape
+    h0, h1 = int(H * 0.1), int(H * 0.9)
+    x0, x1 = W - 30, W - 14
+    vals = np.linspace(1.0, 0.0, h1 - h0)
+    img[h0:h1, x0:x1] = colormap(vals, 0.0, 1.0)[:, None, :]
+    img[h0 - 1:h1 + 1, [x0 - 1, x1]] = 0
+    img[[h0 - 1, h1], x0 - 1:x1 + 1] = 0
+
+
+def write_png(path, img):
+    """Write an (H, W, 3) uint8 array as an 8-bit RGB PNG."""
+    img = np.ascontiguousarray(img, dtype=np.uint8)
+    H, W, C = img.shape
+    raw = np.concatenate([np.zeros((H, 1), np.uint8), img.reshape(H, W * C)], axis=1).tobytes()
+
+    def chunk(tag, data):
+        return (struct.pack(">I", len(data)) + tag + data
+                + struct.pack(">I", zlib.crc32(tag + data) & 0xFFFFFFFF))
+
+    with open(path, "wb") as fh:
+        fh.write(b"\x89PNG\r\n\x1a\n")
+        fh.write(chunk(b"IHDR", struct.pack(">IIBBBBB", W, H, 8, 2, 0, 0, 0)))
+        fh.write(chunk(b"IDAT", zlib.compress(raw, 6)))
+        fh.write(chunk(b"IEND", b""))
+
+
+def read_png(path):
+    """Read back an 8-bit RGB PNG written by ``write_png`` (filter type 0 only)."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    pos, idat, W, H = 8, b"", 0, 0
+    while pos < len(data):
+        n = struct.unpack(">I", data[pos:pos + 4])[0]
+        tag = data[pos + 4:pos + 8]
+        body = data[pos + 8:pos + 8 + n]
+        if tag == b"IHDR":
+            W, H = struct.unpack(">II", body[:8])
+        elif tag == b"IDAT":
+            idat += body
+        pos += 12 + n
+    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(H, W * 3 + 1)
+    return raw[:, 1:].reshape(H, W, 3).copy()
+
+
+def side_by_side(*images, gap=8, background=255):
+    """Join images horizontally (same height), separated by a gap."""
+    H = max(im.shape[0] for im in images)
+    parts = []
+    for k, im in enumerate(images):
+        pad = np.full((H, im.shape[1], 3), background, np.uint8)
+        pad[:im.shape[0]] = im
+        parts.append(pad)
+        if k < len(images) - 1:
+            parts.append(np.full((H, gap, 3), background, np.uint8))
+    return np.concatenate(parts, axis=1)

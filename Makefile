@@ -1,0 +1,32 @@
+# The README's two commands: `make demo` and `make test`. Both set up what is missing first.
+PY := .venv/bin/python
+OUT ?= out
+FREECADCMD := $(shell command -v freecadcmd || command -v FreeCADCmd || echo freecadcmd)
+
+.PHONY: setup demo test test-core test-freecad test-gui bench clean
+
+setup:
+	@sh .ci/setup.sh
+
+demo: setup
+	./metamold design Resources/examples/spot.obj -o $(OUT)/spot --size 80 \
+	  && echo "demo: results in $(OUT)/spot" \
+	  || { rc=$$?; echo "demo: the pipeline stopped (exit $$rc); see the message above"; exit $$rc; }
+
+test: setup test-core test-freecad test-gui
+
+test-core:
+	PYTHONPATH=. $(PY) -m pytest -q tests
+
+test-freecad:
+	METAMOLD_TESTS=freecad_test_workbench $(FREECADCMD) tests/run_freecad_tests.py
+
+test-gui:
+	QTWEBENGINE_DISABLE_SANDBOX=1 METAMOLD_TESTS=gui_test_workbench \
+	  xvfb-run -a -s "-screen 0 1280x1024x24" freecad tests/run_freecad_tests.py
+
+bench: setup
+	PYTHONPATH=. $(PY) tests/bench/run_all.py
+
+clean:
+	rm -rf $(OUT) .pytest_cache

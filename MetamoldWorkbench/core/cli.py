@@ -1,0 +1,177 @@
+"""The ``metamold`` command line (CONTRACT.md): ``metamold design MODEL -o OUTDIR ...``.
+
+Errors the user can act on end in one line on stderr and a non-zero exit; OUTDIR is built
+under a temporary name beside it and renamed only when every file is written.
+"""
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+import traceback
+
+from .errors import MetamoldError
+
+
+def _default_work():
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "metamold")
+
+
+def _unit_vector(text):
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or sum(x * x for x in v) == 0:
+        raise argparse.ArgumentTypeError(f"expected a direction x,y,z, got '{text}'")
+    n = sum(x * x for x in v) ** 0.5
+    return [x / n for x in v]
+
+
+def _cone(text):
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected x,y,z:ANGLE_DEG, got '{text}'")
+    try:
+        angle = float(parts[1])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an angle in degrees after ':', got '{text}'")
+    return [_unit_vector(parts[0]), angle]
+
+
+def _positive(kind):
+    def conv(text):
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a positive number, got '{text}'")
+        if not v > 0:
+            raise argparse.ArgumentTypeError(f"expected a positive number, got '{text}'")
+        return v
+    return conv
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        self.exit(2, f"metamold: error: {message}; see 'metamold {self.prog.split()[-1]} --help'\n"
+                  if " " in self.prog else f"metamold: error: {message}; see 'metamold --help'\n")
+
+
+def build_parser():
+    ap = _Parser(prog="metamold", description="Design silicone molds and their 3D-printed "
+                 "metamolds for casting a 3D model (Alderighi et al., Metamolds, 2018).")
+    sub = ap.add_subparsers(dest="command", parser_class=_Parser)
+    d = sub.add_parser("design", help="design the mold of a model (CONTRACT.md)")
+    d.add_argument("model", help="STL, OBJ, OFF or PLY file")
+    d.add_argument("-o", "--out", required=True, metavar="OUTDIR", help="result folder")
+    d.add_argument("--size", type=_positive(float), metavar="MM",
+                   help="scale so the longest side is MM millimetres (default: file units are mm)")
+    d.add_argument("--directions", type=_positive(int), default=650, metavar="K",
+                   help="candidate parting directions (default 650)")
+    d.add_argument("--max-pieces", type=_positive(int), default=3, metavar="T",
+                   help="upper bound T on the number of mold pieces (default 3)")
+    d.add_argument("--faces", type=_positive(int), default=60000, metavar="N",
+                   help="segmentation resolution in triangles (default 60000)")
+    d.add_argument("--largest", action="store_true",
+                   help="keep only the largest body of a file with several")
+    d.add_argument("--fixed-direction", type=_unit_vector, action="append", default=[],
+                   metavar="X,Y,Z", help="a direction that must be one of the pieces' (repeatable)")
+    d.add_argument("--forbid-cone", type=_cone, action="append", default=[],
+                   metavar="X,Y,Z:DEG", help="forbid directions within DEG of X,Y,Z (repeatable)")
+    d.add_argument("--max-occluded-area", type=_positive(float), metavar="MM2",
+                   help="largest area of a piece that is not directly visible from its direction")
+    d.add_argument("--clearance", type=_positive(float), default=10.0, metavar="MM",
+                   help="distance from the model to the mold box wall (default 10)")
+    d.add_argument("--vent-diameter", type=_positive(float), default=3.0, metavar="MM")
+    d.add_argument("--spout-diameter", type=_positive(float), default=8.0, metavar="MM")
+    d.add_argument("--device", metavar="NAME",
+                   help="OpenCL device: 'gpu', 'cpu' or part of its name (default: first GPU, else CPU)")
+    d.add_argument("--work", metavar="DIR", default=None,
+                   help=f"stage cache folder (default {_default_work()})")
+    d.add_argument("--no-cache", action="store_true", help="recompute every stage")
+    d.add_argument("--progress", choices=("bar", "json", "quiet"), default="bar",
+                   help="progress on stderr: a bar, JSON lines (for programs) or nothing")
+    return ap
+
+
+def _params(args):
+    from .pipeline import DesignParams
+    return DesignParams(size=args.size, directions=args.directions, max_pieces=args.max_pieces,
+                        faces=args.faces, largest=args.largest, device=args.device,
+                        clearance_mm=args.clearance, vent_diameter_mm=args.vent_diameter,
+                        spout_diameter_mm=args.spout_diameter,
+                        fixed_directions=args.fixed_direction, forbidden_cones=args.forbid_cone,
+                        max_occluded_area=args.max_occluded_area)
+
+
+def cmd_design(args):
+    from .pipeline import Design
+    from .progress import Reporter
+    from . import output
+    if args.max_pieces < 2:
+        raise MetamoldError("--max-pieces must be at least 2: a mold has two pieces or more")
+    if args.directions < 6:
+        raise MetamoldError("--directions must be at least 6 to cover the sphere")
+    if not os.path.isfile(args.model):
+        raise MetamoldError(f"model file not found: {args.model}; check the path")
+    out = os.path.abspath(args.out)
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise MetamoldError(f"output path {out} exists and is not a folder; choose another -o")
+    parent = os.path.dirname(out)
+    if not os.path.isdir(parent):
+        raise MetamoldError(f"the folder {parent} does not exist; create it or choose another -o")
+    reporter = Reporter(args.progress)
+    work = os.path.abspath(args.work or _default_work())
+    t0 = time.perf_counter()
+    design = Design(args.model, _params(args), work, reporter, use_cache=not args.no_cache)
+    staging = f"{out}.partial-{os.getpid()}"
+    try:
+        design.run()
+        os.makedirs(staging)
+        output.write_outdir(design, staging, reporter)
+        design.timings["total"] = time.perf_counter() - t0
+        output.write_result_json(design, staging)
+        if os.path.isdir(out):
+            old = f"{out}.old-{os.getpid()}"
+            os.replace(out, old)
+            os.replace(staging, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(staging, out)
+    finally:
+        if os.path.isdir(staging):
+            shutil.rmtree(staging, ignore_errors=True)
+    reporter.info(f"results written to {out}")
+    return 0
+
+
+def main(argv=None):
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if args.command is None:
+        ap.print_help(sys.stderr)
+        return 2
+    try:
+        return {"design": cmd_design}[args.command](args)
+    except MetamoldError as err:
+        sys.stderr.write(f"\nmetamold: error: {err}\n")
+        return err.exit_code
+    except KeyboardInterrupt:
+        sys.stderr.write("\nmetamold: interrupted; no results written\n")
+        return 130
+    except MemoryError:
+        sys.stderr.write("\nmetamold: error: out of memory; use a smaller --faces or "
+                         "--directions\n")
+        return MetamoldError.RESOURCES
+    except Exception as exc:  # a bug: one line for the user, the trace on request
+        if os.environ.get("METAMOLD_DEBUG"):
+            traceback.print_exc()
+        sys.stderr.write(f"\nmetamold: internal error: {exc.__class__.__name__}: {exc}; please "
+                         "report it with the model (METAMOLD_DEBUG=1 shows the trace)\n")
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

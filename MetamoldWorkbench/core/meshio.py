@@ -1,0 +1,335 @@
+"""Reading and writing triangle meshes: STL (ASCII and binary), OBJ, OFF, PLY.
+
+The readers are written here rather than borrowed so that every malformed file ends in a
+one-line ``MetamoldError`` that names the file and what is wrong, never a crash or a hang.
+Polygons are fan-triangulated. Vertices are returned as read (no welding): see
+``prepare.weld``.
+"""
+import os
+import re
+import struct
+
+import numpy as np
+
+from .errors import MetamoldError
+
+FORMATS = (".stl", ".obj", ".off", ".ply")
+
+
+def _bad(path, what, fix="export it again from your modelling program"):
+    return MetamoldError(f"cannot read {os.path.basename(path)}: {what}; {fix}")
+
+
+def read_mesh(path):
+    """Read a triangle mesh.
+
+    Parameters
+    ----------
+    path : str
+        A .stl, .obj, .off or .ply file.
+
+    Returns
+    -------
+    V : (n, 3) float64
+    F : (m, 3) int64
+    """
+    if not os.path.isfile(path):
+        raise MetamoldError(f"model file not found: {path}; check the path")
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in FORMATS:
+        raise MetamoldError(f"unsupported model format '{ext or path}'; use STL, OBJ, OFF or PLY")
+    with open(path, "rb") as fh:
+        data = fh.read()
+    if not data.strip():
+        raise _bad(path, "the file is empty")
+    reader = {".stl": _read_stl, ".obj": _read_obj, ".off": _read_off, ".ply": _read_ply}[ext]
+    try:
+        V, F = reader(path, data)
+    except MetamoldError:
+        raise
+    except (ValueError, IndexError, struct.error, UnicodeDecodeError, OverflowError) as exc:
+        raise _bad(path, f"malformed {ext[1:].upper()} data ({exc.__class__.__name__})") from None
+    V = np.asarray(V, dtype=np.float64).reshape(-1, 3)
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 3)
+    if len(F) == 0 or len(V) == 0:
+        raise _bad(path, "it contains no triangles")
+    if F.min() < 0 or F.max() >= len(V):
+        raise _bad(path, "faces refer to vertices that do not exist")
+    if not np.all(np.isfinite(V)):
+        raise _bad(path, f"{int((~np.isfinite(V)).any(axis=1).sum())} vertices have NaN or "
+                   "infinite coordinates", "fix or remove them in your modelling program")
+    return V, F
+
+
+def _text(data):
+    return data.decode("utf-8", errors="replace")
+
+
+def _read_stl(path, data):
+    if len(data) >= 84:
+        n = struct.unpack("<I", data[80:84])[0]
+        if len(data) == 84 + 50 * n and n > 0:
+            return _stl_binary(data, n)
+    head = data[:512].lstrip().lower()
+    if head.startswith(b"solid") and b"facet" in data[:4096].lower():
+        return _stl_ascii(path, data)
+    if len(data) < 84:
+        raise _bad(path, "the binary STL header is truncated")
+    n = struct.unpack("<I", data[80:84])[0]
+    held = (len(data) - 84) // 50
+    if n == 0:
+        raise _bad(path, "it contains no triangles")
+    if held < n:
+        raise _bad(path, f"truncated binary STL: the header says {n} triangles but the file "
+                   f"holds {held}")
+    # Trailing bytes after the declared triangles: tolerate, read what the header says.
+    return _stl_binary(data, n)
+
+
+def _stl_binary(data, n):
+    rec = np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")])
+    tri = np.frombuffer(data, dtype=rec, count=n, offset=84)
+    V = tri["v"].reshape(-1, 3).astype(np.float64)
+    return V, np.arange(len(V)).reshape(-1, 3)
+
+
+_FLOAT = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?|[-+]?(?:nan|inf(?:inity)?)"
+
+
+def _stl_ascii(path, data):
+    txt = _text(data)
+    nums = re.findall(r"vertex\s+(" + _FLOAT + r")\s+(" + _FLOAT + r")\s+(" + _FLOAT + r")",
+                      txt, flags=re.IGNORECASE)
+    if len(nums) == 0 or len(nums) % 3:
+        raise _bad(path, "truncated ASCII STL: a facet does not have three vertices")
+    facets = len(re.findall(r"\bendfacet\b", txt, flags=re.IGNORECASE))
+    opened = len(re.findall(r"\bfacet\s+normal\b", txt, flags=re.IGNORECASE))
+    if facets * 3 != len(nums) or opened != facets or not re.search(r"\bendsolid\b", txt[-4096:]):
+        raise _bad(path, f"truncated ASCII STL: {len(nums)} vertices for {facets} complete facets")
+    V = np.array(nums, dtype=np.float64)
+    return V, np.arange(len(V)).reshape(-1, 3)
+
+
+def _fan(polys):
+    tris = []
+    for p in polys:
+        for k in range(1, len(p) - 1):
+            tris.append((p[0], p[k], p[k + 1]))
+    return tris
+
+
+def _read_obj(path, data):
+    V, polys = [], []
+    for line in _text(data).splitlines():
+        if line.startswith("v "):
+            parts = line.split()
+            if len(parts) < 4:
+                raise _bad(path, "a vertex line has fewer than three coordinates")
+            V.append([float(x) for x in parts[1:4]])
+        elif line.startswith("f "):
+            idx = []
+            for tok in line.split()[1:]:
+                i = int(tok.split("/")[0])
+                idx.append(i - 1 if i > 0 else len(V) + i)
+            if len(idx) < 3:
+                raise _bad(path, "a face has fewer than three vertices")
+            polys.append(idx)
+    if not polys:
+        raise _bad(path, "it contains no faces")
+    return np.array(V, dtype=np.float64), np.array(_fan(polys), dtype=np.int64)
+
+
+def _read_off(path, data):
+    toks = []
+    for line in _text(data).splitlines():
+        line = line.split("#", 1)[0].strip()
+        if line:
+            toks.extend(line.split())
+    if not toks or not toks[0].upper().endswith("OFF"):
+        raise _bad(path, "the OFF header is missing")
+    pos = 1
+    if toks[0].upper() != "OFF":
+        raise _bad(path, f"OFF variant '{toks[0]}' is not supported", "save it as plain OFF")
+    nv, nf = int(toks[pos]), int(toks[pos + 1])
+    pos += 3
+    if len(toks) < pos + 3 * nv:
+        raise _bad(path, f"truncated OFF: the header says {nv} vertices")
+    V = np.array(toks[pos:pos + 3 * nv], dtype=np.float64).reshape(nv, 3)
+    pos += 3 * nv
+    polys = []
+    for _ in range(nf):
+        if pos >= len(toks):
+            raise _bad(path, f"truncated OFF: the header says {nf} faces, the file holds "
+                       f"{len(polys)}")
+        k = int(toks[pos])
+        polys.append([int(t) for t in toks[pos + 1:pos + 1 + k]])
+        if len(polys[-1]) != k:
+            raise _bad(path, "truncated OFF: the last face is incomplete")
+        pos += 1 + k + 0
+        # colour values after the indices are not supported on face lines of length k
+    return V, np.array(_fan(polys), dtype=np.int64)
+
+
+_PLY_TYPES = {"char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2",
+              "int16": "i2", "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4",
+              "uint": "u4", "uint32": "u4", "float": "f4", "float32": "f4", "double": "f8",
+              "float64": "f8"}
+
+
+def _read_ply(path, data):
+    end = data.find(b"end_header")
+    if not data.startswith(b"ply") or end < 0:
+        raise _bad(path, "the PLY header is missing or incomplete")
+    nl = data.find(b"\n", end)
+    body = data[nl + 1:] if nl >= 0 else b""
+    header = _text(data[:end]).splitlines()
+    fmt, elements = None, []
+    for line in header:
+        p = line.split()
+        if not p:
+            continue
+        if p[0] == "format":
+            fmt = p[1]
+        elif p[0] == "element":
+            elements.append({"name": p[1], "count": int(p[2]), "props": []})
+        elif p[0] == "property" and elements:
+            if p[1] == "list":
+                elements[-1]["props"].append(("list", p[-1], _PLY_TYPES[p[2]], _PLY_TYPES[p[3]]))
+            else:
+                elements[-1]["props"].append(("scalar", p[-1], _PLY_TYPES[p[1]]))
+    if fmt not in ("ascii", "binary_little_endian", "binary_big_endian"):
+        raise _bad(path, f"unknown PLY format '{fmt}'")
+    V, F = None, None
+    if fmt == "ascii":
+        toks = _text(body).split()
+        pos = 0
+        for el in elements:
+            rows = []
+            for _ in range(el["count"]):
+                row = {}
+                for prop in el["props"]:
+                    if prop[0] == "list":
+                        k = int(toks[pos])
+                        row[prop[1]] = [int(t) for t in toks[pos + 1:pos + 1 + k]]
+                        if len(row[prop[1]]) != k:
+                            raise _bad(path, "truncated PLY data")
+                        pos += 1 + k
+                    else:
+                        if pos >= len(toks):
+                            raise _bad(path, f"truncated PLY: the header says {el['count']} "
+                                       f"{el['name']} elements")
+                        row[prop[1]] = float(toks[pos])
+                        pos += 1
+                rows.append(row)
+            V, F = _ply_collect(path, el, rows, V, F)
+    else:
+        bo = "<" if fmt == "binary_little_endian" else ">"
+        pos = 0
+        for el in elements:
+            if all(p[0] == "scalar" for p in el["props"]):
+                dt = np.dtype([(p[1], bo + p[2]) for p in el["props"]])
+                need = dt.itemsize * el["count"]
+                if len(body) < pos + need:
+                    raise _bad(path, f"truncated PLY: the header says {el['count']} "
+                               f"{el['name']} elements")
+                arr = np.frombuffer(body, dtype=dt, count=el["count"], offset=pos)
+                pos += need
+                if el["name"] == "vertex":
+                    V = np.stack([arr["x"], arr["y"], arr["z"]], axis=1).astype(np.float64)
+            else:
+                polys = []
+                for _ in range(el["count"]):
+                    for prop in el["props"]:
+                        if prop[0] == "list":
+                            ct, it = np.dtype(bo + prop[2]), np.dtype(bo + prop[3])
+                            if len(body) < pos + ct.itemsize:
+                                raise _bad(path, "truncated PLY face data")
+                            k = int(np.frombuffer(body, ct, 1, pos)[0])
+                            pos += ct.itemsize
+                            if len(body) < pos + k * it.itemsize:
+                                raise _bad(path, "truncated PLY face data")
+                            idx = np.frombuffer(body, it, k, pos)
+                            pos += k * it.itemsize
+                            if prop[1] in ("vertex_indices", "vertex_index"):
+                                polys.append(idx.astype(np.int64).tolist())
+                        else:
+                            pos += np.dtype(prop[2]).itemsize
+                if el["name"] == "face":
+                    F = np.array(_fan(polys), dtype=np.int64)
+    if V is None or F is None:
+        raise _bad(path, "the PLY file has no vertex or no face element")
+    return V, F
+
+
+def _ply_collect(path, el, rows, V, F):
+    if el["name"] == "vertex":
+        V = np.array([[r["x"], r["y"], r["z"]] for r in rows], dtype=np.float64)
+    elif el["name"] == "face":
+        key = next((p[1] for p in el["props"] if p[0] == "list"), None)
+        if key is None:
+            raise _bad(path, "the PLY face element has no vertex index list")
+        F = np.array(_fan([r[key] for r in rows]), dtype=np.int64)
+    return V, F
+
+
+def write_stl(path, V, F):
+    """Write a binary STL (float32), atomically."""
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    T = V[F]
+    n = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+    L = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, L, out=np.zeros_like(n), where=L > 0)
+    rec = np.zeros(len(F), dtype=np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)), ("a", "<u2")]))
+    rec["n"] = n
+    rec["v"] = T
+    header = b"metamold binary STL, units: mm".ljust(80, b" ")
+    _atomic_write(path, header + struct.pack("<I", len(F)) + rec.tobytes())
+
+
+def write_ply(path, V, F, face_int_props=None):
+    """Write a binary little-endian PLY with optional integer face properties, atomically.
+
+    Parameters
+    ----------
+    face_int_props : dict name -> (m,) int, e.g. ``{"label": labels}``.
+    """
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64)
+    props = face_int_props or {}
+    head = ["ply", "format binary_little_endian 1.0", "comment metamold, units: mm",
+            f"element vertex {len(V)}", "property double x", "property double y",
+            "property double z", f"element face {len(F)}", "property list uchar int vertex_indices"]
+    head += [f"property int {name}" for name in props]
+    head.append("end_header")
+    dt = [("k", "u1"), ("v", "<i4", 3)] + [(name, "<i4") for name in props]
+    rec = np.zeros(len(F), dtype=np.dtype(dt))
+    rec["k"] = 3
+    rec["v"] = F
+    for name, val in props.items():
+        rec[name] = np.asarray(val, dtype=np.int64)
+    payload = ("\n".join(head) + "\n").encode() + V.astype("<f8").tobytes() + rec.tobytes()
+    _atomic_write(path, payload)
+
+
+def read_ply_labels(path, name="label"):
+    """Read back (V, F, labels) from a PLY written by ``write_ply`` (for tests and tools)."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    V, F = _read_ply(path, data)
+    end = data.find(b"end_header")
+    body = data[data.find(b"\n", end) + 1:]
+    header = _text(data[:end]).splitlines()
+    props = [ln.split()[-1] for ln in header if ln.startswith("property int")
+             and not ln.startswith("property list")]
+    nv = len(V)
+    dt = np.dtype([("k", "u1"), ("v", "<i4", 3)] + [(p, "<i4") for p in props])
+    rec = np.frombuffer(body, dtype=dt, count=len(F), offset=nv * 24)
+    return V, F, rec[name].astype(np.int64)
+
+
+def _atomic_write(path, payload):
+    tmp = f"{path}.part{os.getpid()}"
+    with open(tmp, "wb") as fh:
+        fh.write(payload)
+    os.replace(tmp, path)

@@ -1,0 +1,295 @@
+"""The design pipeline: the paper's stages in order, each cached by its inputs.
+
+Stage order (names are the CONTRACT's ``timings_s`` keys):
+
+    prepare -> topology (membranes, §4.5) -> visibility (§4.2.1) -> tubeness (§4.2.2)
+    -> moldability (§4.2.2) -> segmentation (§4.1, §4.3, §4.4) -> parting, metamold (§5)
+    -> export
+
+Every stage result is stored in the work folder under a key that hashes the stage's version,
+its parameters and the keys of the stages it reads, written to a temporary file and renamed,
+so a killed run never leaves a half-written entry and changing a late parameter (a vent
+diameter) never recomputes an early stage (visibility).
+"""
+import hashlib
+import importlib.util
+import json
+import os
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from .errors import MetamoldError, StageMissing
+
+STAGES = ("prepare", "visibility", "tubeness", "moldability", "segmentation", "topology",
+          "parting", "metamold", "export")
+
+# Bump a stage's version when its algorithm changes, so stale cache entries are not reused.
+STAGE_VERSION = {"prepare": 1, "topology": 1, "visibility": 1, "tubeness": 1, "moldability": 1,
+                 "segmentation": 1, "mold": 1}
+
+
+@dataclass
+class DesignParams:
+    """Everything that decides a design; defaults are the paper's (§4, §6)."""
+    size: float = None
+    directions: int = 650
+    max_pieces: int = 3
+    faces: int = 60000
+    largest: bool = False
+    lam: float = 0.1
+    cap_deg: float = 5.0
+    phi_deg: float = 7.0
+    device: str = None
+    clearance_mm: float = 10.0
+    vent_diameter_mm: float = 3.0
+    spout_diameter_mm: float = 8.0
+    time_limit_s: float = 60.0
+    fixed_directions: list = field(default_factory=list)
+    forbidden_cones: list = field(default_factory=list)
+    max_occluded_area: float = None
+
+
+def file_digest(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+class StageCache:
+    """npz + json entries under ``root/<stage>/<key>``, written atomically."""
+
+    def __init__(self, root, enabled=True):
+        self.root = root
+        self.enabled = enabled
+
+    @staticmethod
+    def key(stage, params, parents=()):
+        blob = json.dumps({"stage": stage, "version": STAGE_VERSION.get(stage, 1),
+                           "params": params, "parents": list(parents)},
+                          sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:24]
+
+    def _path(self, stage, key):
+        return os.path.join(self.root, stage, key)
+
+    def get(self, stage, key):
+        if not self.enabled:
+            return None
+        base = self._path(stage, key)
+        if not (os.path.isfile(base + ".npz") and os.path.isfile(base + ".json")):
+            return None
+        try:
+            with np.load(base + ".npz", allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+            with open(base + ".json") as fh:
+                meta = json.load(fh)
+        except (OSError, ValueError, EOFError):
+            return None
+        return arrays, meta
+
+    def put(self, stage, key, arrays, meta):
+        if not self.enabled:
+            return
+        base = self._path(stage, key)
+        os.makedirs(os.path.dirname(base), exist_ok=True)
+        tag = f".part{os.getpid()}"
+        with open(base + ".npz" + tag, "wb") as fh:
+            np.savez(fh, **arrays)
+        with open(base + ".json" + tag, "w") as fh:
+            json.dump(meta, fh, sort_keys=True)
+        # json last: an entry counts only when both files exist.
+        os.replace(base + ".npz" + tag, base + ".npz")
+        os.replace(base + ".json" + tag, base + ".json")
+
+
+def _require(stage, module):
+    """Import a stage module, or stop with StageMissing when it is not in this version."""
+    name = f"{__package__}.{module}"
+    if importlib.util.find_spec(name) is None:
+        raise StageMissing(stage)
+    return importlib.import_module(name)
+
+
+class Design:
+    """One run of the pipeline on one model; holds every stage's result.
+
+    Parameters
+    ----------
+    path : str
+        The model file.
+    params : DesignParams
+    work : str
+        The stage cache folder.
+    reporter : progress.Reporter
+    use_cache : bool
+    """
+
+    def __init__(self, path, params, work, reporter, use_cache=True):
+        self.path = path
+        self.params = params
+        self.cache = StageCache(work, enabled=use_cache)
+        self.report = reporter
+        self.timings = {s: 0.0 for s in STAGES}
+        self.keys = {}
+        self.r = {}
+        self.last_hit = False
+
+    def _run(self, stage, timing, params, parents, compute):
+        """Fetch a stage from the cache or compute it; returns (arrays, meta)."""
+        key = self.cache.key(stage, params, [self.keys[p] for p in parents])
+        self.keys[stage] = key
+        self.report.stage(timing)
+        t0 = time.perf_counter()
+        hit = self.cache.get(stage, key)
+        self.last_hit = hit is not None
+        if hit is None:
+            arrays, meta = compute(self.report.callback())
+            self.cache.put(stage, key, arrays, meta)
+        else:
+            arrays, meta = hit
+        self.timings[timing] += time.perf_counter() - t0
+        self.report.update(1.0, "cached" if hit is not None else "done")
+        self.r[stage] = (arrays, meta)
+        return arrays, meta
+
+    # -- stages ---------------------------------------------------------------------------
+    def prepare(self):
+        p = self.params
+        params = {"file": file_digest(self.path), "size": p.size, "faces": p.faces,
+                  "largest": p.largest}
+
+        def compute(progress):
+            from .prepare import prepare_model
+            P = prepare_model(self.path, size=p.size, faces=p.faces, largest=p.largest,
+                              log=self.report.info)
+            return ({"V_full": P.V_full, "F_full": P.F_full, "V": P.V, "F": P.F},
+                    {"scale": P.scale, "genus": P.genus, "repairs": P.repairs,
+                     "input_faces": P.input_faces})
+
+        arrays, meta = self._run("prepare", "prepare", params, [], compute)
+        if self.last_hit:
+            for line in meta["repairs"]:
+                self.report.info(line + " (cached)")
+        return arrays, meta
+
+    def run(self, until=None):
+        """Run every stage that exists, in order; raise StageMissing at the first absent one."""
+        self.prepare()
+        if until == "prepare":
+            return
+        for name in ("topology", "visibility", "tubeness", "moldability", "segmentation",
+                     "mold"):
+            getattr(self, f"stage_{name}")()
+            if until == name:
+                return
+
+    def stage_topology(self):
+        arrays, meta = self.r["prepare"]
+        if meta["genus"] == 0:
+            self.keys["topology"] = self.keys["prepare"]
+            self.r["topology"] = ({"V": arrays["V"], "F": arrays["F"],
+                                   "membrane_id": np.full(len(arrays["F"]), -1, np.int64)},
+                                  {"loops": 0})
+            return
+        topo = _require("topology", "topology")
+
+        def compute(progress):
+            V, F = arrays["V"], arrays["F"]
+            loops = topo.tunnel_loops(V, F)
+            V2, F2, mid = topo.add_membranes(V, F, loops)
+            return ({"V": V2, "F": F2, "membrane_id": np.asarray(mid, np.int64)},
+                    {"loops": len(loops)})
+
+        self._run("topology", "topology", {}, ["prepare"], compute)
+
+    def stage_visibility(self):
+        vis = _require("visibility", "visibility")
+        from .directions import fibonacci_directions
+        p = self.params
+        D = fibonacci_directions(p.directions)
+        self.D = D
+        arrays, _ = self.r["topology"]
+
+        def compute(progress):
+            visible = vis.compute_visibility(arrays["V"], arrays["F"], D, cap_deg=p.cap_deg,
+                                             phi_deg=p.phi_deg, device=p.device,
+                                             progress=progress)
+            return {"visible": np.packbits(visible, axis=1)}, {"k": len(D),
+                                                               "device": vis.device_description()}
+
+        a, meta = self._run("visibility", "visibility",
+                            {"k": p.directions, "cap": p.cap_deg, "phi": p.phi_deg},
+                            ["topology"], compute)
+        self.visible = np.unpackbits(a["visible"], axis=1, count=meta["k"]).astype(bool)
+
+    def stage_tubeness(self):
+        tub = _require("tubeness", "tubeness")
+        arrays, _ = self.r["topology"]
+
+        def compute(progress):
+            return {"t": tub.compute_tubeness(arrays["V"], arrays["F"], progress=progress)}, {}
+
+        self._run("tubeness", "tubeness", {}, ["topology"], compute)
+
+    def stage_moldability(self):
+        mold = _require("moldability", "moldability")
+        arrays, _ = self.r["topology"]
+        t = self.r["tubeness"][0]["t"]
+
+        def compute(progress):
+            m = mold.compute_moldability(arrays["V"], arrays["F"], self.visible, t,
+                                         progress=progress)
+            return {"m": np.asarray(m, np.float32)}, {}
+
+        self._run("moldability", "moldability", {}, ["visibility", "tubeness"], compute)
+
+    def stage_segmentation(self):
+        seg = _require("segmentation", "segmentation")
+        p = self.params
+        arrays, _ = self.r["topology"]
+        m = self.r["moldability"][0]["m"]
+        prep = self.r["prepare"][0]
+
+        def compute(progress):
+            res = seg.segment(arrays["V"], arrays["F"], m, self.D, max_pieces=p.max_pieces,
+                              lam=p.lam, fixed_directions=p.fixed_directions or None,
+                              forbidden_cones=p.forbidden_cones or None,
+                              max_occluded_area=p.max_occluded_area, visible=self.visible,
+                              time_limit=p.time_limit_s, progress=progress)
+            labels = np.asarray(res["labels"], np.int64)
+            nmodel = len(prep["F"])
+            labels_full = seg.transfer_labels(prep["V"], prep["F"], labels[:nmodel],
+                                              prep["V_full"], prep["F_full"])
+            meta = {"ilp": _jsonable(res["ilp"]), "removed_labels": int(res.get("removed_labels", 0))}
+            return ({"labels": labels, "labels_full": np.asarray(labels_full, np.int64),
+                     "directions": np.asarray(res["directions"], np.float64),
+                     "direction_index": np.asarray(res["direction_index"], np.int64)}, meta)
+
+        self._run("segmentation", "segmentation",
+                  {"T": p.max_pieces, "lam": p.lam, "fixed": p.fixed_directions,
+                   "forbidden": p.forbidden_cones, "occl": p.max_occluded_area,
+                   "tl": p.time_limit_s}, ["moldability"], compute)
+
+    def stage_mold(self):
+        _require("parting", "parting")
+        raise StageMissing("parting")
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return obj
+
+
+def params_dict(params):
+    return asdict(params)

@@ -1,0 +1,316 @@
+"""Stage 'prepare': from a file on disk to the two meshes the pipeline works on (paper §6).
+
+1. read (``meshio``), weld vertices by position;
+2. repair what can be repaired without changing the shape: collapsed and duplicate faces,
+   non-manifold edges and vertices, inconsistent orientation, small holes (filled, faired);
+3. refuse what cannot be molded as given: several bodies (unless ``largest``), large holes,
+   unrepairable non-manifold geometry, zero volume, a size that needs ``--size``;
+4. scale to millimetres;
+5. keep the repaired full-resolution mesh (parting lines, cavity) and remesh isotropically to
+   ``faces`` triangles for segmentation, as the paper does (60K faces).
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import mesh as M
+from . import meshio
+from .errors import MetamoldError
+
+MIN_SIDE_MM = 1.0
+MAX_SIDE_MM = 2000.0
+HOLE_FRACTION = 0.25  # a hole whose rim is longer than this fraction of the bbox diagonal is "large"
+
+
+@dataclass
+class Prepared:
+    """Result of :func:`prepare_model`.
+
+    Attributes
+    ----------
+    V_full, F_full : (n, 3) float64, (m, 3) int64
+        Repaired model at full resolution, in mm, outward-oriented, closed, one body.
+    V, F : the isotropically remeshed segmentation mesh (about ``faces`` triangles).
+    scale : float
+        Factor applied to the file's coordinates.
+    genus : int
+    repairs : list of str
+        One human-readable line per repair made.
+    input_faces : int
+        Triangle count of the file as read.
+    """
+    V_full: np.ndarray
+    F_full: np.ndarray
+    V: np.ndarray
+    F: np.ndarray
+    scale: float
+    genus: int
+    repairs: list = field(default_factory=list)
+    input_faces: int = 0
+
+
+def weld(V, F, rel_tol=1e-7):
+    """Merge vertices closer than ``rel_tol`` x bbox diagonal (grid snapping).
+
+    Returns (V2, F2, merged_count).
+    """
+    diag = max(M.bbox_diagonal(V), 1e-300)
+    q = np.round((V - V.min(axis=0)) / (diag * rel_tol)).astype(np.int64)
+    _, first, inv = np.unique(q, axis=0, return_index=True, return_inverse=True)
+    inv = inv.reshape(-1)
+    return V[first], inv[F], len(V) - len(first)
+
+
+def remove_bad_faces(V, F):
+    """Drop faces that repeat a vertex and exact duplicates (same three vertices).
+
+    Returns (F2, n_collapsed, n_duplicate).
+    """
+    collapsed = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
+    F = F[~collapsed]
+    key = np.sort(F, axis=1)
+    _, first = np.unique(key, axis=0, return_index=True)
+    first = np.sort(first)
+    return F[first], int(collapsed.sum()), len(F) - len(first)
+
+
+def boundary_loops(F):
+    """Closed boundary loops as vertex index arrays (a manifold boundary is a set of cycles)."""
+    B = M.boundary_edges(F)
+    if len(B) == 0:
+        return []
+    # Orient boundary edges as they appear in faces so that next[] is well defined.
+    he = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+    bset = {tuple(e) for e in np.sort(B, axis=1).tolist()}
+    directed = [tuple(e) for e in he.tolist() if (min(e), max(e)) in bset]
+    nxt = {}
+    for a, b in directed:
+        nxt.setdefault(a, []).append(b)
+    loops, used = [], set()
+    for a, b in directed:
+        if (a, b) in used:
+            continue
+        loop, cur, prev = [a], b, a
+        used.add((a, b))
+        while cur != a and len(loop) <= len(directed):
+            loop.append(cur)
+            cand = [c for c in nxt.get(cur, []) if (cur, c) not in used]
+            if not cand:
+                break
+            used.add((cur, cand[0]))
+            prev, cur = cur, cand[0]
+        loops.append(np.array(loop, dtype=np.int64))
+    return loops
+
+
+def _fmt(n, word, plural=None):
+    return f"{n} {word if n == 1 else (plural or word + 's')}"
+
+
+def repair(V, F, largest=False, log=None, name="model"):
+    """Repair a raw triangle soup into one closed, outward, manifold body (see module doc).
+
+    Returns (V, F, repairs) or raises MetamoldError.
+    """
+    log = log or (lambda msg: None)
+    repairs = []
+
+    def note(msg):
+        repairs.append(msg)
+        log(msg)
+
+    diag = M.bbox_diagonal(V)
+    if not np.isfinite(diag) or diag <= 0:
+        raise MetamoldError(f"{name} has zero extent (all vertices coincide); check the file")
+    n0 = len(V)
+    V, F, merged = weld(V, F)
+    if merged:
+        note(f"welded {_fmt(merged, 'duplicate vertex', 'duplicate vertices')} (of {n0})")
+    F, collapsed, dup = remove_bad_faces(V, F)
+    if collapsed:
+        note(f"removed {_fmt(collapsed, 'degenerate face')}")
+    if dup:
+        note(f"removed {_fmt(dup, 'duplicate face')}")
+    if len(F) < 4:
+        raise MetamoldError(f"{name} has fewer than 4 valid triangles; it cannot enclose a volume")
+    V, F, _ = M.compact(V, F)
+
+    _, counts = M.edge_face_counts(F)
+    nm_edges = int((counts > 2).sum())
+    if nm_edges:
+        from . import meshlab
+        V, F = meshlab.repair_non_manifold(V, F)
+        _, counts = M.edge_face_counts(F)
+        if (counts > 2).any():
+            raise MetamoldError(f"{name} has {int((counts > 2).sum())} non-manifold edges that "
+                                "repair cannot fix; clean the mesh (e.g. in MeshLab) and try again")
+        note(f"removed faces on {_fmt(nm_edges, 'non-manifold edge')}")
+    V, F = _split_nonmanifold_vertices(V, F, note)
+
+    ncomp, comp = M.face_components(F)
+    if ncomp > 1:
+        sizes = np.bincount(comp)
+        if not largest:
+            raise MetamoldError(f"{name} has {ncomp} separate bodies; a mold casts one body: "
+                                "pass --largest to keep only the largest, or separate them")
+        keep = comp == int(np.argmax(sizes))
+        F = F[keep]
+        V, F, _ = M.compact(V, F)
+        note(f"kept the largest of {ncomp} bodies ({int(keep.sum())} faces), as --largest asks")
+
+    V, F = _orient(V, F, note, name)
+
+    loops = boundary_loops(F)
+    if loops:
+        diag = M.bbox_diagonal(V)
+        rims = [float(np.linalg.norm(V[lp] - V[np.roll(lp, -1)], axis=1).sum()) for lp in loops]
+        big = [r for r in rims if r > HOLE_FRACTION * diag]
+        if big:
+            raise MetamoldError(f"{name} has {_fmt(len(loops), 'hole')}, the largest with a rim of "
+                                f"{max(big):.3g} units ({100 * max(big) / diag:.0f}% of its size): "
+                                "too large to close without inventing shape; close it in your "
+                                "modelling program")
+        from . import meshlab
+        V, F, added = meshlab.close_holes(V, F, max(len(lp) for lp in loops) + 1)
+        if M.boundary_edges(F).size:
+            raise MetamoldError(f"{name}: {len(loops)} holes could not be closed; close them in "
+                                "your modelling program")
+        note(f"closed {_fmt(len(loops), 'hole')} with {added} new faces (refined and faired)")
+        V, F = _orient(V, F, note, name)
+
+    vol = M.signed_volume(V, F)
+    ext = V.max(axis=0) - V.min(axis=0)
+    if abs(vol) <= 1e-6 * float(np.prod(np.maximum(ext, 1e-300))) or abs(vol) < 1e-12 * diag ** 3:
+        raise MetamoldError(f"{name} encloses zero volume (a flat or doubled sheet); a cast needs "
+                            "a solid: give the surface a thickness")
+    return V, F, repairs
+
+
+def _split_nonmanifold_vertices(V, F, note):
+    """Give each fan of faces around a vertex its own copy of the vertex."""
+    n = len(V)
+    m = len(F)
+    # Face-corner graph: corners at the same vertex are joined when their faces share an edge
+    # through that vertex.
+    pairs, shared = M.face_adjacency(F)
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+    corner = np.arange(3 * m).reshape(m, 3)
+    rows, cols = [], []
+    for k in range(2):
+        vtx = shared[:, k]
+        cu = corner[pairs[:, 0], np.argmax(F[pairs[:, 0]] == vtx[:, None], axis=1)]
+        cv = corner[pairs[:, 1], np.argmax(F[pairs[:, 1]] == vtx[:, None], axis=1)]
+        rows.append(cu)
+        cols.append(cv)
+    A = sp.coo_matrix((np.ones(sum(len(r) for r in rows)), (np.concatenate(rows),
+                                                            np.concatenate(cols))),
+                      shape=(3 * m, 3 * m))
+    nc, lab = connected_components(A, directed=False)
+    vert_of = F.ravel()
+    fans = np.unique(np.stack([vert_of, lab], 1), axis=0)
+    if len(fans) == len(np.unique(vert_of)):
+        return V, F
+    extra = len(fans) - len(np.unique(vert_of))
+    # New vertex id per (vertex, fan).
+    new_id = {}
+    out_V = list(V)
+    seen = set()
+    for v, c in fans.tolist():
+        if v in seen:
+            new_id[(v, c)] = len(out_V)
+            out_V.append(V[v])
+        else:
+            seen.add(v)
+            new_id[(v, c)] = v
+    F2 = np.array([new_id[(v, c)] for v, c in zip(vert_of.tolist(), lab.tolist())],
+                  dtype=np.int64).reshape(m, 3)
+    note(f"split {_fmt(extra, 'non-manifold vertex', 'non-manifold vertices')} into separate copies")
+    return np.array(out_V), F2
+
+
+def _orient(V, F, note, name):
+    """Make orientation consistent and outward."""
+    pairs, shared = M.face_adjacency(F)
+    # A pair is consistent when the shared edge runs in opposite directions in the two faces.
+    def runs_forward(face_idx, a, b):
+        Fi = F[face_idx]
+        pa = np.argmax(Fi == a[:, None], axis=1)
+        return Fi[np.arange(len(Fi)), (pa + 1) % 3] == b
+    if len(pairs):
+        fu = runs_forward(pairs[:, 0], shared[:, 0], shared[:, 1])
+        fv = runs_forward(pairs[:, 1], shared[:, 0], shared[:, 1])
+        bad = int((fu == fv).sum())
+    else:
+        bad = 0
+    if bad:
+        from . import meshlab
+        V, F = meshlab.orient_coherently(V, F)
+        note(f"re-oriented faces coherently ({_fmt(bad, 'inconsistent edge')})")
+    if M.signed_volume(V, F) < 0:
+        F = F[:, ::-1].copy()
+        note("flipped all faces so that normals point outward")
+    return V, F
+
+
+def scale_to_mm(V, size=None, name="model"):
+    """Scale so the longest bounding-box side is ``size`` mm; without it check plausibility."""
+    side = float((V.max(axis=0) - V.min(axis=0)).max())
+    if size is not None:
+        if not (np.isfinite(size) and size > 0):
+            raise MetamoldError(f"--size must be a positive length in mm, got {size}")
+        return V * (size / side), size / side
+    if side < MIN_SIDE_MM or side > MAX_SIDE_MM:
+        raise MetamoldError(f"{name} is {side:.4g} mm long if its units are mm, outside "
+                            f"{MIN_SIDE_MM:g} mm to {MAX_SIDE_MM / 1000:g} m; pass --size MM to "
+                            "give its longest side in millimetres")
+    return V, 1.0
+
+
+def remesh_to_faces(V, F, faces, tries=4, log=None):
+    """Isotropic remeshing to about ``faces`` triangles (within 5%), topology preserved.
+
+    The edge length for n equilateral triangles covering area A is sqrt(4 A / (sqrt(3) n));
+    the count is then corrected by the measured ratio and the remeshing repeated from the
+    original, so every try starts from the same surface.
+    """
+    from . import meshlab
+    area = M.face_areas(V, F).sum()
+    g0 = M.genus(V, F)
+    L = np.sqrt(4.0 * area / (np.sqrt(3.0) * faces))
+    best = None
+    for _ in range(tries):
+        V2, F2 = meshlab.isotropic_remesh(V, F, L)
+        ok = (M.is_closed_manifold(F2) and M.genus(V2, F2) == g0
+              and M.face_components(F2)[0] == 1)
+        err = abs(len(F2) - faces) / faces
+        if ok and (best is None or err < best[2]):
+            best = (V2, F2, err)
+        if ok and err <= 0.03:
+            break
+        L *= np.sqrt(len(F2) / faces) if len(F2) else 0.7
+    if best is None:
+        raise MetamoldError(f"remeshing to {faces} faces changed the model's topology; try a "
+                            "larger --faces", exit_code=MetamoldError.ENGINE)
+    return best[0], best[1]
+
+
+def prepare_model(path, size=None, faces=60000, largest=False, log=None):
+    """Run the whole prepare stage on a file; see the module docstring.
+
+    Returns
+    -------
+    Prepared
+    """
+    import os
+    name = os.path.basename(path)
+    V, F = meshio.read_mesh(path)
+    input_faces = len(F)
+    V, F, repairs = repair(V, F, largest=largest, log=log, name=name)
+    V, scale = scale_to_mm(V, size, name)
+    g = M.genus(V, F)
+    if faces is None or faces <= 0:
+        raise MetamoldError(f"--faces must be a positive number of triangles, got {faces}")
+    Vs, Fs = remesh_to_faces(V, F, int(faces), log=log)
+    return Prepared(V_full=V, F_full=F, V=Vs, F=Fs, scale=float(scale), genus=int(g),
+                    repairs=repairs, input_faces=input_faces)

@@ -1,0 +1,1 @@
+"""The FreeCAD GUI layer: workbench, commands, view providers, task panels (GUI only)."""

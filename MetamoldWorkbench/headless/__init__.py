@@ -1,0 +1,1 @@
+"""freecadcmd entry scripts (settings come through environment variables)."""

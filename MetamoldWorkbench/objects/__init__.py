@@ -1,0 +1,1 @@
+"""FeaturePython proxies. Module paths here are frozen once a saved document names them."""

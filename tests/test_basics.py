@@ -1,0 +1,70 @@
+"""Shared basics: Fibonacci directions (§4.1, Fig. 3), mesh measures, primitives, pictures."""
+import numpy as np
+import pytest
+
+from MetamoldWorkbench.core import directions, mesh as M, primitives, render
+
+
+def test_fibonacci_directions_are_unit_uniform_and_deterministic():
+    D = directions.fibonacci_directions(650)
+    assert D.shape == (650, 3)
+    assert np.allclose(np.linalg.norm(D, axis=1), 1.0)
+    assert np.linalg.norm(D.mean(axis=0)) < 1e-2
+    G = np.clip(D @ D.T, -1, 1)
+    np.fill_diagonal(G, -1)
+    nn = np.degrees(np.arccos(G.max(axis=1)))
+    # Uniform: every nearest neighbour is between 5 and 10 degrees away (area per point ~7.9 deg).
+    assert 5.0 < nn.min() and nn.max() < 10.0
+    assert np.array_equal(D, directions.fibonacci_directions(650))
+    opp = directions.opposite_index(D)
+    assert np.degrees(np.arccos(np.clip(-(D * D[opp]).sum(1), -1, 1))).max() < 6.0
+
+
+@pytest.mark.parametrize("make,genus,volume", [
+    (lambda: primitives.icosphere(1.0, 4), 0, 4 / 3 * np.pi),
+    (lambda: primitives.torus(2.0, 0.5, 128, 64), 1, 2 * np.pi ** 2 * 2.0 * 0.25),
+    (lambda: primitives.torus(2.0, 0.5, 128, 64, axis="x"), 1, 2 * np.pi ** 2 * 2.0 * 0.25),
+    (lambda: primitives.box((1, 2, 3), 4), 0, 6.0),
+    (lambda: primitives.cylinder(1.0, 3.0, 256), 0, np.pi * 3.0),
+    (lambda: primitives.multi_torus(2), 2, None),
+    (lambda: primitives.multi_torus(3), 3, None),
+])
+def test_primitives_have_known_genus_and_volume(make, genus, volume):
+    V, F = make()
+    assert M.is_closed_manifold(F) and M.face_components(F)[0] == 1
+    assert M.genus(V, F) == genus
+    if volume is not None:
+        assert M.signed_volume(V, F) == pytest.approx(volume, rel=0.01)
+    else:
+        assert M.signed_volume(V, F) > 0
+
+
+def test_face_adjacency_of_a_closed_mesh():
+    V, F = primitives.icosphere(1.0, 2)
+    pairs, shared = M.face_adjacency(F)
+    assert len(pairs) == len(F) * 3 // 2
+    for (u, v), e in zip(pairs[:50], shared[:50]):
+        assert set(e) <= set(F[u]) and set(e) <= set(F[v])
+
+
+def test_render_shows_each_piece_color_and_round_trips(tmp_path):
+    V, F = primitives.icosphere(1.0, 3)
+    labels = (M.face_centroids(V, F)[:, 2] > 0).astype(int)
+    img = render.render_image(V, F, render.PIECE_COLORS[labels], view_dir=(1, 0, 0),
+                              arrows=[{"origin": (0, 0, 1), "direction": (0, 0, 1),
+                                       "length": 0.8, "color": (255, 0, 0)}])
+    p = str(tmp_path / "x.png")
+    render.write_png(p, img)
+    back = render.read_png(p)
+    assert np.array_equal(back, img)
+    top, bottom = back[150, 400].astype(int), back[450, 400].astype(int)
+    # Upper half orange-ish (piece 1 colour), lower half purple-ish (piece 0), distinct.
+    assert np.abs(top - bottom).sum() > 100
+    assert (back == [255, 0, 0]).all(axis=2).sum() > 200  # the arrow
+    assert (back == 255).all(axis=2).sum() > 0.3 * back.shape[0] * back.shape[1]  # background
+
+
+def test_colormap_endpoints():
+    c = render.colormap(np.array([0.0, 0.5, 1.0, np.nan]))
+    assert c.shape == (4, 3) and c.dtype == np.uint8
+    assert tuple(c[0]) == (68, 1, 84) and tuple(c[2]) == (253, 231, 37)

@@ -1,0 +1,128 @@
+"""The `metamold` command: one-line errors, exit codes, nothing half-written, progress lines."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from MetamoldWorkbench.core import meshio, pipeline, primitives
+from MetamoldWorkbench.core.errors import MetamoldError, StageMissing
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+LAUNCHER = os.path.join(ROOT, "metamold")
+
+
+def run(args, cwd=None):
+    env = dict(os.environ)
+    env.pop("METAMOLD_DEBUG", None)
+    return subprocess.run([LAUNCHER] + args, capture_output=True, text=True, cwd=cwd, env=env,
+                          timeout=300)
+
+
+def last_line(stderr):
+    lines = [ln for ln in stderr.splitlines() if ln.strip()]
+    return lines[-1] if lines else ""
+
+
+def leftovers(tmp_path, name="out"):
+    return [p for p in os.listdir(tmp_path) if p.startswith(name)]
+
+
+@pytest.mark.parametrize("content,words,code", [
+    (b"", "empty", 2),
+    (b"solid x\n facet normal 0 0 1\n outer loop\n vertex 0 0 0\n", "truncated ASCII STL", 2),
+])
+def test_bad_file_one_line_nonzero_no_outdir(tmp_path, content, words, code):
+    p = tmp_path / "bad.stl"
+    p.write_bytes(content)
+    r = run(["design", str(p), "-o", str(tmp_path / "out"), "--work", str(tmp_path / "w")])
+    assert r.returncode == code
+    assert last_line(r.stderr).startswith("metamold: error:") and words in last_line(r.stderr)
+    assert leftovers(tmp_path) == []
+
+
+def test_two_bodies_message_offers_largest(tmp_path):
+    V1, F1 = primitives.icosphere(20.0, 2)
+    V2, F2 = primitives.icosphere(10.0, 2, center=(60, 0, 0))
+    p = str(tmp_path / "two.stl")
+    meshio.write_stl(p, np.vstack([V1, V2]), np.vstack([F1, F2 + len(V1)]))
+    r = run(["design", p, "-o", str(tmp_path / "out"), "--work", str(tmp_path / "w")])
+    assert r.returncode == 2 and "2 separate bodies" in r.stderr and "--largest" in r.stderr
+    assert leftovers(tmp_path) == []
+
+
+def test_tiny_model_asks_for_size(tmp_path):
+    V, F = primitives.icosphere(0.004, 2)
+    p = str(tmp_path / "tiny.stl")
+    meshio.write_stl(p, V, F)
+    r = run(["design", p, "-o", str(tmp_path / "out"), "--work", str(tmp_path / "w")])
+    assert r.returncode == 2 and "--size" in last_line(r.stderr)
+
+
+def test_missing_file_and_bad_options(tmp_path):
+    r = run(["design", str(tmp_path / "nope.stl"), "-o", str(tmp_path / "out")])
+    assert r.returncode == 2 and "not found" in last_line(r.stderr)
+    r = run(["design", str(tmp_path / "nope.stl"), "-o", str(tmp_path / "out"),
+             "--max-pieces", "zero"])
+    assert r.returncode == 2 and "positive number" in last_line(r.stderr)
+    V, F = primitives.icosphere(20.0, 2)
+    p = str(tmp_path / "s.stl")
+    meshio.write_stl(p, V, F)
+    r = run(["design", p, "-o", str(tmp_path / "out"), "--max-pieces", "1"])
+    assert r.returncode == 2 and "at least 2" in last_line(r.stderr)
+    r = run(["design", p])
+    assert r.returncode == 2 and "-o" in last_line(r.stderr)
+
+
+def test_json_progress_lines(tmp_path):
+    import io
+    from MetamoldWorkbench.core.progress import Reporter
+    V, F = primitives.icosphere(20.0, 3)
+    p = str(tmp_path / "s.stl")
+    meshio.write_stl(p, V, F)
+    buf = io.StringIO()
+    d = pipeline.Design(p, pipeline.DesignParams(faces=2000), str(tmp_path / "w"),
+                        Reporter("json", buf))
+    d.run(until="prepare")
+    events = [json.loads(ln) for ln in buf.getvalue().splitlines()]
+    assert events and events[0]["stage"] == "prepare"
+    assert all(set(e) == {"stage", "fraction", "message"} for e in events)
+    assert [e for e in events if e["fraction"] == 1.0] == [
+        {"stage": "prepare", "fraction": 1.0, "message": "done"}]
+    buf2 = io.StringIO()
+    d2 = pipeline.Design(p, pipeline.DesignParams(faces=2000), str(tmp_path / "w"),
+                         Reporter("json", buf2))
+    d2.run(until="prepare")
+    ends = [json.loads(ln) for ln in buf2.getvalue().splitlines()]
+    assert [e["message"] for e in ends if e["fraction"] == 1.0] == ["cached"]
+    assert np.array_equal(d2.r["prepare"][0]["F"], d.r["prepare"][0]["F"])
+    # A different parameter is a different entry.
+    d3 = pipeline.Design(p, pipeline.DesignParams(faces=3000), str(tmp_path / "w"),
+                         Reporter("quiet"))
+    d3.run(until="prepare")
+    assert d3.keys["prepare"] != d.keys["prepare"] and not d3.last_hit
+
+
+def test_missing_stage_is_named():
+    with pytest.raises(StageMissing, match="before stage 'nowhere'"):
+        pipeline._require("nowhere", "no_such_module_in_this_version")
+
+
+def test_cache_is_keyed_by_parameters_and_atomic(tmp_path):
+    c = pipeline.StageCache(str(tmp_path))
+    k1 = c.key("visibility", {"k": 650}, ["abc"])
+    k2 = c.key("visibility", {"k": 162}, ["abc"])
+    k3 = c.key("visibility", {"k": 650}, ["abd"])
+    assert len({k1, k2, k3}) == 3
+    assert c.get("visibility", k1) is None
+    c.put("visibility", k1, {"a": np.arange(5)}, {"n": 5})
+    arrays, meta = c.get("visibility", k1)
+    assert np.array_equal(arrays["a"], np.arange(5)) and meta == {"n": 5}
+    # A half-written entry (npz without its json) is never read.
+    base = os.path.join(str(tmp_path), "visibility", k2)
+    with open(base + ".npz", "wb") as fh:
+        fh.write(b"PK\x03\x04 partial")
+    assert c.get("visibility", k2) is None
+    assert not [f for f in os.listdir(os.path.dirname(base)) if ".part" in f]

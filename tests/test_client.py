@@ -1,0 +1,43 @@
+"""The FreeCAD-side engine client: progress, one-line errors, cancel (no FreeCAD needed)."""
+import os
+import time
+
+import numpy as np
+import pytest
+
+from MetamoldWorkbench import client
+from MetamoldWorkbench.core import meshio, primitives
+
+
+def test_engine_error_is_the_one_line_message(tmp_path):
+    p = tmp_path / "empty.obj"
+    p.write_text("")
+    with pytest.raises(client.EngineError) as e:
+        client.run_engine(["design", str(p), "-o", str(tmp_path / "o")], timeout=120)
+    assert e.value.code == 2
+    assert str(e.value).startswith("cannot read empty.obj: the file is empty")
+
+
+def test_progress_then_cancel_leaves_nothing(tmp_path):
+    V, F = primitives.icosphere(20.0, 5)
+    model = str(tmp_path / "s.stl")
+    meshio.write_stl(model, V, F)
+    seen = []
+    run = client.EngineRun(["design", model, "-o", str(tmp_path / "out"), "--faces", "30000",
+                            "--work", str(tmp_path / "w")],
+                           on_progress=lambda s, f, m: seen.append((s, f)))
+    run.start()
+    t0 = time.time()
+    while not seen and time.time() - t0 < 60:
+        time.sleep(0.05)
+    assert seen and seen[0][0] == "prepare"
+    run.cancel()
+    with pytest.raises(client.EngineError, match="cancelled"):
+        run.wait(timeout=30)
+    assert not run.running()
+    assert not [f for f in os.listdir(tmp_path) if f.startswith("out")]
+
+
+def test_missing_engine_python_is_explained():
+    with pytest.raises(client.EngineError, match="make setup"):
+        client.EngineRun(["design"], python="/nonexistent/python").start()

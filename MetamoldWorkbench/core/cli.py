@@ -130,7 +130,11 @@ def cmd_design(args):
     try:
         design.run()
         os.makedirs(staging)
+        reporter.stage("export")
+        t_export = time.perf_counter()
         output.write_outdir(design, staging, reporter)
+        design.timings["export"] = time.perf_counter() - t_export
+        reporter.update(1.0, "done")
         design.timings["total"] = time.perf_counter() - t0
         output.write_result_json(design, staging)
         if os.path.isdir(out):

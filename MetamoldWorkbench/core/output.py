@@ -4,8 +4,8 @@ import os
 
 import numpy as np
 
-from . import meshio
-from .errors import StageMissing
+from . import meshio, step
+from .errors import MetamoldError, StageMissing
 from .pipeline import STAGES
 
 RESULT_VERSION = 1
@@ -23,21 +23,81 @@ def write_outdir(design, folder, reporter):
     from .segmentation import render_segmentation_png
     render_segmentation_png(os.path.join(folder, "preview.png"), prep_a["V"], prep_a["F"],
                             labels, seg_a["directions"])
-    if "mold" not in design.r:
-        raise StageMissing("parting")
-    mold = design.r["mold"]
+    mold = design.mold
     for i, (V, F) in enumerate(mold["pieces"]):
         meshio.write_stl(os.path.join(folder, f"piece_{i}.stl"), V, F)
     for i, (V, F) in enumerate(mold["metamolds"]):
         meshio.write_stl(os.path.join(folder, f"metamold_{i}.stl"), V, F)
-    raise StageMissing("export")
+        step.write_step(os.path.join(folder, f"metamold_{i}.step"), V, F)
+    for i, (V, F) in enumerate(mold["walls"]):
+        meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), V, F)
+    if mold.get("exploded_png", True):
+        try:
+            from .metamold import render_exploded_png
+        except ImportError:
+            render_exploded_png = None
+        if render_exploded_png is not None:
+            render_exploded_png(os.path.join(folder, "exploded.png"), mold, prep_a["V_full"],
+                                prep_a["F_full"])
+    write_fcstd(design, folder, labels)
+
+
+def freecadcmd():
+    """The freecadcmd executable, or a MetamoldError that says how to get it."""
+    import shutil
+    for name in ("freecadcmd", "FreeCADCmd", "freecadcmd-daily"):
+        path = shutil.which(name)
+        if path:
+            return path
+    raise MetamoldError("freecadcmd was not found, so mold.FCStd cannot be written; install "
+                        "FreeCAD (Debian: apt-get install freecad-python3)", exit_code=4)
+
+
+def write_fcstd(design, folder, labels):
+    """Build mold.FCStd with the headless FreeCAD script (objects stay parametric)."""
+    import shutil
+    import subprocess
+    mold = design.mold
+    build = os.path.join(design.cache.root, "fcbuild", design.keys["mold"])
+    os.makedirs(build, exist_ok=True)
+    ext = os.path.splitext(design.path)[1].lower()
+    model_copy = os.path.join(build, "model" + ext)
+    shutil.copyfile(design.path, model_copy)
+    metamolds = []
+    for i, (V, F) in enumerate(mold["metamold_bases"]):
+        base = os.path.join(build, f"base_{i}.stl")
+        meshio.write_stl(base, V, F)
+        metamolds.append({"base": base, "index": i,
+                          "direction": [float(x) for x in design.r["segmentation"][0]["directions"][i]],
+                          "features": mold["features"][i]})
+    from dataclasses import asdict
+    spec = {"params": asdict(design.params), "model_copy": model_copy,
+            "segmentation_ply": os.path.join(folder, "segmentation.ply"),
+            "labels": [int(x) for x in labels],
+            "directions": design.r["segmentation"][0]["directions"].tolist(),
+            "metamolds": metamolds, "stages": list(design.timings),
+            "result": {}}
+    spec_path = os.path.join(build, "build.json")
+    with open(spec_path, "w") as fh:
+        json.dump(spec, fh)
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    script = os.path.join(root, "MetamoldWorkbench", "headless", "build_document.py")
+    env = dict(os.environ, METAMOLD_BUILD=spec_path, METAMOLD_ROOT=root,
+               METAMOLD_FCSTD=os.path.join(folder, "mold.FCStd"))
+    r = subprocess.run([freecadcmd(), script], env=env, capture_output=True, text=True)
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("metamold: error:")]
+    if r.returncode != 0 or not os.path.isfile(env["METAMOLD_FCSTD"]):
+        msg = errors[-1][len("metamold: error: "):] if errors else \
+            f"freecadcmd exited with status {r.returncode} while building mold.FCStd"
+        raise MetamoldError(msg, exit_code=3)
+
 
 
 def result_dict(design):
     """The CONTRACT's result.json as a dict (timings included)."""
     prep_a, prep_m = design.r["prepare"]
     seg_a, seg_m = design.r["segmentation"]
-    mold = design.r.get("mold", {})
+    mold = getattr(design, "mold", {})
     labels = seg_a["labels"][:len(prep_a["F"])]
     from .mesh import face_areas
     areas = face_areas(prep_a["V"], prep_a["F"])

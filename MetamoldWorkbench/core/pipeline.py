@@ -231,7 +231,10 @@ class Design:
         arrays, _ = self.r["topology"]
 
         def compute(progress):
-            return {"t": tub.compute_tubeness(arrays["V"], arrays["F"], progress=progress)}, {}
+            # Membranes cut handles open; tubeness is measured on the model's own faces.
+            t = tub.compute_tubeness(arrays["V"], arrays["F"], progress=progress,
+                                     surface=arrays["membrane_id"] < 0)
+            return {"t": t}, {}
 
         self._run("tubeness", "tubeness", {}, ["topology"], compute)
 
@@ -275,8 +278,62 @@ class Design:
                    "tl": p.time_limit_s}, ["moldability"], compute)
 
     def stage_mold(self):
-        _require("parting", "parting")
-        raise StageMissing("parting")
+        """Parting surfaces, box, silicone pieces, metamolds and features (§5)."""
+        mm = _require("parting", "metamold")
+        p = self.params
+        prep = self.r["prepare"][0]
+        seg = self.r["segmentation"][0]
+        topo_a, topo_m = self.r["topology"]
+        membranes = None
+        if topo_m.get("loops", 0):
+            topo = _require("topology", "topology")
+            keep, _ = topo.resolve_membranes(topo_a["F"], topo_a["membrane_id"], seg["labels"])
+            self.kept_membranes = int(np.sum(keep))
+            if np.any(keep):
+                membranes = _membranes_for_mold(prep, topo_a, keep)
+
+        def compute(progress):
+            res = mm.build_mold(prep["V_full"], prep["F_full"], seg["labels_full"],
+                                seg["directions"], membranes=membranes,
+                                clearance_mm=p.clearance_mm, vent_diameter_mm=p.vent_diameter_mm,
+                                spout_diameter_mm=p.spout_diameter_mm, progress=progress)
+            arrays, meta = {}, {}
+            for key in ("pieces", "metamolds", "metamold_bases", "walls", "parting_surfaces"):
+                meshes = res.get(key, [])
+                meta[f"n_{key}"] = len(meshes)
+                for i, (V, F) in enumerate(meshes):
+                    arrays[f"{key}_{i}_V"] = np.asarray(V, np.float64)
+                    arrays[f"{key}_{i}_F"] = np.asarray(F, np.int64)
+            for key in ("box", "resin_pour_direction", "vents", "spout", "registration_keys",
+                        "dams", "silicone_volumes_mm3", "resin_volume_mm3", "features",
+                        "channels", "metamold_volumes_mm3"):
+                if key in res:
+                    meta[key] = _jsonable(res[key])
+            meta["membranes"] = int(getattr(self, "kept_membranes", 0))
+            return arrays, meta
+
+        self._run("mold", "parting", {"clearance": p.clearance_mm, "vent": p.vent_diameter_mm,
+                                      "spout": p.spout_diameter_mm}, ["segmentation"], compute)
+        arrays, meta = self.r["mold"]
+        mold = dict(meta)
+        for key in ("pieces", "metamolds", "metamold_bases", "walls", "parting_surfaces"):
+            mold[key] = [(arrays[f"{key}_{i}_V"], arrays[f"{key}_{i}_F"])
+                         for i in range(meta[f"n_{key}"])]
+        self.mold = mold
+
+
+def _membranes_for_mold(prep, topo_a, keep):
+    """Kept membranes as (loop vertex indices on the model, spanning surface (V, F))."""
+    out = []
+    V2, F2, mid = topo_a["V"], topo_a["F"], topo_a["membrane_id"]
+    for loop in np.flatnonzero(keep):
+        sel = mid == 2 * loop
+        Fm = F2[sel]
+        used = np.unique(Fm)
+        remap = -np.ones(len(V2), np.int64)
+        remap[used] = np.arange(len(used))
+        out.append({"surface": (V2[used], remap[Fm]), "index": int(loop)})
+    return out
 
 
 def _jsonable(obj):

@@ -1,0 +1,126 @@
+"""make_*(): the scripting API of the workbench (headless-safe, STYLE.md example 1).
+
+Every GUI command calls one of these, so every action is also a script line::
+
+    from MetamoldWorkbench import make
+    mm = make.make_metamold(doc, "base_0.stl", 0, (0, 0, 1))
+    make.make_vent(mm, position=(0, 0, 40), axis=(0, 0, 1), diameter=3, length=20)
+"""
+import FreeCAD
+
+V = FreeCAD.Vector
+
+
+def _feature_python(doc, kind, name, proxy_cls, part=True):
+    obj = doc.addObject("Part::FeaturePython" if part else "App::FeaturePython", name)
+    proxy_cls(obj)
+    if FreeCAD.GuiUp:
+        from MetamoldWorkbench.gui import viewproviders
+        viewproviders.attach(obj, kind)
+    return obj
+
+
+def make_project(doc, source_mesh, size=0.0, directions=650, max_pieces=3, faces=60000,
+                 lam=0.1, clearance=10.0, vent_diameter=3.0, spout_diameter=8.0):
+    """The MoldProject: the model file embedded in ``doc`` and the engine's parameters."""
+    from MetamoldWorkbench.objects.project import MoldProject
+    obj = _feature_python(doc, "MoldProject", "MoldProject", MoldProject, part=False)
+    obj.SourceMesh = source_mesh
+    obj.Size = size or 0.0
+    obj.Directions, obj.MaxPieces, obj.Faces, obj.Lambda = directions, max_pieces, faces, lam
+    obj.Clearance, obj.VentDiameter, obj.SpoutDiameter = clearance, vent_diameter, spout_diameter
+    return obj
+
+
+def make_segmentation(doc, ply_path, labels, directions):
+    """The Segmentation: labels per face of the segmentation mesh and piece directions."""
+    from MetamoldWorkbench.objects.project import Segmentation
+    obj = _feature_python(doc, "Segmentation", "Segmentation", Segmentation, part=False)
+    obj.SegmentationMesh = ply_path
+    obj.Labels = [int(x) for x in labels]
+    obj.Directions = [V(*map(float, d)) for d in directions]
+    obj.Pieces = len(directions)
+    return obj
+
+
+def shape_from_mesh_file(path, tolerance=0.01):
+    """A closed triangle mesh file -> one Part solid (planar faces, sewn once)."""
+    import Mesh
+    import Part
+    mesh = Mesh.Mesh(path)
+    shell = Part.Shape()
+    shell.makeShapeFromMesh(mesh.Topology, tolerance)
+    solid = Part.makeSolid(shell)
+    if solid.Volume < 0:
+        solid.reverse()
+    return solid
+
+
+def make_metamold(doc, base, index, direction, name=None):
+    """A Metamold from its base body (a mesh file path or a Part shape)."""
+    from MetamoldWorkbench.objects.metamold import Metamold
+    obj = _feature_python(doc, "Metamold", name or f"Metamold{index}", Metamold)
+    obj.BaseShape = shape_from_mesh_file(base) if isinstance(base, str) else base
+    obj.PieceIndex = int(index)
+    obj.Direction = V(*map(float, direction))
+    return obj
+
+
+def _attach(metamold, feature):
+    metamold.Features = list(metamold.Features) + [feature]
+    return feature
+
+
+def _rod_feature(kind, metamold, position, axis, diameter, length, embed, operation):
+    from MetamoldWorkbench.objects import metamold as m
+    cls = {"Vent": m.Vent, "PourSpout": m.PourSpout}[kind]
+    obj = _feature_python(metamold.Document, kind, f"{kind}", cls)
+    obj.Position, obj.Axis = V(*map(float, position)), V(*map(float, axis))
+    obj.Diameter, obj.Length, obj.Embed = float(diameter), float(length), float(embed)
+    obj.Operation = operation
+    return _attach(metamold, obj)
+
+
+def make_vent(metamold, position, axis=(0, 0, 1), diameter=3.0, length=10.0, embed=1.0,
+              operation="Add"):
+    """An air-vent rod (peg and pipe) on ``metamold``; the silicone around it gets a channel."""
+    return _rod_feature("Vent", metamold, position, axis, diameter, length, embed, operation)
+
+
+def make_pour_spout(metamold, position, axis=(0, 0, 1), diameter=8.0, length=10.0, embed=1.0,
+                    operation="Add"):
+    """The pour spout rod at the model's global maximum along the resin direction."""
+    return _rod_feature("PourSpout", metamold, position, axis, diameter, length, embed,
+                        operation)
+
+
+def make_registration_key(metamold, position, diameter=6.0, operation="Add"):
+    """A registration peg ("Add") or hole ("Subtract") on the parting surface."""
+    from MetamoldWorkbench.objects.metamold import RegistrationKey
+    obj = _feature_python(metamold.Document, "RegistrationKey", "RegistrationKey",
+                          RegistrationKey)
+    obj.Position, obj.Diameter, obj.Operation = V(*map(float, position)), float(diameter), operation
+    return _attach(metamold, obj)
+
+
+def make_sealing_dam(metamold, path, width=3.0, operation="Add"):
+    """A sealing dam loop (plug "Add" or slot "Subtract") along a closed path."""
+    from MetamoldWorkbench.objects.metamold import SealingDam
+    obj = _feature_python(metamold.Document, "SealingDam", "SealingDam", SealingDam)
+    obj.Path = [V(*map(float, p)) for p in path]
+    obj.Width, obj.Operation = float(width), operation
+    return _attach(metamold, obj)
+
+
+def make_feature_from_engine(metamold, f):
+    """Create the FreeCAD feature for one engine feature dict (core.metamold.apply_features)."""
+    op = "Add" if f["sign"] > 0 else "Subtract"
+    if f["type"] in ("vent", "spout"):
+        maker = make_vent if f["type"] == "vent" else make_pour_spout
+        return maker(metamold, f["position"], f["axis"], f["diameter"],
+                     f["length"] + f.get("extra", 0.0), f.get("embed", 0.0), op)
+    if f["type"] == "key":
+        return make_registration_key(metamold, f["position"], f["diameter"], op)
+    if f["type"] == "dam":
+        return make_sealing_dam(metamold, f["path"], f["width"], op)
+    raise ValueError(f"unknown engine feature type {f['type']!r}")

@@ -105,6 +105,17 @@ def test_json_progress_lines(tmp_path):
     assert d3.keys["prepare"] != d.keys["prepare"] and not d3.last_hit
 
 
+def test_too_large_for_memory_is_refused_up_front(tmp_path):
+    V, F = primitives.icosphere(20.0, 2)
+    p = str(tmp_path / "s.stl")
+    meshio.write_stl(p, V, F)
+    r = run(["design", p, "-o", str(tmp_path / "out"), "--faces", "2000000",
+             "--directions", "2562"])
+    assert r.returncode == 4
+    assert "GiB of memory" in last_line(r.stderr) and "lower --faces" in last_line(r.stderr)
+    assert leftovers(tmp_path) == []
+
+
 def test_missing_stage_is_named():
     with pytest.raises(StageMissing, match="before stage 'nowhere'"):
         pipeline._require("nowhere", "no_such_module_in_this_version")

@@ -204,6 +204,16 @@ def test_two_bodies_refused_unless_largest():
     assert len(F3) == len(F1) and abs(V3[:, 0].max()) < 21
 
 
+def test_bottle_with_an_inner_void_is_explained():
+    # A hollow ball: the outer sphere and an inward-facing inner sphere, two closed shells.
+    Vo, Fo = sphere_mm(r=20.0, sub=2)
+    Vi, Fi = primitives.icosphere(15.0, 2)
+    V = np.vstack([Vo, Vi])
+    F = np.vstack([Fo, Fi[:, ::-1] + len(Vo)])
+    with pytest.raises(MetamoldError, match="1 closed void inside it.*§6.2"):
+        repair_of(V, F, largest=True)
+
+
 def test_many_bodies_counted():
     parts = [primitives.icosphere(5.0, 1, center=(20 * i, 0, 0)) for i in range(7)]
     V = np.vstack([p[0] for p in parts])

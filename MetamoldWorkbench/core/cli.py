@@ -106,6 +106,27 @@ def _params(args):
                         max_occluded_area=args.max_occluded_area)
 
 
+def memory_estimate(faces, k, model_bytes):
+    """Peak bytes of a design, from measured stage footprints.
+
+    Fields: about 15 bytes per (face, direction) pair (visibility bits, per-face and
+    per-vertex float32 moldability, the solver's float64 copies); the full-resolution mesh
+    and its booleans: about 1 KB per input triangle (~50 bytes of file each); 0.6 GB base.
+    """
+    return 15.0 * faces * k + 1000.0 * (model_bytes / 50.0) + 0.6e9
+
+
+def available_memory():
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    return None
+
+
 def cmd_design(args):
     from .pipeline import Design
     from .progress import Reporter
@@ -116,6 +137,13 @@ def cmd_design(args):
         raise MetamoldError("--directions must be at least 6 to cover the sphere")
     if not os.path.isfile(args.model):
         raise MetamoldError(f"model file not found: {args.model}; check the path")
+    need = memory_estimate(args.faces, args.directions, os.path.getsize(args.model))
+    have = available_memory()
+    if have is not None and need > 0.9 * have:
+        raise MetamoldError(f"this design needs about {need / 2 ** 30:.1f} GiB of memory but "
+                            f"{have / 2 ** 30:.1f} GiB is available; lower --faces or "
+                            "--directions, or simplify the model first",
+                            exit_code=MetamoldError.RESOURCES)
     out = os.path.abspath(args.out)
     if os.path.exists(out) and not os.path.isdir(out):
         raise MetamoldError(f"output path {out} exists and is not a folder; choose another -o")

@@ -150,6 +150,11 @@ def repair(V, F, largest=False, log=None, name="model"):
     ncomp, comp = M.face_components(F)
     if ncomp > 1:
         sizes = np.bincount(comp)
+        inner = _nested_bodies(V, F, comp, ncomp)
+        if inner:
+            raise MetamoldError(f"{name} has {_fmt(inner, 'closed void')} inside it (a bottle-like "
+                                "cavity no mold piece can reach, paper §6.2); cast it solid by "
+                                "removing the inner surface, or split the model")
         if not largest:
             raise MetamoldError(f"{name} has {ncomp} separate bodies; a mold casts one body: "
                                 "pass --largest to keep only the largest, or separate them")
@@ -184,6 +189,23 @@ def repair(V, F, largest=False, log=None, name="model"):
         raise MetamoldError(f"{name} encloses zero volume (a flat or doubled sheet); a cast needs "
                             "a solid: give the surface a thickness")
     return V, F, repairs
+
+
+def _nested_bodies(V, F, comp, ncomp):
+    """How many bodies lie inside another body (inner shells of a hollow model)."""
+    import igl
+    count = 0
+    for c in range(ncomp):
+        Fc = F[comp == c]
+        probe = V[Fc[0]].mean(axis=0, keepdims=True)
+        for d in range(ncomp):
+            if d == c:
+                continue
+            w = igl.winding_number(V, F[comp == d], probe)
+            if abs(float(np.ravel(w)[0])) > 0.5:
+                count += 1
+                break
+    return count
 
 
 def _split_nonmanifold_vertices(V, F, note):

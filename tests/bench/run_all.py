@@ -1,0 +1,132 @@
+"""`make bench`: the paper's settings on the shared models, written to docs/benchmarks.md.
+
+Each model is designed from scratch (`metamold design --no-cache`, 60,000 faces, k = 650)
+in its own process; per-stage wall times come from result.json's timings_s, peak memory
+from the child's maximum resident set size. Targets are the issues' (2 cores, no GPU).
+"""
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+MODELS = os.path.join(os.path.dirname(ROOT), "shared", "models")
+sys.path.insert(0, ROOT)
+
+# (file, --size in mm, paper Table 1 segmentation minutes, paper pieces)
+CASES = [("armadillo.obj", 150, 8, 2), ("bunny.off", 100, 12, 2),
+         ("fertility.off", 120, 8, 2), ("spot.obj", 80, None, None)]
+STAGES = ["prepare", "topology", "visibility", "tubeness", "moldability", "segmentation",
+          "parting", "metamold", "export", "total"]
+
+
+def machine():
+    from MetamoldWorkbench.core import visibility
+    cpu = platform.processor() or "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next(ln.split(":", 1)[1].strip() for ln in fh if ln.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    mem = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2 ** 30
+    try:
+        dev = visibility.device_description()
+    except Exception as exc:  # no OpenCL: say so rather than fail the whole benchmark
+        dev = f"none ({exc})"
+    return {"cpu": cpu, "cores": os.cpu_count(), "memory_gib": round(mem, 1),
+            "python": platform.python_version(), "opencl": dev,
+            "load_before": os.getloadavg()[0]}
+
+
+def run_case(name, size, faces, k, work):
+    out = os.path.join(work, name.split(".")[0])
+    t0 = time.perf_counter()
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    r = subprocess.run([os.path.join(ROOT, "metamold"), "design", os.path.join(MODELS, name),
+                        "-o", out, "--size", str(size), "--faces", str(faces),
+                        "--directions", str(k), "--work", os.path.join(work, "cache"),
+                        "--no-cache", "--progress", "quiet"],
+                       capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    row = {"model": name, "faces": faces, "k": k, "exit": r.returncode, "wall_s": round(wall, 1),
+           "peak_rss_mb": round(max(peak, before) / 1024.0)}
+    if r.returncode == 0:
+        with open(os.path.join(out, "result.json")) as fh:
+            res = json.load(fh)
+        row.update(timings=res["timings_s"], pieces=len(res["pieces"]), ilp=res["ilp"],
+                   genus=res["input"]["genus"], membranes=res["membranes"],
+                   vents=len(res["vents"]))
+    else:
+        row["error"] = (r.stderr.strip().splitlines() or ["?"])[-1]
+    return row
+
+
+def markdown(info, rows):
+    L = ["# Benchmarks", "",
+         f"Written by `make bench` on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
+         "", "## Machine", "",
+         f"- CPU: {info['cpu']}, {info['cores']} cores, {info['memory_gib']} GiB memory, no GPU",
+         f"- OpenCL device: {info['opencl']}",
+         f"- Python {info['python']}; load average before the run: {info['load_before']:.2f}",
+         "", "## Whole design, paper settings (60,000 faces, k = 650)", "",
+         "Seconds per stage (CONTRACT `timings_s`), from a cold cache. Peak memory is the "
+         "largest resident set of any engine process so far in this run (the engine and its "
+         "freecadcmd child).", "",
+         "| model | " + " | ".join(STAGES) + " | pieces | ILP status | gap | peak MB |",
+         "|---|" + "---|" * (len(STAGES) + 4)]
+    for r in rows:
+        if r["exit"] == 0:
+            t = r["timings"]
+            L.append(f"| {r['model']} | " + " | ".join(f"{t.get(s, 0):.1f}" for s in STAGES)
+                     + f" | {r['pieces']} | {r['ilp']['status']} | {r['ilp']['gap']:.2%} | "
+                     f"{r['peak_rss_mb']} |")
+        else:
+            L.append(f"| {r['model']} | failed (exit {r['exit']}): {r['error']} |")
+    L += ["", "## Against the paper (Table 1, Intel i7-6700K 4 GHz, 4 cores, Gurobi)", "",
+          "| model | paper: segmentation (min) | here: segmentation (s) | paper pieces | here |",
+          "|---|---|---|---|---|"]
+    for (name, _, paper_min, paper_pieces), r in zip(CASES, rows):
+        here = f"{r['timings']['segmentation']:.1f}" if r["exit"] == 0 else "failed"
+        pieces = r.get("pieces", "-")
+        L.append(f"| {name} | {paper_min if paper_min else '-'} | {here} | "
+                 f"{paper_pieces if paper_pieces else '-'} | {pieces} |")
+    L += ["", "The paper reports 2–4 min for tubeness and 5–10 min for moldability per model on "
+          "its desktop with a GPU, and about 30 s for clustering.", "",
+          "## Targets (issues, this machine)", "",
+          "| stage | target | armadillo here |", "|---|---|---|"]
+    arm = rows[0]
+    targets = [("visibility", 10), ("tubeness", 20), ("moldability", 10), ("segmentation", 30),
+               ("parting", 60), ("total", 180)]
+    for stage, target in targets:
+        val = f"{arm['timings'][stage]:.1f} s" if arm["exit"] == 0 else "failed"
+        L.append(f"| {stage} | ≤ {target} s | {val} |")
+    L.append("")
+    return "\n".join(L)
+
+
+def main():
+    faces = int(os.environ.get("BENCH_FACES", 60000))
+    k = int(os.environ.get("BENCH_K", 650))
+    info = machine()
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="metamold-bench-") as work:
+        for name, size, _, _ in CASES:
+            print(f"bench: {name} ...", flush=True)
+            rows.append(run_case(name, size, faces, k, work))
+            print(json.dumps(rows[-1]), flush=True)
+    path = os.path.join(ROOT, "docs", "benchmarks.md")
+    text = markdown(info, rows)
+    with open(path + ".part", "w") as fh:
+        fh.write(text)
+    os.replace(path + ".part", path)
+    print(f"bench: wrote {path}")
+    return 0 if all(r["exit"] == 0 for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -93,7 +93,51 @@ def build_parser():
     d.add_argument("--no-cache", action="store_true", help="recompute every stage")
     d.add_argument("--progress", choices=("bar", "json", "quiet"), default="bar",
                    help="progress on stderr: a bar, JSON lines (for programs) or nothing")
+    f = sub.add_parser("fields", help="pictures of visibility, moldability (Fig. 4) and "
+                       "tubeness (Fig. 6) for one direction")
+    f.add_argument("model", help="STL, OBJ, OFF or PLY file")
+    f.add_argument("-o", "--out", required=True, metavar="DIR", help="folder for the PNGs")
+    f.add_argument("--direction", type=_unit_vector, default=[0.0, 0.0, 1.0], metavar="X,Y,Z",
+                   help="show the candidate direction nearest to this one (default +z)")
+    for a in ("--size", "--faces", "--directions", "--largest", "--device", "--work",
+              "--no-cache", "--progress"):
+        src = next(x for x in d._actions if a in x.option_strings)
+        f._add_action(src)
     return ap
+
+
+def cmd_fields(args):
+    """Write visibility.png, moldability.png and tubeness.png for one direction."""
+    import numpy as np
+    from .pipeline import Design
+    from .progress import Reporter
+    from .moldability import render_moldability_png
+    from .tubeness import render_tubeness_png
+    if not os.path.isfile(args.model):
+        raise MetamoldError(f"model file not found: {args.model}; check the path")
+    os.makedirs(args.out, exist_ok=True)
+    reporter = Reporter(args.progress)
+    params = _params(argparse.Namespace(**{**vars(args), "max_pieces": 3, "clearance": 10.0,
+                                           "vent_diameter": 3.0, "spout_diameter": 8.0,
+                                           "fixed_direction": [], "forbid_cone": [],
+                                           "max_occluded_area": None}))
+    design = Design(args.model, params, os.path.abspath(args.work or _default_work()), reporter,
+                    use_cache=not args.no_cache)
+    design.run(until="moldability")
+    topo = design.r["topology"][0]
+    V, F = topo["V"], topo["F"]
+    j = int(np.argmax(design.D @ np.asarray(args.direction)))
+    m = design.r["moldability"][0]["m"]
+    t = design.r["tubeness"][0]["t"]
+    render_moldability_png(os.path.join(args.out, "moldability.png"), V, F, m[:, j],
+                           visible_column=design.visible[:, j], direction=design.D[j])
+    render_tubeness_png(os.path.join(args.out, "tubeness.png"), V, F, t)
+    from .visibility import render_visibility_png
+    render_visibility_png(os.path.join(args.out, "visibility.png"), V, F, design.visible[:, j],
+                          direction=design.D[j])
+    reporter.info(f"direction {j} ({', '.join(f'{x:.3f}' for x in design.D[j])}): "
+                  f"{design.visible[:, j].mean():.1%} of faces visible; pictures in {args.out}")
+    return 0
 
 
 def _params(args):
@@ -186,7 +230,7 @@ def main(argv=None):
         ap.print_help(sys.stderr)
         return 2
     try:
-        return {"design": cmd_design}[args.command](args)
+        return {"design": cmd_design, "fields": cmd_fields}[args.command](args)
     except MetamoldError as err:
         sys.stderr.write(f"\nmetamold: error: {err}\n")
         return err.exit_code

@@ -99,6 +99,11 @@ def build_parser():
     f.add_argument("-o", "--out", required=True, metavar="DIR", help="folder for the PNGs")
     f.add_argument("--direction", type=_unit_vector, default=[0.0, 0.0, 1.0], metavar="X,Y,Z",
                    help="show the candidate direction nearest to this one (default +z)")
+    x = sub.add_parser("export", help="export the Metamolds of a mold.FCStd (after edits) as "
+                       "STEP or STL")
+    x.add_argument("fcstd", help="a mold.FCStd written by 'metamold design'")
+    x.add_argument("--format", choices=("step", "stl"), default="step")
+    x.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder")
     for a in ("--size", "--faces", "--directions", "--largest", "--device", "--work",
               "--no-cache", "--progress"):
         src = next(x for x in d._actions if a in x.option_strings)
@@ -137,6 +142,27 @@ def cmd_fields(args):
                           direction=design.D[j])
     reporter.info(f"direction {j} ({', '.join(f'{x:.3f}' for x in design.D[j])}): "
                   f"{design.visible[:, j].mean():.1%} of faces visible; pictures in {args.out}")
+    return 0
+
+
+def cmd_export(args):
+    """Run headless/export_document.py under freecadcmd."""
+    import subprocess
+    from .output import freecadcmd
+    if not os.path.isfile(args.fcstd):
+        raise MetamoldError(f"document not found: {args.fcstd}; check the path")
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = dict(os.environ, METAMOLD_FCSTD=os.path.abspath(args.fcstd), METAMOLD_ROOT=root,
+               METAMOLD_EXPORT_DIR=os.path.abspath(args.out), METAMOLD_FORMAT=args.format)
+    script = os.path.join(root, "MetamoldWorkbench", "headless", "export_document.py")
+    r = subprocess.run([freecadcmd(), script], env=env, capture_output=True, text=True)
+    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("metamold: error:")]
+    if r.returncode != 0:
+        raise MetamoldError(errors[-1][len("metamold: error: "):] if errors else
+                            f"freecadcmd exited with status {r.returncode}", exit_code=3)
+    for line in r.stdout.splitlines():
+        if line.startswith("METAMOLD_WROTE "):
+            sys.stderr.write(f"  wrote {line.split(' ', 1)[1]}\n")
     return 0
 
 
@@ -230,7 +256,8 @@ def main(argv=None):
         ap.print_help(sys.stderr)
         return 2
     try:
-        return {"design": cmd_design, "fields": cmd_fields}[args.command](args)
+        return {"design": cmd_design, "fields": cmd_fields,
+                "export": cmd_export}[args.command](args)
     except MetamoldError as err:
         sys.stderr.write(f"\nmetamold: error: {err}\n")
         return err.exit_code

@@ -1,0 +1,172 @@
+"""`metamold design` end to end: the CONTRACT's files, checked from the files alone.
+
+The checks recompute everything from the meshes (manifold3d volumes, genus, ray probes),
+never trusting result.json; a second cold run must give the same result (timings aside).
+"""
+import json
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+from MetamoldWorkbench.core import checks as ck
+from MetamoldWorkbench.core import mesh as M
+from MetamoldWorkbench.core import meshio, primitives
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FILES = ["result.json", "segmentation.ply", "mold.FCStd", "preview.png"]
+
+
+def design(model, out, work, *extra):
+    r = subprocess.run([os.path.join(ROOT, "metamold"), "design", model, "-o", out,
+                        "--faces", "3000", "--directions", "60", "--work", work,
+                        "--progress", "quiet"] + list(extra),
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-3000:]
+    with open(os.path.join(out, "result.json")) as fh:
+        return json.load(fh)
+
+
+@pytest.fixture(scope="module")
+def sphere_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("design")
+    V, F = primitives.icosphere(25.0, 4)
+    model = str(tmp / "sphere.stl")
+    meshio.write_stl(model, V, F)
+    out = str(tmp / "out")
+    res = design(model, out, str(tmp / "work"))
+    return tmp, model, out, res, (V, F)
+
+
+def load(out, name):
+    return meshio.read_mesh(os.path.join(out, name))
+
+
+def test_every_contract_file_is_written(sphere_run):
+    _, _, out, res, _ = sphere_run
+    P = len(res["pieces"])
+    assert 2 <= P <= 3
+    names = set(os.listdir(out))
+    want = set(FILES) | {f"piece_{i}.stl" for i in range(P)} | \
+        {f"metamold_{i}.{e}" for i in range(P) for e in ("stl", "step")}
+    assert want <= names
+    assert res["version"] == 1 and res["input"]["genus"] == 0
+    assert set(res["timings_s"]) == {"prepare", "visibility", "tubeness", "moldability",
+                                     "segmentation", "topology", "parting", "metamold",
+                                     "export", "total"}
+    for p in res["pieces"]:
+        assert abs(np.linalg.norm(p["direction"]) - 1.0) < 1e-9
+    assert abs(np.linalg.norm(res["resin_pour_direction"]) - 1.0) < 1e-6
+
+
+def test_sphere_parts_along_two_opposite_directions(sphere_run):
+    _, _, out, res, _ = sphere_run
+    assert len(res["pieces"]) == 2
+    d0, d1 = (np.array(p["direction"]) for p in res["pieces"])
+    assert d0 @ d1 < -0.95
+    V, F, labels = meshio.read_ply_labels(os.path.join(out, "segmentation.ply"))
+    counts = np.bincount(labels, minlength=2)
+    assert list(counts) == [p["faces"] for p in res["pieces"]]
+    areas = M.face_areas(V, F)
+    share = areas[labels == 0].sum() / areas.sum()
+    assert 0.4 < share < 0.6
+    # Each piece's faces lie on the side its direction points to (hemispheres).
+    C = M.face_centroids(V, F)
+    for i, p in enumerate(res["pieces"]):
+        assert np.mean(C[labels == i] @ np.array(p["direction"]) > 0) > 0.97
+
+
+def test_pieces_are_balls_disjoint_and_fill_the_box(sphere_run):
+    _, model, out, res, (V, F) = sphere_run
+    P = len(res["pieces"])
+    pieces = [load(out, f"piece_{i}.stl") for i in range(P)]
+    r = res["resin_pour_direction"]
+    for i, p in enumerate(pieces):
+        assert ck.is_closed_manifold(p) and ck.components(p) == 1
+        others = [q for j, q in enumerate(pieces) if j != i]
+        assert ck.piece_is_ball_when_plugged(p, res["vents"], res["spout"], r, (V, F), others)
+        vol = ck.volume(p)
+        assert abs(res["pieces"][i]["silicone_volume_mm3"] - vol) <= 0.005 * vol
+    ok, worst = ck.pieces_disjoint(pieces, (V, F))
+    assert ok, worst
+    # Pieces + model fill their common box (the hull of the union), channels aside.
+    import manifold3d as m3
+    U = m3.Manifold.batch_boolean([ck._M(p) for p in pieces] + [ck._M((V, F))], m3.OpType.Add)
+    hull = U.hull().volume()
+    filled = sum(ck.volume(p) for p in pieces) + M.signed_volume(V, F)
+    assert filled == pytest.approx(hull, rel=0.02)
+    assert filled < hull * 1.0001
+
+
+def test_air_traps_vented_and_channels_open(sphere_run):
+    _, _, out, res, (V, F) = sphere_run
+    P = len(res["pieces"])
+    pieces = [load(out, f"piece_{i}.stl") for i in range(P)]
+    r = res["resin_pour_direction"]
+    assert res["spout"] is not None
+    top = V[np.argmax(V @ np.asarray(r))]
+    assert np.linalg.norm(np.asarray(res["spout"]["position"]) - top) < 2.0  # at the pole
+    ok, blocked = ck.vents_open(pieces, res["vents"], res["spout"], r)
+    assert ok, blocked
+    rad = 0.02 * M.bbox_diagonal(V)
+    ok, bad = ck.every_air_trap_maximum_vented((V, F), r, res["vents"], res["spout"], rad,
+                                               3 * rad)
+    assert ok, bad
+
+
+def test_metamolds_closed_not_overlapping_and_step_matches(sphere_run):
+    _, _, out, res, _ = sphere_run
+    for i in range(len(res["pieces"])):
+        mm = load(out, f"metamold_{i}.stl")
+        assert ck.is_closed_manifold(mm) and ck.components(mm) == 1
+        ok, ov = ck.metamold_not_overlapping(load(out, f"piece_{i}.stl"), mm)
+        assert ok, ov
+        with open(os.path.join(out, f"metamold_{i}.step")) as fh:
+            text = fh.read()
+        assert text.count("=FACETED_BREP(") == 1 and text.count("=CLOSED_SHELL(") == 1
+        assert text.count("=FACE_SURFACE(") == len(mm[1])
+
+
+def test_a_second_cold_run_gives_the_same_result(sphere_run):
+    tmp, model, out, res, _ = sphere_run
+    out2 = str(tmp / "out2")
+    res2 = design(model, out2, str(tmp / "work2"), "--no-cache")
+    for r in (res, res2):
+        r.pop("timings_s")
+    assert res2 == res
+    _, _, l1 = meshio.read_ply_labels(os.path.join(out, "segmentation.ply"))
+    _, _, l2 = meshio.read_ply_labels(os.path.join(out2, "segmentation.ply"))
+    assert np.array_equal(l1, l2)
+    for i in range(len(res["pieces"])):
+        a = open(os.path.join(out, f"piece_{i}.stl"), "rb").read()
+        b = open(os.path.join(out2, f"piece_{i}.stl"), "rb").read()
+        assert a == b
+
+
+def test_fields_pictures(tmp_path, sphere_run):
+    _, model, _, _, _ = sphere_run
+    r = subprocess.run([os.path.join(ROOT, "metamold"), "fields", model, "-o",
+                        str(tmp_path / "f"), "--faces", "3000", "--directions", "60",
+                        "--work", str(sphere_run[0] / "work"), "--progress", "quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    from MetamoldWorkbench.core import render
+    for name in ("visibility.png", "moldability.png", "tubeness.png"):
+        img = render.read_png(str(tmp_path / "f" / name))
+        assert img.shape[2] == 3 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20
+
+
+def test_export_from_the_document_matches_the_engine_stl(tmp_path, sphere_run):
+    _, _, out, res, _ = sphere_run
+    r = subprocess.run([os.path.join(ROOT, "metamold"), "export",
+                        os.path.join(out, "mold.FCStd"), "--format", "stl", "-o",
+                        str(tmp_path / "x")], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    for i in range(len(res["pieces"])):
+        fc = meshio.read_mesh(str(tmp_path / "x" / f"Metamold{i}.stl"))
+        engine = load(out, f"metamold_{i}.stl")
+        assert ck.volume(fc) == pytest.approx(ck.volume(engine), rel=0.01)
+    r = subprocess.run([os.path.join(ROOT, "metamold"), "export", str(tmp_path / "none.FCStd"),
+                        "-o", str(tmp_path / "y")], capture_output=True, text=True)
+    assert r.returncode == 2 and "document not found" in r.stderr

@@ -30,3 +30,65 @@ class TestWorkbenchGui(unittest.TestCase):
             self.assertIsNotNone(box.Shape)
         finally:
             FreeCAD.closeDocument(doc.Name)
+
+
+class TestDesignFromTheGui(unittest.TestCase):
+    """The Design command's job: runs the engine, keeps the GUI responsive, opens the result."""
+
+    def _model(self, tmp):
+        import Mesh
+        import Part
+        path = os.path.join(tmp, "sphere.stl")
+        Mesh.Mesh(Part.makeSphere(25.0).tessellate(0.4)).write(path)
+        return path
+
+    def _wait(self, job, limit=600):
+        import time
+        from PySide import QtGui
+        t0, ticks = time.time(), 0
+        while job.timer.isActive() and time.time() - t0 < limit:
+            QtGui.QApplication.processEvents()
+            ticks += 1
+            time.sleep(0.02)
+        return ticks
+
+    def test_design_opens_the_mold_document(self):
+        import tempfile
+        from MetamoldWorkbench.gui.commands import DesignJob
+        FreeCADGui.activateWorkbench("MetamoldWorkbench")
+        tmp = tempfile.mkdtemp()
+        job = DesignJob(self._model(tmp), os.path.join(tmp, "out"),
+                        ["--faces", "3000", "--directions", "40"]).start()
+        ticks = self._wait(job)
+        self.assertIsNone(job.error)
+        self.assertGreater(ticks, 20)  # the event loop kept running while the engine worked
+        doc = job.document
+        try:
+            types = {getattr(getattr(o, "Proxy", None), "Type", None) for o in doc.Objects}
+            self.assertIn("Metamold", types)
+            FreeCADGui.SendMsgToActiveView("ViewFit")
+            os.makedirs(ARTIFACTS, exist_ok=True)
+            shot = os.path.join(ARTIFACTS, "design_result.png")
+            FreeCADGui.activeDocument().activeView().saveImage(shot, 640, 480, "White")
+            self.assertGreater(os.path.getsize(shot), 1000)
+        finally:
+            FreeCAD.closeDocument(doc.Name)
+
+    def test_cancel_leaves_no_document_and_no_result(self):
+        import tempfile
+        import time
+        from PySide import QtGui
+        from MetamoldWorkbench.gui.commands import DesignJob
+        tmp = tempfile.mkdtemp()
+        before = set(FreeCAD.listDocuments())
+        job = DesignJob(self._model(tmp), os.path.join(tmp, "out"),
+                        ["--faces", "30000", "--work", os.path.join(tmp, "w")]).start()
+        t0 = time.time()
+        while not job.run.running() and time.time() - t0 < 10:
+            QtGui.QApplication.processEvents()
+        time.sleep(1.0)
+        job.cancel()
+        self._wait(job, 60)
+        self.assertEqual(job.error, "cancelled")
+        self.assertEqual(set(FreeCAD.listDocuments()), before)
+        self.assertFalse([f for f in os.listdir(tmp) if f.startswith("out")])

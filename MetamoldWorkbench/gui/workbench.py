@@ -19,6 +19,9 @@ COMMANDS = []
 def initialize(workbench):
     """Register the commands and build the toolbar and menu of ``workbench``."""
     import FreeCAD
+    from MetamoldWorkbench.gui import commands
+    if not COMMANDS:
+        COMMANDS.extend(commands.register())
     if COMMANDS:
         workbench.appendToolbar("Metamold", COMMANDS)
         workbench.appendMenu("&Metamold", COMMANDS)

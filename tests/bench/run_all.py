@@ -66,7 +66,35 @@ def run_case(name, size, faces, k, work):
     return row
 
 
-def markdown(info, rows):
+STAGE_BENCHES = [("visibility (issue 3)", "bench_visibility.py", []),
+                 ("tubeness and moldability (issue 3)", "bench_fields.py", []),
+                 ("segmentation (issue 4)", "bench_segmentation.py", []),
+                 ("tunnel loops and membranes (issue 5)", "bench_topology.py", []),
+                 ("mold geometry (issue 6)", "bench_mold.py", [])]
+
+
+def run_stage_bench(script, args):
+    """Run one stage benchmark; its last stdout line that parses as JSON is its figures."""
+    path = os.path.join(ROOT, "tests", "bench", script)
+    if not os.path.isfile(path):
+        return {"error": "missing"}
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, path] + args, capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONPATH=ROOT))
+    text = r.stdout.strip()
+    start = text.rfind("\n{")
+    start = 0 if text.startswith("{") and start < 0 else start + 1
+    try:
+        figures = json.loads(text[start:]) if text else {}
+    except ValueError:
+        figures = {}
+    if r.returncode != 0 or not figures:
+        figures = {"error": (r.stderr.strip().splitlines() or ["no output"])[-1]}
+    figures["bench_wall_s"] = round(time.perf_counter() - t0, 1)
+    return figures
+
+
+def markdown(info, rows, stage_figures=()):
     L = ["# Benchmarks", "",
          f"Written by `make bench` on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
          "", "## Machine", "",
@@ -105,6 +133,12 @@ def markdown(info, rows):
     for stage, target in targets:
         val = f"{arm['timings'][stage]:.1f} s" if arm["exit"] == 0 else "failed"
         L.append(f"| {stage} | ≤ {target} s | {val} |")
+    L += ["", "## Stage benchmarks", "",
+          "Each stage on its own (`tests/bench/bench_*.py`), on armadillo at 60,000 faces and "
+          "k = 650 unless the figures say otherwise; every figure as the script printed it.", ""]
+    for title, figures in stage_figures:
+        L += [f"### {title}", "", "```json", json.dumps(figures, indent=1, sort_keys=True),
+              "```", ""]
     L.append("")
     return "\n".join(L)
 
@@ -119,8 +153,14 @@ def main():
             print(f"bench: {name} ...", flush=True)
             rows.append(run_case(name, size, faces, k, work))
             print(json.dumps(rows[-1]), flush=True)
+    stage_figures = []
+    if not os.environ.get("BENCH_SKIP_STAGES"):
+        for title, script, args in STAGE_BENCHES:
+            print(f"bench: {script} ...", flush=True)
+            stage_figures.append((title, run_stage_bench(script, args)))
+            print(json.dumps(stage_figures[-1][1])[:400], flush=True)
     path = os.path.join(ROOT, "docs", "benchmarks.md")
-    text = markdown(info, rows)
+    text = markdown(info, rows, stage_figures)
     with open(path + ".part", "w") as fh:
         fh.write(text)
     os.replace(path + ".part", path)

@@ -129,13 +129,41 @@ class SealingDam(_Feature):
             raise ValueError(f"{obj.Label}: its Path needs at least 3 points")
         if float(obj.Width) <= 0:
             raise ValueError(f"{obj.Label}: Width must be positive")
-        r = float(obj.Width) / 2.0
-        # A closed tube as a chain of cylinders and spheres: robust on any polyline.
-        parts = []
-        for a, b in zip(pts, pts[1:] + pts[:1]):
-            d = b - a
-            if d.Length > 1e-9:
-                parts.append(Part.makeCylinder(r, d.Length, a, d))
-            parts.append(Part.makeSphere(r, a))
-        shape = parts[0].fuse(parts[1:]) if len(parts) > 1 else parts[0]
-        obj.Shape = shape.removeSplitter()
+        obj.Shape = _closed_tube(pts, float(obj.Width) / 2.0)
+
+
+def _closed_tube(pts, r, segments=12):
+    """A closed tube of radius r around a closed polyline, as one solid.
+
+    Rings of ``segments`` points perpendicular to the path's central-difference tangent,
+    joined by triangles, sewn once by makeShapeFromMesh: fast for the few thousand
+    triangles of a dam, where a pipe sweep along the loop fails OpenCASCADE's checks.
+    """
+    import math
+    import Mesh
+    k = len(pts)
+    rings = []
+    ref = V(0, 0, 1)
+    tangents = [(pts[(i + 1) % k] - pts[i - 1]) for i in range(k)]
+    if all(abs(t.normalize().dot(ref)) > 0.95 for t in tangents if t.Length > 0):
+        ref = V(1, 0, 0)
+    for i in range(k):
+        t = V(tangents[i]).normalize()
+        b = t.cross(ref)
+        b.normalize()
+        n = b.cross(t)
+        rings.append([pts[i] + n * (r * math.cos(2 * math.pi * j / segments))
+                      + b * (r * math.sin(2 * math.pi * j / segments)) for j in range(segments)])
+    tris = []
+    for i in range(k):
+        a_ring, b_ring = rings[i], rings[(i + 1) % k]
+        for j in range(segments):
+            j2 = (j + 1) % segments
+            tris += [[a_ring[j], b_ring[j], b_ring[j2]], [a_ring[j], b_ring[j2], a_ring[j2]]]
+    mesh = Mesh.Mesh(tris)
+    shell = Part.Shape()
+    shell.makeShapeFromMesh(mesh.Topology, 1e-6)
+    solid = Part.makeSolid(shell)
+    if solid.Volume < 0:
+        solid.reverse()
+    return solid

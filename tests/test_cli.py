@@ -137,3 +137,18 @@ def test_cache_is_keyed_by_parameters_and_atomic(tmp_path):
         fh.write(b"PK\x03\x04 partial")
     assert c.get("visibility", k2) is None
     assert not [f for f in os.listdir(os.path.dirname(base)) if ".part" in f]
+
+
+def test_segment_writes_labels_and_preview(tmp_path):
+    V, F = primitives.icosphere(20.0, 4)
+    p = str(tmp_path / "s.stl")
+    meshio.write_stl(p, V, F)
+    r = run(["segment", p, "-o", str(tmp_path / "seg"), "--faces", "2000", "--directions", "40",
+             "--work", str(tmp_path / "w"), "--progress", "quiet"])
+    assert r.returncode == 0, r.stderr
+    V2, F2, labels = meshio.read_ply_labels(str(tmp_path / "seg" / "segmentation.ply"))
+    assert len(labels) == len(F2) and set(np.unique(labels)) == {0, 1}
+    info = json.load(open(tmp_path / "seg" / "segmentation.json"))
+    d0, d1 = np.array(info["directions"])
+    assert d0 @ d1 < -0.95 and info["ilp"]["gap"] <= 0.01
+    assert (tmp_path / "seg" / "preview.png").stat().st_size > 5000

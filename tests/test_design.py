@@ -20,7 +20,7 @@ FILES = ["result.json", "segmentation.ply", "mold.FCStd", "preview.png"]
 
 def design(model, out, work, *extra):
     r = subprocess.run([os.path.join(ROOT, "metamold"), "design", model, "-o", out,
-                        "--faces", "3000", "--directions", "60", "--work", work,
+                        "--faces", "3000", "--directions", "40", "--work", work,
                         "--progress", "quiet"] + list(extra),
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -40,7 +40,11 @@ def sphere_run(tmp_path_factory):
 
 
 def load(out, name):
-    return meshio.read_mesh(os.path.join(out, name))
+    """An STL as a welded mesh (STL stores a triangle soup)."""
+    from MetamoldWorkbench.core.prepare import remove_bad_faces, weld
+    V, F, _ = weld(*meshio.read_mesh(os.path.join(out, name)), rel_tol=1e-9)
+    F, _, _ = remove_bad_faces(V, F)  # slivers that float32 rounding collapsed
+    return V, F
 
 
 def test_every_contract_file_is_written(sphere_run):
@@ -147,7 +151,7 @@ def test_a_second_cold_run_gives_the_same_result(sphere_run):
 def test_fields_pictures(tmp_path, sphere_run):
     _, model, _, _, _ = sphere_run
     r = subprocess.run([os.path.join(ROOT, "metamold"), "fields", model, "-o",
-                        str(tmp_path / "f"), "--faces", "3000", "--directions", "60",
+                        str(tmp_path / "f"), "--faces", "3000", "--directions", "40",
                         "--work", str(sphere_run[0] / "work"), "--progress", "quiet"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr

@@ -99,6 +99,14 @@ def build_parser():
     f.add_argument("-o", "--out", required=True, metavar="DIR", help="folder for the PNGs")
     f.add_argument("--direction", type=_unit_vector, default=[0.0, 0.0, 1.0], metavar="X,Y,Z",
                    help="show the candidate direction nearest to this one (default +z)")
+    g = sub.add_parser("segment", help="only the segmentation: segmentation.ply and "
+                       "preview.png (the paper's Fig. 14)")
+    g.add_argument("model", help="STL, OBJ, OFF or PLY file")
+    g.add_argument("-o", "--out", required=True, metavar="DIR", help="result folder")
+    for a in ("--size", "--faces", "--directions", "--max-pieces", "--largest",
+              "--fixed-direction", "--forbid-cone", "--max-occluded-area", "--device", "--work",
+              "--no-cache", "--progress"):
+        g._add_action(next(x for x in d._actions if a in x.option_strings))
     x = sub.add_parser("export", help="export the Metamolds of a mold.FCStd (after edits) as "
                        "STEP or STL")
     x.add_argument("fcstd", help="a mold.FCStd written by 'metamold design'")
@@ -142,6 +150,47 @@ def cmd_fields(args):
                           direction=design.D[j])
     reporter.info(f"direction {j} ({', '.join(f'{x:.3f}' for x in design.D[j])}): "
                   f"{design.visible[:, j].mean():.1%} of faces visible; pictures in {args.out}")
+    return 0
+
+
+def cmd_segment(args):
+    """Run the pipeline through segmentation; write segmentation.ply and preview.png."""
+    import json as _json
+    from .pipeline import Design
+    from .progress import Reporter
+    from . import meshio
+    from .segmentation import render_segmentation_png
+    if not os.path.isfile(args.model):
+        raise MetamoldError(f"model file not found: {args.model}; check the path")
+    if args.max_pieces < 2:
+        raise MetamoldError("--max-pieces must be at least 2: a mold has two pieces or more")
+    reporter = Reporter(args.progress)
+    ns = argparse.Namespace(**{**vars(args), "clearance": 10.0, "vent_diameter": 3.0,
+                               "spout_diameter": 8.0})
+    design = Design(args.model, _params(ns), os.path.abspath(args.work or _default_work()),
+                    reporter, use_cache=not args.no_cache)
+    design.run(until="segmentation")
+    out = os.path.abspath(args.out)
+    staging = f"{out}.partial-{os.getpid()}"
+    os.makedirs(staging)
+    try:
+        prep = design.r["prepare"][0]
+        seg, seg_m = design.r["segmentation"]
+        labels = seg["labels"][:len(prep["F"])]
+        meshio.write_ply(os.path.join(staging, "segmentation.ply"), prep["V"], prep["F"],
+                         {"label": labels})
+        render_segmentation_png(os.path.join(staging, "preview.png"), prep["V"], prep["F"],
+                                labels, seg["directions"])
+        with open(os.path.join(staging, "segmentation.json"), "w") as fh:
+            _json.dump({"directions": seg["directions"].tolist(), "ilp": seg_m["ilp"],
+                        "removed_labels": seg_m["removed_labels"]}, fh, indent=2)
+        if os.path.isdir(out):
+            shutil.rmtree(out)
+        os.replace(staging, out)
+    finally:
+        if os.path.isdir(staging):
+            shutil.rmtree(staging, ignore_errors=True)
+    reporter.info(f"{len(seg['directions'])} pieces; results written to {out}")
     return 0
 
 
@@ -256,7 +305,7 @@ def main(argv=None):
         ap.print_help(sys.stderr)
         return 2
     try:
-        return {"design": cmd_design, "fields": cmd_fields,
+        return {"design": cmd_design, "fields": cmd_fields, "segment": cmd_segment,
                 "export": cmd_export}[args.command](args)
     except MetamoldError as err:
         sys.stderr.write(f"\nmetamold: error: {err}\n")

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, ROOT)
 from MetamoldWorkbench.core import mesh as mh  # noqa: E402
 from MetamoldWorkbench.core import metamold as mm  # noqa: E402

@@ -1,0 +1,279 @@
+"""Pouring directions and the mold box (paper §5.2, Fig. 11).
+
+- Air traps: local maxima of a height function on the mesh, pruned with the tilt tolerance of
+  Malomo et al. 2016 (FlexMolds): a maximum along ``up`` is kept only if, for every tilt of the
+  mold by up to ``tilt_deg``, a maximum of the tilted height stays within ``radius`` of it
+  (a maximum that disappears under a slight tilt lets the air escape by tilting the cast).
+  Approximation: "local" means highest within ``radius`` along the vertex graph (a few
+  rings), which filters high-frequency bumps smaller than a vent.
+- Silicone pouring candidates for piece i: directions in a cone around the normal of its
+  parting line's best-fit plane, keeping those with fewest silicone air traps (downward
+  facing maxima of the piece's model surface).
+- Box-compatible tuples (mutually parallel or orthogonal within ``compat_deg``); the box of
+  minimal height (largest extent along the silicone pouring directions), then minimal volume
+  (the free rotation about a parallel tuple's axis is searched), then the least air risk in
+  the resin cavity. The resin pouring direction is the box axis (6 choices) with the fewest
+  retained maxima (maxima whose straight vent would run through the model count 10x).
+"""
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import cKDTree, ConvexHull
+
+from . import mesh as _mesh
+
+
+def cone_directions(axis, half_angle_deg=20.0, k=24):
+    """axis plus k directions of a spherical-Fibonacci cap around it; (k+1, 3) float64."""
+    axis = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+    i = np.arange(k, dtype=np.float64) + 0.5
+    cmin = np.cos(np.radians(half_angle_deg))
+    z = 1.0 - (1.0 - cmin) * i / k
+    phi = 2 * np.pi * np.mod(i / ((1 + 5 ** 0.5) / 2), 1.0)
+    r = np.sqrt(np.clip(1 - z * z, 0, None))
+    D = np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
+    a = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(a, axis)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    return np.vstack([axis, D @ np.stack([e1, e2, axis])])
+
+
+class MaximaFinder:
+    """Precomputes the vertex graph of a mesh to find tilt-tolerant local maxima quickly.
+
+    Parameters
+    ----------
+    V : (n, 3) float64, F : (m, 3) int64.
+    radius : float, neighbourhood radius (mm) of a local maximum.
+    mask : (n,) bool or None, vertices taking part (others are ignored).
+    """
+
+    def __init__(self, V, F, radius, mask=None):
+        self.V = V
+        self.N = _mesh.vertex_normals(V, F)
+        E, _ = _mesh.edges(F)
+        if mask is not None:
+            E = E[mask[E[:, 0]] & mask[E[:, 1]]]
+        self.mask = np.ones(len(V), bool) if mask is None else mask
+        n = len(V)
+        A = sp.coo_matrix((np.ones(2 * len(E)), (np.r_[E[:, 0], E[:, 1]],
+                                                   np.r_[E[:, 1], E[:, 0]])), shape=(n, n))
+        self.A = A.tocsr()
+        el = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1).mean() if len(E) else 1.0
+        self.rings = int(np.clip(np.ceil(radius / max(el, 1e-9)), 1, 8))
+        self.radius = float(radius)
+        # a dome's maximum moves by ~ curvature radius * tilt under a tilt: match tilted
+        # maxima within a fraction of the model size, not only within the neighbourhood
+        self.match = max(2.0 * self.radius, 0.08 * _mesh.bbox_diagonal(V))
+
+    def maxima(self, up):
+        """Indices (k,) int64 of vertices highest along ``up`` within the neighbourhood."""
+        h = self.V @ np.asarray(up, np.float64)
+        h = np.where(self.mask, h, -np.inf)
+        m = h.copy()
+        ip, ix = self.A.indptr, self.A.indices
+        has = np.diff(ip) > 0
+        for _ in range(self.rings):
+            nb = np.full(len(h), -np.inf)
+            if len(ix):
+                red = np.maximum.reduceat(m[ix], ip[:-1][has])
+                nb[has] = red
+            m = np.maximum(m, nb)
+        up = np.asarray(up, np.float64)
+        return np.flatnonzero(self.mask & (h >= m) & (self.N @ up > 0.0) & np.isfinite(h))
+
+    def tilt_tolerant(self, up, tilt_deg=10.0, n_tilt=8):
+        """Maxima along ``up`` that survive every tilt up to ``tilt_deg`` (Malomo et al. 2016)."""
+        base = self.maxima(up)
+        if len(base) == 0 or tilt_deg <= 0:
+            return base
+        keep = np.ones(len(base), bool)
+        # tilts to the cone's rim
+        up = np.asarray(up, np.float64) / np.linalg.norm(up)
+        a = np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0])
+        e1 = np.cross(a, up)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(up, e1)
+        t = np.radians(tilt_deg)
+        ang = np.linspace(0, 2 * np.pi, n_tilt, endpoint=False)
+        ring = np.cos(t) * up + np.sin(t) * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
+        for d in ring:
+            mt = self.maxima(d)
+            if len(mt) == 0:
+                return base[:0]
+            dist, _ = cKDTree(self.V[mt]).query(self.V[base])
+            keep &= dist <= self.match
+        return base[keep]
+
+
+def _down_maxima(finder, up):
+    """Silicone air traps: downward-facing vertices (outward normal . up < -0.2) that are the
+    highest point of their neighbourhood along ``up`` (air gathers under such overhangs)."""
+    mask_save = finder.mask
+    down = mask_save & (finder.N @ up < -0.2)
+    h = np.where(down, finder.V @ up, -np.inf)
+    m = h.copy()
+    ip, ix = finder.A.indptr, finder.A.indices
+    has = np.diff(ip) > 0
+    for _ in range(finder.rings):
+        nb = np.full(len(h), -np.inf)
+        if len(ix):
+            nb[has] = np.maximum.reduceat(m[ix], ip[:-1][has])
+        m = np.maximum(m, nb)
+    # a downward-facing point is a trap if it is a maximum of the whole surface neighbourhood
+    hall = np.where(mask_save, finder.V @ up, -np.inf)
+    mall = hall.copy()
+    for _ in range(finder.rings):
+        nb = np.full(len(hall), -np.inf)
+        if len(ix):
+            nb[has] = np.maximum.reduceat(mall[ix], ip[:-1][has])
+        mall = np.maximum(mall, nb)
+    return np.flatnonzero(down & (h >= mall) & np.isfinite(h))
+
+
+def orthonormal_axes(a, b=None):
+    """Rows (3, 3): a, then b orthogonalised against a (or any), then a x b."""
+    a = np.asarray(a, np.float64) / np.linalg.norm(a)
+    if b is None or abs(np.dot(a, b)) > 0.95:
+        b = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
+    b = np.asarray(b, np.float64) - np.dot(b, a) * a
+    b /= np.linalg.norm(b)
+    return np.stack([a, b, np.cross(a, b)])
+
+
+def _best_rotation(H, axes, clearance, step_deg=3.0):
+    """Rotate axes[1:] about axes[0] to minimise the box volume of hull points H."""
+    a = axes[0]
+    best = None
+    for th in np.arange(0.0, 90.0, step_deg):
+        t = np.radians(th)
+        b = np.cos(t) * axes[1] + np.sin(t) * axes[2]
+        c = np.cross(a, b)
+        ax = np.stack([a, b, c])
+        Q = H @ ax.T
+        ext = np.ptp(Q, axis=0) + 2 * clearance
+        vol = float(np.prod(ext))
+        if best is None or vol < best[0] - 1e-9:
+            best = (vol, ax)
+    return best[1]
+
+
+def resin_air_risk(finder, V, F, up, tilt_deg=10.0, M=None):
+    """Retained maxima along ``up`` and how many of their vertical vents hit the model.
+
+    Returns (maxima (k,) int64, blocked (k,) bool).
+    """
+    mx = finder.tilt_tolerant(up, tilt_deg)
+    blocked = np.zeros(len(mx), bool)
+    if M is not None and len(mx):
+        span = float(np.ptp(V @ up)) + 10.0
+        eps = 1e-3 * _mesh.bbox_diagonal(V)
+        for k, v in enumerate(mx):
+            o = V[v] + eps * np.asarray(up) + finder.N[v] * eps
+            hits = M.ray_cast(o, o + span * np.asarray(up))
+            blocked[k] = len(hits) > 0
+    return mx, blocked
+
+
+def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_cone=24,
+               compat_deg=6.0, tilt_deg=10.0, radius=None, model_manifold=None):
+    """Silicone pouring directions, mold box and resin pouring direction (§5.2).
+
+    Parameters
+    ----------
+    V, F : model mesh; labels : (m,) int64 piece per face.
+    piece_normals : (P, 3) best-fit parting-plane normal of each piece, towards the piece.
+    clearance : float, mm between model and box walls.
+
+    Returns
+    -------
+    dict with ``axes`` (3, 3) rows (box frame), ``min``/``max`` (3,) box extents in that frame
+    (a point p is inside when min <= axes @ p <= max), ``pour`` (P, 3) silicone pouring
+    direction per piece ("up" while its silicone is poured, a box axis), ``resin`` (3,),
+    ``maxima`` (k,) int64 retained resin maxima, ``blocked`` (k,) bool, ``silicone_traps`` (P,).
+    """
+    P = len(piece_normals)
+    if radius is None:
+        radius = max(0.02 * _mesh.bbox_diagonal(V), 1e-6)
+    Hpts = V[ConvexHull(V).vertices]
+    cand = []
+    traps = []
+    vmask = [np.zeros(len(V), bool) for _ in range(P)]
+    for i in range(P):
+        vmask[i][np.unique(F[labels == i])] = True
+        finder = MaximaFinder(V, F, radius, vmask[i])
+        C = cone_directions(piece_normals[i], cone_deg, n_cone)
+        cnt = np.array([len(_down_maxima(finder, c)) for c in C])
+        keep = cnt <= cnt.min()
+        cand.append(C[keep])
+        traps.append(int(cnt.min()))
+    cpar = np.cos(np.radians(compat_deg))
+    sorth = np.sin(np.radians(compat_deg))
+    # enumerate box-compatible tuples
+    tuples = []
+
+    def rec(i, chosen):
+        if i == P:
+            tuples.append(list(chosen))
+            return
+        for c in cand[i]:
+            ok = all(abs(c @ d) >= cpar or abs(c @ d) <= sorth for d in chosen)
+            if ok:
+                rec(i + 1, chosen + [c])
+    rec(0, [])
+    if not tuples:  # fall back to the plain normals snapped to the first one's frame
+        tuples = [[np.asarray(n, np.float64) for n in piece_normals]]
+    scored = []
+    for tup in tuples:
+        a = tup[0]
+        orth = [d for d in tup[1:] if abs(d @ a) <= sorth]
+        if orth:
+            axes = orthonormal_axes(a, orth[0])
+        else:
+            axes = _best_rotation(Hpts, orthonormal_axes(a), clearance)
+        Q = Hpts @ axes.T
+        ext = np.ptp(Q, axis=0) + 2 * clearance
+        # height: extent along each piece's pouring axis (snapped to the closest box axis)
+        hs = []
+        for d in tup:
+            k = int(np.argmax(np.abs(axes @ d)))
+            hs.append(ext[k])
+        # compare heights and volumes at 0.5 % of the model size (ties: closest to the normals)
+        dev = sum(1.0 - abs(d @ n) for d, n in zip(tup, piece_normals))
+        q = 0.005 * float(np.ptp(Q, axis=0).max())
+        scored.append((int(round(max(hs) / q)), int(round(float(np.prod(ext)) / q ** 3 / 50)),
+                       axes, tup, dev))
+    scored.sort(key=lambda s: (s[0], s[1], s[4]))
+    finder_all = MaximaFinder(V, F, radius)
+    best = None
+    for height, vol, axes, tup, dev in scored[:4]:
+        for k in range(3):
+            for sgn in (1.0, -1.0):
+                up = sgn * axes[k]
+                mx, bl = resin_air_risk(finder_all, V, F, up, tilt_deg, model_manifold)
+                # prefer resin directions along a silicone pouring axis (vents in one piece)
+                along = max(abs(up @ d) for d in tup)
+                risk = len(mx) + 10 * int(bl.sum())
+                key = (height, risk, vol, dev, -along)
+                if best is None or key < best[0]:
+                    best = (key, axes, tup, up, mx, bl)
+    _, axes, tup, up, mx, bl = best
+    Q = V @ axes.T
+    bmin = Q.min(axis=0) - clearance
+    bmax = Q.max(axis=0) + clearance
+    pour = []
+    for d in tup:
+        k = int(np.argmax(np.abs(axes @ d)))
+        pour.append(np.sign(axes[k] @ d) * axes[k])
+    return dict(axes=axes, min=bmin, max=bmax, pour=np.array(pour), resin=up,
+                maxima=mx, blocked=bl, silicone_traps=np.array(traps), radius=radius)
+
+
+def box_mesh_manifold(box):
+    """The mold box as a manifold3d.Manifold (in world coordinates)."""
+    import manifold3d as m3
+    size = np.asarray(box["max"]) - np.asarray(box["min"])
+    cube = m3.Manifold.cube(size.tolist(), False).translate(np.asarray(box["min"]).tolist())
+    R = np.asarray(box["axes"])  # rows: frame axes; world = R.T @ q
+    T = np.hstack([R.T, np.zeros((3, 1))])
+    return cube.transform(T)

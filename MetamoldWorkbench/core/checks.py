@@ -1,0 +1,282 @@
+"""Independent verification of a mold from its meshes alone (CONTRACT: "What a correct
+result satisfies").
+
+Nothing here uses the mold builder's internals: volumes and booleans come straight from
+manifold3d, inside tests from igl's winding number, ray probes from manifold3d's BVH, and the
+air-trap maxima are recomputed with a KD-tree neighbourhood (not the builder's vertex graph).
+"""
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def _M(mesh):
+    import manifold3d as m3
+    V, F = mesh
+    return m3.Manifold(m3.Mesh64(vert_properties=np.ascontiguousarray(V, np.float64),
+                                 tri_verts=np.ascontiguousarray(F, np.uint64)))
+
+
+def is_closed_manifold(mesh):
+    """True when every edge of (V, F) has exactly two faces, consistently oriented, and the
+    enclosed volume is positive (outward)."""
+    V, F = mesh
+    F = np.asarray(F, np.int64)
+    if len(F) == 0:
+        return False
+    he = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+    key = he[:, 0] * (F.max() + 1) + he[:, 1]
+    rkey = he[:, 1] * (F.max() + 1) + he[:, 0]
+    if len(np.unique(key)) != len(key):      # a directed edge used twice: not oriented
+        return False
+    if not np.all(np.isin(key, rkey)):       # an edge without its twin: open
+        return False
+    a, b, c = (np.asarray(V)[F[:, k]] for k in range(3))
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum()) > 0
+
+
+def genus(mesh):
+    """Genus of a closed connected surface from the Euler characteristic chi = 2 - 2g."""
+    V, F = mesh
+    F = np.asarray(F, np.int64)
+    E = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), 1), axis=0)
+    chi = len(np.unique(F)) - len(E) + len(F)
+    return (2 - chi) // 2
+
+
+def components(mesh):
+    """Number of connected bodies (manifold3d decompose)."""
+    return len(_M(mesh).decompose())
+
+
+def volume(mesh):
+    """Enclosed volume (mm^3) by manifold3d."""
+    return float(_M(mesh).volume())
+
+
+def _channel_list(vents, spout):
+    out = [(np.asarray(v["position"], float), float(v["diameter_mm"])) for v in vents]
+    if spout is not None:
+        out.append((np.asarray(spout["position"], float), float(spout["diameter_mm"])))
+    return out
+
+
+def _cyl(p0, axis, length, d):
+    import manifold3d as m3
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    a = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(a, axis)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    T = np.hstack([np.stack([e1, e2, axis]).T, np.asarray(p0, float).reshape(3, 1)])
+    return m3.Manifold.cylinder(float(length), d / 2, d / 2, 32).transform(T)
+
+
+def piece_is_ball_when_plugged(piece, vents, spout, resin_dir, model=None, others=(),
+                               margin=0.3, reach=1e4):
+    """Plug every channel with a slightly larger cylinder and test for a topological ball.
+
+    Parameters
+    ----------
+    piece : (V, F) silicone piece.  vents : list of {"position", "diameter_mm"}; spout : dict.
+    resin_dir : (3,) channel axis.  model, others : (V, F) meshes the plugs must not fill
+    (the cavity and the other pieces), so a plug only closes this piece's own channels.
+    margin : mm added to each channel diameter.
+
+    Returns
+    -------
+    bool: one body of genus 0 after plugging.
+    """
+    import manifold3d as m3
+    P = _M(piece)
+    bb = np.asarray(P.bounding_box()).reshape(2, 3)
+    hull = m3.Manifold.cube((bb[1] - bb[0]).tolist(), False).translate(bb[0].tolist())
+    plugs = []
+    for p, d in _channel_list(vents, spout):
+        p0 = p - 0.5 * d * np.asarray(resin_dir, float)
+        plugs.append(_cyl(p0, resin_dir, reach, d + margin) ^ hull)
+    cut = [_M(model)] if model is not None else []
+    cut += [_M(o) for o in others]
+    if plugs:
+        plug = m3.Manifold.batch_boolean(plugs, m3.OpType.Add)
+        if cut:
+            plug = m3.Manifold.batch_boolean([plug] + cut, m3.OpType.Subtract)
+        P = P + plug
+    own = _M(piece)
+    # stray plug bits that do not touch this piece do not count
+    bodies = [b for b in P.decompose() if (b ^ own).volume() > 1e-9 * own.volume()]
+    return len(bodies) == 1 and int(bodies[0].genus()) == 0
+
+
+def pieces_disjoint(pieces, model, rel_tol=1e-4):
+    """Pairwise intersection volumes of the pieces, and with the model, are ~0.
+
+    Returns (ok: bool, worst_overlap_mm3: float).
+    """
+    Ms = [_M(p) for p in pieces]
+    Mm = _M(model)
+    ref = max(m.volume() for m in Ms)
+    worst = 0.0
+    for i in range(len(Ms)):
+        worst = max(worst, (Ms[i] ^ Mm).volume())
+        for j in range(i + 1, len(Ms)):
+            worst = max(worst, (Ms[i] ^ Ms[j]).volume())
+    return worst <= rel_tol * ref, float(worst)
+
+
+def cavity_reproduces_model(pieces, model, box_min, box_max, box_axes, channel_volume=0.0,
+                            rel_tol=0.01, offset=None, samples=2000, seed=0, channels=(),
+                            resin_dir=None):
+    """Pieces + model fill the box, and the model surface is wrapped by the pieces.
+
+    Two tests: (1) volume(box) ~ sum(volume(piece)) + volume(model) + channel volume within
+    rel_tol of the box volume; (2) points just outside the model surface (offset along the
+    face normal, random faces) lie inside exactly one piece, except inside channels
+    (``channels``: list of {"position", "diameter_mm"} running along ``resin_dir``).
+
+    Returns (ok: bool, info dict).
+    """
+    import igl
+    V, F = model
+    V = np.asarray(V, float)
+    F = np.asarray(F, np.int64)
+    size = np.asarray(box_max, float) - np.asarray(box_min, float)
+    vb = float(np.prod(size))
+    vs = sum(volume(p) for p in pieces)
+    vm = volume(model)
+    gap = vb - vs - vm
+    ok1 = -rel_tol * vb <= gap <= channel_volume + rel_tol * vb
+    rng = np.random.default_rng(seed)
+    N = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    A = np.linalg.norm(N, axis=1)
+    f = rng.choice(len(F), size=min(samples, len(F)), p=A / A.sum())
+    w = rng.dirichlet([1, 1, 1], size=len(f))
+    X = np.einsum("ij,ijk->ik", w, V[F[f]])
+    if offset is None:
+        offset = 1e-3 * float(np.linalg.norm(V.max(0) - V.min(0)))
+    X = X + offset * N[f] / A[f][:, None]
+    cnt = np.zeros(len(X), int)
+    for p in pieces:
+        wn = igl.fast_winding_number(np.ascontiguousarray(p[0], float),
+                                     np.ascontiguousarray(p[1], np.int64), X)
+        cnt += np.asarray(wn) > 0.5
+    in_ch = np.zeros(len(X), bool)
+    if resin_dir is not None:
+        r = np.asarray(resin_dir, float) / np.linalg.norm(resin_dir)
+        for c in channels:
+            q = X - np.asarray(c["position"], float)
+            along = q @ r
+            radial = np.linalg.norm(q - along[:, None] * r, axis=1)
+            in_ch |= (radial <= 0.5 * c["diameter_mm"] + offset) & (along > -c["diameter_mm"])
+    cnt[in_ch & (cnt == 0)] = 1
+    frac_one = float(np.mean(cnt == 1))
+    ok2 = frac_one >= 0.995 and not np.any(cnt > 1)
+    return ok1 and ok2, dict(box=vb, pieces=vs, model=vm, gap=gap, frac_wrapped=frac_one)
+
+
+def vents_open(pieces, vents, spout, resin_dir, box_min=None, box_max=None, box_axes=None,
+               probe_frac=0.3, reach=1e4):
+    """Ray probes from each channel start along resin_dir hit no silicone.
+
+    Five parallel probes per channel (centre and four at probe_frac of the radius) are cast
+    with manifold3d against every piece. Returns (ok: bool, list of blocked channel indices).
+    """
+    r = np.asarray(resin_dir, float)
+    r = r / np.linalg.norm(r)
+    a = np.array([1.0, 0, 0]) if abs(r[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(a, r)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(r, e1)
+    Ms = [_M(p) for p in pieces]
+    blocked = []
+    for ci, (p, d) in enumerate(_channel_list(vents, spout)):
+        rad = probe_frac * d / 2
+        offs = [np.zeros(3), rad * e1, -rad * e1, rad * e2, -rad * e2]
+        hit = False
+        for o in offs:
+            s = p + o + 1e-3 * r
+            for M in Ms:
+                if M.ray_cast(s, s + reach * r):
+                    hit = True
+        if hit:
+            blocked.append(ci)
+    return len(blocked) == 0, blocked
+
+
+def air_trap_maxima(model, resin_dir, radius, tilt_deg=10.0, n_tilt=8, match_mm=None):
+    """Independent recomputation of air-trapping maxima along resin_dir.
+
+    A vertex traps air when its outward normal points up and it is the highest vertex within
+    a Euclidean ball of ``radius`` (KD-tree) for the resin direction *and* for every tilt of
+    the cast by ``tilt_deg`` (the same vertex: stricter than the builder's tolerant match).
+    Returns (k,) int64 vertex indices.
+    """
+    V, F = model
+    V = np.asarray(V, float)
+    F = np.asarray(F, np.int64)
+    r = np.asarray(resin_dir, float)
+    r = r / np.linalg.norm(r)
+    N = np.zeros_like(V)
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    for k in range(3):
+        np.add.at(N, F[:, k], fn)
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    tree = cKDTree(V)
+    # neighbourhood: the ball of ``radius``, never smaller than the longest incident edge
+    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    el = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
+    rv = np.zeros(len(V))
+    np.maximum.at(rv, E[:, 0], el)
+    np.maximum.at(rv, E[:, 1], el)
+    nbrs = tree.query_ball_point(V, np.maximum(radius, 1.01 * rv))
+    a = np.array([1.0, 0, 0]) if abs(r[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(a, r)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(r, e1)
+    t = np.radians(tilt_deg)
+    dirs = [r] + [np.cos(t) * r + np.sin(t) * (np.cos(u) * e1 + np.sin(u) * e2)
+                  for u in np.linspace(0, 2 * np.pi, n_tilt, endpoint=False)]
+    if match_mm is None:
+        match_mm = 0.07 * float(np.linalg.norm(V.max(0) - V.min(0)))
+
+    def maxima(d):
+        up = np.flatnonzero(N @ d > 0)
+        return np.asarray([v for v in up if (V[nbrs[v]] @ d).max() <= V[v] @ d + 1e-12],
+                          np.int64)
+    base = maxima(r)
+    keep = np.ones(len(base), bool)
+    for d in dirs[1:]:
+        mt = maxima(d)
+        if len(mt) == 0 or len(base) == 0:
+            return base[:0]
+        dist, _ = cKDTree(V[mt]).query(V[base])
+        keep &= dist <= match_mm
+    return base[keep]
+
+
+def every_air_trap_maximum_vented(model, resin_dir, vents, spout, radius, tol_mm,
+                                  tilt_deg=10.0):
+    """Every recomputed air-trap maximum has a vent or the spout within tol_mm.
+
+    Returns (ok: bool, unvented positions (k, 3)).
+    """
+    mx = air_trap_maxima(model, resin_dir, radius, tilt_deg)
+    ch = _channel_list(vents, spout)
+    if len(mx) == 0:
+        return True, np.zeros((0, 3))
+    if not ch:
+        return False, np.asarray(model[0])[mx]
+    P = np.array([p for p, _ in ch])
+    d, _ = cKDTree(P).query(np.asarray(model[0])[mx])
+    bad = np.asarray(model[0])[mx][d > tol_mm]
+    return len(bad) == 0, bad
+
+
+def metamold_not_overlapping(piece, metamold, rel_tol=1e-4):
+    """Metamold is one closed body and its intersection with the piece has ~0 volume.
+
+    Returns (ok: bool, overlap_mm3: float).
+    """
+    Mp, Mm = _M(piece), _M(metamold)
+    ov = float((Mp ^ Mm).volume())
+    one = len(Mm.decompose()) == 1 and is_closed_manifold(metamold)
+    return one and ov <= rel_tol * Mp.volume(), ov

@@ -1,0 +1,145 @@
+"""Mold geometry (paper §5): parting surfaces, box, silicone pieces, metamolds, features.
+
+Every CONTRACT point is verified with core.checks (manifold3d volumes, Euler genus, ray
+probes, winding numbers), never by trusting build_mold's own numbers.
+"""
+import os
+
+import numpy as np
+import pytest
+
+from conftest import SHARED_MODELS
+from MetamoldWorkbench.core import checks as ck
+from MetamoldWorkbench.core import mesh as mh
+from MetamoldWorkbench.core import metamold as mm
+from MetamoldWorkbench.core import primitives as pr
+
+
+def _sphere_case():
+    V, F = pr.icosphere(30.0, 4)
+    C = mh.face_centroids(V, F)
+    return V, F, (C[:, 2] < 0).astype(np.int64), np.array([[0, 0, 1.0], [0, 0, -1.0]])
+
+
+def _bunny_case():
+    import igl
+    V, F = igl.read_triangle_mesh(os.path.join(SHARED_MODELS, "bunny.off"))
+    V = np.asarray(V, np.float64)
+    V = V / np.ptp(V, axis=0).max() * 80.0
+    C = mh.face_centroids(V, F)
+    lab = (C[:, 1] < V.mean(axis=0)[1]).astype(np.int64)
+    return V, np.asarray(F, np.int64), lab, np.array([[0, 1.0, 0], [0, -1.0, 0]])
+
+
+_CACHE = {}
+
+
+def _built(name):
+    if name not in _CACHE:
+        V, F, lab, D = {"sphere": _sphere_case, "bunny": _bunny_case}[name]()
+        _CACHE[name] = (V, F, lab, D, mm.build_mold(V, F, lab, D))
+    return _CACHE[name]
+
+
+def _assert_contract(V, F, res):
+    b = res["box"]
+    r = res["resin_pour_direction"]
+    P = len(res["pieces"])
+    chv = sum(np.pi * c["diameter_mm"] ** 2 / 4 * c["length_mm"] for c in res["channels"])
+    ok, info = ck.cavity_reproduces_model(res["pieces"], (V, F), b["min"], b["max"], b["axes"],
+                                          chv, channels=res["channels"], resin_dir=r)
+    assert ok, info
+    ok, worst = ck.pieces_disjoint(res["pieces"], (V, F))
+    assert ok, worst
+    ok, blocked = ck.vents_open(res["pieces"], res["vents"], res["spout"], r)
+    assert ok, blocked
+    rad = 0.02 * mh.bbox_diagonal(V)
+    ok, bad = ck.every_air_trap_maximum_vented((V, F), r, res["vents"], res["spout"], rad,
+                                               3 * rad)
+    assert ok, bad
+    for i, p in enumerate(res["pieces"]):
+        assert ck.is_closed_manifold(p)
+        assert ck.components(p) == 1
+        others = [q for j, q in enumerate(res["pieces"]) if j != i]
+        assert ck.piece_is_ball_when_plugged(p, res["vents"], res["spout"], r, (V, F), others)
+        ok, ov = ck.metamold_not_overlapping(p, res["metamolds"][i])
+        assert ok, ov
+        # reported silicone volume == volume of the piece's mesh within 0.5 %
+        assert abs(res["silicone_volumes_mm3"][i] - ck.volume(p)) <= 0.005 * ck.volume(p)
+    for m in res["metamolds"] + res["walls"]:
+        assert ck.is_closed_manifold(m) and ck.components(m) == 1
+    # sum of silicone + model == box volume within 1 %
+    vb = float(np.prod(np.asarray(b["max"]) - np.asarray(b["min"])))
+    assert abs(sum(res["silicone_volumes_mm3"]) + res["resin_volume_mm3"] - vb) <= 0.01 * vb
+    assert len(res["metamolds"]) == P and len(res["metamold_bases"]) == P
+    assert abs(np.linalg.norm(r) - 1) < 1e-9
+
+
+def test_sphere_two_hemispheres():
+    V, F, lab, D, res = _built("sphere")
+    _assert_contract(V, F, res)
+    # known answers: the box is the sphere's bounding cube plus 10 mm clearance ...
+    ext = np.asarray(res["box"]["max"]) - np.asarray(res["box"]["min"])
+    assert np.allclose(ext, 2 * 30.0 + 20.0, atol=0.5)
+    # ... resin poured along +-z (a hemisphere axis) with the spout at the pole
+    r = res["resin_pour_direction"]
+    assert abs(abs(r[2]) - 1.0) < 1e-6
+    assert abs(np.asarray(res["spout"]["position"]) @ r - 30.0) < 0.1
+    # the two silicone halves are equal up to the channel, dam and keys (< 3 %)
+    v0, v1 = res["silicone_volumes_mm3"]
+    half = (80.0 ** 3 - ck.volume((V, F))) / 2
+    assert abs(v0 - half) < 0.03 * half and abs(v1 - half) < 0.03 * half
+    assert res["dams"] == 1 and res["registration_keys"] >= 2
+
+
+def test_bunny_two_pieces():
+    V, F, lab, D, res = _built("bunny")
+    _assert_contract(V, F, res)
+
+
+def test_apply_features_reproduces_and_edits():
+    V, F, lab, D, res = _built("sphere")
+    i = next(k for k, fl in enumerate(res["features"])
+             if any(f["type"] in ("vent", "spout") for f in fl))
+    base, feats = res["metamold_bases"][i], res["features"][i]
+    again = mm.apply_features(base, feats)
+    assert abs(ck.volume(again) - ck.volume(res["metamolds"][i])) < 1e-6 * ck.volume(again)
+    k = next(j for j, f in enumerate(feats) if f["type"] in ("vent", "spout"))
+    f = dict(feats[k])
+    d1, d2 = f["diameter"], f["diameter"] + 2.0
+    edited = [dict(x) for x in feats]
+    edited[k]["diameter"] = d2
+    dv = ck.volume(mm.apply_features(base, edited)) - ck.volume(again)
+    # the rod outside the metamold base grows by the 24-gon area change times its length,
+    # plus the ring between the sphere (R = 30) and the rod's start plane at the pole:
+    # integral of rho^2 / (2R) * 2 pi rho d rho = pi / (4R) * (r2^4 - r1^4)
+    area = lambda d: 24 / 2 * (d / 2) ** 2 * np.sin(2 * np.pi / 24)
+    expect = (area(d2) - area(d1)) * (f["length"] + f["extra"]) + \
+        np.pi / (4 * 30.0) * ((d2 / 2) ** 4 - (d1 / 2) ** 4)
+    assert abs(dv - expect) < 0.01 * expect, (dv, expect)
+
+
+def test_three_pieces_hand_labelled():
+    V, F = pr.icosphere(30.0, 3)
+    C = mh.face_centroids(V, F)
+    lab = np.where(C[:, 2] > 10, 0, np.where(C[:, 0] < 0, 1, 2)).astype(np.int64)
+    res = mm.build_mold(V, F, lab, np.array([[0, 0, 1.0], [-1.0, 0, 0], [1.0, 0, 0]]))
+    assert len(res["pieces"]) == 3
+    _assert_contract(V, F, res)
+    # the two lower pieces are mirror images: equal silicone within 3 %
+    v = res["silicone_volumes_mm3"]
+    assert abs(v[1] - v[2]) < 0.03 * max(v[1], v[2])
+
+
+def test_checks_can_fail():
+    V, F, lab, D, res = _built("sphere")
+    r = res["resin_pour_direction"]
+    # silicone filling the channel (here: the metamold's rod) blocks it; no vents, a trap
+    i = next(k for k, fl in enumerate(res["features"]) if any(f["type"] == "spout" for f in fl))
+    ok, _ = ck.vents_open([res["metamolds"][i]], [], res["spout"], r)
+    assert not ok
+    ok, _ = ck.every_air_trap_maximum_vented((V, F), r, [], None, 2.0, 5.0)
+    assert not ok
+    ok, worst = ck.pieces_disjoint([res["pieces"][0], res["pieces"][0]], (V, F))
+    assert not ok and worst > 1000
+    assert ck.genus(pr.torus()) == 1 and ck.genus(pr.icosphere()) == 0

@@ -168,7 +168,7 @@ def test_export_from_the_document_matches_the_engine_stl(tmp_path, sphere_run):
                         str(tmp_path / "x")], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     for i in range(len(res["pieces"])):
-        fc = meshio.read_mesh(str(tmp_path / "x" / f"Metamold{i}.stl"))
+        fc = load(str(tmp_path / "x"), f"Metamold{i}.stl")
         engine = load(out, f"metamold_{i}.stl")
         assert ck.volume(fc) == pytest.approx(ck.volume(engine), rel=0.01)
     r = subprocess.run([os.path.join(ROOT, "metamold"), "export", str(tmp_path / "none.FCStd"),

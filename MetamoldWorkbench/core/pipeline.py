@@ -51,6 +51,22 @@ class DesignParams:
     max_occluded_area: float = None
 
 
+_CODE_DIGEST = []
+
+
+def code_digest():
+    """Digest of the engine's source: an updated engine never reuses an old cache entry."""
+    if not _CODE_DIGEST:
+        h = hashlib.sha256()
+        here = os.path.dirname(os.path.abspath(__file__))
+        for name in sorted(os.listdir(here)):
+            if name.endswith(".py"):
+                with open(os.path.join(here, name), "rb") as fh:
+                    h.update(name.encode() + b"\0" + fh.read())
+        _CODE_DIGEST.append(h.hexdigest()[:16])
+    return _CODE_DIGEST[0]
+
+
 def file_digest(path):
     h = hashlib.sha256()
     with open(path, "rb") as fh:
@@ -69,7 +85,7 @@ class StageCache:
     @staticmethod
     def key(stage, params, parents=()):
         blob = json.dumps({"stage": stage, "version": STAGE_VERSION.get(stage, 1),
-                           "params": params, "parents": list(parents)},
+                           "code": code_digest(), "params": params, "parents": list(parents)},
                           sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:24]
 

@@ -58,7 +58,8 @@ class TestDesignFromTheGui(unittest.TestCase):
         FreeCADGui.activateWorkbench("MetamoldWorkbench")
         tmp = tempfile.mkdtemp()
         job = DesignJob(self._model(tmp), os.path.join(tmp, "out"),
-                        ["--faces", "3000", "--directions", "40"]).start()
+                        ["--faces", "3000", "--directions", "40", "--work",
+                         os.path.join(tmp, "w")]).start()
         ticks = self._wait(job)
         self.assertIsNone(job.error)
         self.assertGreater(ticks, 20)  # the event loop kept running while the engine worked

@@ -37,7 +37,8 @@ class TestMoldDocument(unittest.TestCase):
         _write_sphere_stl(model)
         cls.out = os.path.join(cls.tmp, "out")
         r = subprocess.run([os.path.join(ROOT, "metamold"), "design", model, "-o", cls.out,
-                            "--faces", "3000", "--directions", "40", "--work",
+                            "--faces", "3000", "--directions", "40", "--grid-cells", "50",
+                            "--work",
                             os.path.join(cls.tmp, "work"), "--progress", "quiet"],
                            capture_output=True, text=True, timeout=600)
         if r.returncode != 0:

@@ -58,7 +58,7 @@ class TestDesignFromTheGui(unittest.TestCase):
         FreeCADGui.activateWorkbench("MetamoldWorkbench")
         tmp = tempfile.mkdtemp()
         job = DesignJob(self._model(tmp), os.path.join(tmp, "out"),
-                        ["--faces", "3000", "--directions", "40", "--work",
+                        ["--faces", "3000", "--directions", "40", "--grid-cells", "50", "--work",
                          os.path.join(tmp, "w")]).start()
         ticks = self._wait(job)
         self.assertIsNone(job.error)

@@ -20,7 +20,8 @@ FILES = ["result.json", "segmentation.ply", "mold.FCStd", "preview.png"]
 
 def design(model, out, work, *extra):
     r = subprocess.run([os.path.join(ROOT, "metamold"), "design", model, "-o", out,
-                        "--faces", "3000", "--directions", "40", "--work", work,
+                        "--faces", "3000", "--directions", "40", "--grid-cells", "50",
+                        "--work", work,
                         "--progress", "quiet"] + list(extra),
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]

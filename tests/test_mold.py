@@ -32,12 +32,13 @@ def _bunny_case():
 
 
 _CACHE = {}
+GRID = 50   # label-field cells along the box's longest side (110 by default; small for speed)
 
 
 def _built(name):
     if name not in _CACHE:
         V, F, lab, D = {"sphere": _sphere_case, "bunny": _bunny_case}[name]()
-        _CACHE[name] = (V, F, lab, D, mm.build_mold(V, F, lab, D))
+        _CACHE[name] = (V, F, lab, D, mm.build_mold(V, F, lab, D, grid_cells=GRID))
     return _CACHE[name]
 
 
@@ -73,6 +74,8 @@ def _assert_contract(V, F, res):
     assert abs(sum(res["silicone_volumes_mm3"]) + res["resin_volume_mm3"] - vb) <= 0.01 * vb
     assert len(res["metamolds"]) == P and len(res["metamold_bases"]) == P
     assert abs(np.linalg.norm(r) - 1) < 1e-9
+    assert set(res["timings"]) == {"parting", "metamold"}
+    assert min(res["timings"].values()) >= 0
 
 
 def test_sphere_two_hemispheres():
@@ -122,8 +125,14 @@ def test_apply_features_reproduces_and_edits():
 def test_three_pieces_hand_labelled():
     V, F = pr.icosphere(30.0, 3)
     C = mh.face_centroids(V, F)
-    lab = np.where(C[:, 2] > 10, 0, np.where(C[:, 0] < 0, 1, 2)).astype(np.int64)
-    res = mm.build_mold(V, F, lab, np.array([[0, 0, 1.0], [-1.0, 0, 0], [1.0, 0, 0]]))
+    # faces centred on x = 0 go by the sign of y, so that pieces 1 and 2 are exchanged by the
+    # half turn about z (a symmetry of the sphere and of the square mold box): equal areas
+    left = (C[:, 0] < -1e-9) | ((np.abs(C[:, 0]) <= 1e-9) & (C[:, 1] > 0))
+    lab = np.where(C[:, 2] > 10, 0, np.where(left, 1, 2)).astype(np.int64)
+    A = mh.face_areas(V, F)
+    assert abs(A[lab == 1].sum() - A[lab == 2].sum()) < 1e-9 * A.sum()
+    res = mm.build_mold(V, F, lab, np.array([[0, 0, 1.0], [-1.0, 0, 0], [1.0, 0, 0]]),
+                        grid_cells=GRID)
     assert len(res["pieces"]) == 3
     _assert_contract(V, F, res)
     # the two lower pieces are mirror images: equal silicone within 3 %

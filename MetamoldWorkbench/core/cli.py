@@ -86,6 +86,8 @@ def build_parser():
                    help="distance from the model to the mold box wall (default 10)")
     d.add_argument("--vent-diameter", type=_positive(float), default=3.0, metavar="MM")
     d.add_argument("--spout-diameter", type=_positive(float), default=8.0, metavar="MM")
+    d.add_argument("--grid-cells", type=_positive(int), default=110, metavar="N",
+                   help="cells on the mold box's longest side for the parting field (default 110)")
     d.add_argument("--device", metavar="NAME",
                    help="OpenCL device: 'gpu', 'cpu' or part of its name (default: first GPU, else CPU)")
     d.add_argument("--work", metavar="DIR", default=None,
@@ -184,9 +186,7 @@ def cmd_segment(args):
         with open(os.path.join(staging, "segmentation.json"), "w") as fh:
             _json.dump({"directions": seg["directions"].tolist(), "ilp": seg_m["ilp"],
                         "removed_labels": seg_m["removed_labels"]}, fh, indent=2)
-        if os.path.isdir(out):
-            shutil.rmtree(out)
-        os.replace(staging, out)
+        _publish(staging, out)
     finally:
         if os.path.isdir(staging):
             shutil.rmtree(staging, ignore_errors=True)
@@ -205,13 +205,15 @@ def cmd_export(args):
                METAMOLD_EXPORT_DIR=os.path.abspath(args.out), METAMOLD_FORMAT=args.format)
     script = os.path.join(root, "MetamoldWorkbench", "headless", "export_document.py")
     r = subprocess.run([freecadcmd(), script], env=env, capture_output=True, text=True)
-    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("metamold: error:")]
-    if r.returncode != 0:
-        raise MetamoldError(errors[-1][len("metamold: error: "):] if errors else
-                            f"freecadcmd exited with status {r.returncode}", exit_code=3)
-    for line in r.stdout.splitlines():
-        if line.startswith("METAMOLD_WROTE "):
-            sys.stderr.write(f"  wrote {line.split(' ', 1)[1]}\n")
+    import re
+    errors = re.findall(r"metamold: error: (.*)", r.stderr + "\n" + r.stdout)
+    wrote = re.findall(r"METAMOLD_WROTE (\S+)", r.stdout)
+    if r.returncode != 0 or not wrote:
+        raise MetamoldError(errors[-1].strip() if errors else
+                            f"freecadcmd exited with status {r.returncode} and wrote nothing",
+                            exit_code=3)
+    for path in wrote:
+        sys.stderr.write(f"  wrote {path}\n")
     return 0
 
 
@@ -221,6 +223,7 @@ def _params(args):
                         faces=args.faces, largest=args.largest, device=args.device,
                         clearance_mm=args.clearance, vent_diameter_mm=args.vent_diameter,
                         spout_diameter_mm=args.spout_diameter,
+                        grid_cells=getattr(args, "grid_cells", 110),
                         fixed_directions=args.fixed_direction, forbidden_cones=args.forbid_cone,
                         max_occluded_area=args.max_occluded_area)
 
@@ -284,18 +287,23 @@ def cmd_design(args):
         reporter.update(1.0, "done")
         design.timings["total"] = time.perf_counter() - t0
         output.write_result_json(design, staging)
-        if os.path.isdir(out):
-            old = f"{out}.old-{os.getpid()}"
-            os.replace(out, old)
-            os.replace(staging, out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(staging, out)
+        _publish(staging, out)
     finally:
         if os.path.isdir(staging):
             shutil.rmtree(staging, ignore_errors=True)
     reporter.info(f"results written to {out}")
     return 0
+
+
+def _publish(staging, out):
+    """Replace ``out`` by the finished ``staging`` folder with renames only."""
+    if os.path.isdir(out):
+        old = f"{out}.old-{os.getpid()}"
+        os.replace(out, old)
+        os.replace(staging, out)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(staging, out)
 
 
 def main(argv=None):

@@ -2,22 +2,31 @@
 
 Solids (all booleans through manifold3d, every output a closed manifold):
 
-- W_i: silicone region of parting surface i (see ``parting``); U_i = W_i minus W_j (j < i),
-  the last U = everything outside the model and the W_j.
-- Silicone piece i = box ∩ U_i, plus its sealing-dam plugs and registration pegs, minus the
-  dams/keys of the neighbouring piece, minus every vent and spout channel.
+- R_i: label-field region of piece i, N_i: its exact collar (see ``parting``). S_i =
+  (R_i U N_i) - N_j (j != i) - S_j (j < i) for i < P-1, the last S = everything else, so
+  the S_i partition space; U_i = S_i - model (each piece cut from the model once).
+- Silicone piece i = box ∩ U_i (stray pockets joined to the piece around them), plus its
+  sealing-dam plugs and registration pegs, minus the dams/keys of the neighbouring piece,
+  minus every vent and spout channel.
 - Metamold i (the printed bottom that piece i is poured onto): the slab of the box footprint
   between its flat underside and the box face where piece i's silicone surface is free,
-  minus U_i; features are then applied parametrically (:func:`apply_features`): vent and
-  spout rods (peg + pipe, fused) where the channels cross piece i, and dam grooves / ridges
-  and key holes / pegs on the parting surfaces.
+  minus the *unclipped* U_i (it reaches past the box, so no face of the slab is coplanar
+  with a face subtracted from it: coplanar faces leave zero-volume sheets and pinched
+  vertices that do not survive an STL round trip); features are then applied
+  parametrically (:func:`apply_features`): vent and spout rods (peg + pipe, fused) where
+  the channels cross piece i, and dam grooves / ridges and key holes / pegs on the parting
+  surfaces.
+- Every mesh leaves manifold3d through :func:`from_manifold`, which collapses the booleans'
+  slivers (``simplify`` at 1e-6 of the diagonal) and drops pinched zero-volume sheets.
 - Walls (Fig. 13): four L-shaped printable side walls per metamold, flush with its sides.
 
 Approximations (README): vent pipes are modelled fused with their pegs as one rod per piece
 a channel crosses; dams are round tubes (width = diameter, height = radius above the
 surface) along a loop at mid clearance; registration keys are spheres at the parting
-surface's footprint corners; membranes (genus > 0) are not cut in this version.
+surface's footprint corners; membranes (genus > 0) are cut as thin blades (``blade_mm``).
 """
+import time
+
 import numpy as np
 
 from . import mesh as _mesh
@@ -37,11 +46,29 @@ def to_manifold(V, F):
     return M
 
 
-def from_manifold(M):
-    """manifold3d.Manifold -> (V (n, 3) float64, F (m, 3) int64)."""
+def from_manifold(M, clean=True):
+    """manifold3d.Manifold -> (V (n, 3) float64, F (m, 3) int64).
+
+    With ``clean`` the boolean's slivers are removed first (``Manifold.simplify`` at
+    1e-6 of the bounding-box diagonal, at least the manifold's own tolerance): edges shorter
+    than that are collapsed, so the mesh written out has no near-zero-area triangles or
+    coincident vertices, and re-importing it gives the same solid (surfaces move by less
+    than the tolerance).
+    """
+    if clean and not M.is_empty():
+        lo, hi = (np.asarray(b, np.float64) for b in np.split(np.asarray(M.bounding_box()), 2))
+        tol = max(1e-6 * float(np.linalg.norm(hi - lo)), M.get_tolerance())
+        M = M.simplify(tol)
     mesh = M.to_mesh64()
-    return (np.asarray(mesh.vert_properties, np.float64)[:, :3].copy(),
-            np.asarray(mesh.tri_verts, np.int64).copy())
+    out = (np.asarray(mesh.vert_properties, np.float64)[:, :3].copy(),
+           np.asarray(mesh.tri_verts, np.int64).copy())
+    if clean and not M.is_empty():
+        # a zero-volume sheet pinched to the body shows up as a separate body on re-import
+        # (an STL reader sees the same); keep the real body only
+        parts = _largest_first(to_manifold(*out))
+        if len(parts) == 1 and len(to_manifold(*out).decompose()) > 1:
+            return from_manifold(parts[0], clean=False)
+    return out
 
 
 def _cylinder(p0, axis, length, diameter, segments=24):
@@ -120,15 +147,22 @@ def apply_features(base, features):
     -------
     (V, F): (base ∪ added features) − subtracted features, closed manifold.
     """
+    return from_manifold(_apply_features(to_manifold(*base), features))
+
+
+def _apply_features(M, features):
+    """:func:`apply_features` on a manifold3d.Manifold base; returns a Manifold."""
     import manifold3d as m3
-    M = to_manifold(*base)
     add = [feature_solid(f) for f in features if f["sign"] > 0]
     sub = [feature_solid(f) for f in features if f["sign"] < 0]
     if add:
         M = m3.Manifold.batch_boolean([M] + add, m3.OpType.Add)
     if sub:
         M = m3.Manifold.batch_boolean([M] + sub, m3.OpType.Subtract)
-    return from_manifold(M)
+    bodies = _largest_first(M)
+    if len(bodies) == 1:   # drop zero-volume sheets left by coincident faces
+        M = bodies[0]
+    return M
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -175,28 +209,104 @@ def _runs(mask):
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1)))
 
 
+# ----------------------------------------------------------------------------- membranes
+def membrane_blade(Vm, Fm, thickness, extend):
+    """Thin solid blade from an open membrane surface (genus > 0 cuts, §4.5).
+
+    The membrane is extended past its boundary by ``extend`` mm (tangentially, so that the
+    cut reaches into the model along the tunnel loop whatever the remeshing between the
+    segmentation mesh and the full-resolution model) and thickened by ``thickness``.
+
+    Parameters
+    ----------
+    Vm (k, 3) float64, Fm (t, 3) int64 : open membrane (one side).
+    thickness, extend : float, mm.
+
+    Returns
+    -------
+    manifold3d.Manifold
+    """
+    Vm, Fm = _mesh.as_mesh(Vm, Fm)
+    Vm, Fm, _ = _mesh.compact(Vm, Fm)
+    loops = _parting.boundary_loops(Fm, np.ones(len(Fm), bool))
+    Nv = _mesh.vertex_normals(Vm, Fm)
+    E, _ = _mesh.edges(Fm)
+    nbr_sum = np.zeros_like(Vm)
+    nbr_cnt = np.zeros(len(Vm))
+    for a, b in ((0, 1), (1, 0)):
+        np.add.at(nbr_sum, E[:, a], Vm[E[:, b]])
+        np.add.at(nbr_cnt, E[:, a], 1)
+    Vx = [Vm]
+    Fx = [Fm]
+    count = len(Vm)
+    for lp in loops:
+        t = Vm[np.roll(lp, -1)] - Vm[np.roll(lp, 1)]
+        o = np.cross(t, Nv[lp])
+        o /= np.maximum(np.linalg.norm(o, axis=1, keepdims=True), 1e-300)
+        away = Vm[lp] - nbr_sum[lp] / np.maximum(nbr_cnt[lp], 1)[:, None]
+        o[np.einsum("ij,ij->i", o, away) < 0] *= -1
+        ring = count + np.arange(len(lp))
+        Vx.append(Vm[lp] + extend * o)
+        a, b = lp, np.roll(lp, -1)
+        a2, b2 = ring, np.roll(ring, -1)
+        Fx.append(np.vstack([np.stack([b, a, a2], 1), np.stack([b, a2, b2], 1)]))
+        count += len(lp)
+    Ve = np.vstack(Vx)
+    Fe = np.vstack(Fx).astype(np.int64)
+    Ne = _mesh.vertex_normals(Ve, Fe)
+    lab = np.zeros(len(Fe), np.int64)
+    base = Ve - 0.5 * thickness * Ne
+    # thicken exactly like a collar: faces reversed at -t/2, copies at +t/2, boundary walls
+    shell = _parting.collar_shells(base, Fe, lab, thickness)[0]
+    # collar_shells offsets along the normals of ``base``; that is the membrane's normal field
+    return to_manifold(*shell)
+
+
 # ----------------------------------------------------------------------------- build_mold
+def _largest_first(M, rel=1e-7):
+    """Bodies of M, largest first, without the zero-volume sheets that coincident faces of
+    the collars and the model leave behind in manifold3d's booleans."""
+    parts = sorted(M.decompose(), key=lambda x: -x.volume())
+    if not parts:
+        return parts
+    ref = parts[0].volume()
+    return [p for p in parts if p.volume() > rel * ref]
+
+
 def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
                vent_diameter_mm=3.0, spout_diameter_mm=8.0, wall_thickness_mm=3.0,
-               progress=None, tilt_deg=10.0, use_poisson=True):
+               progress=None, tilt_deg=10.0, grid_cells=110, collar_mm=None,
+               blade_mm=0.6, clean_islands=True):
     """Parting surfaces, box, silicone pieces and metamolds with features (§5).
 
     Parameters
     ----------
     V : (n, 3) float64 mm, F : (m, 3) int64; closed, manifold, outward model.
-    labels : (m,) int64 piece index 0..P-1 per face (P = 2 or 3), one disk per piece.
+    labels : (m,) int64 piece index 0..P-1 per face (P >= 2), each piece one connected patch
+        (small islands are absorbed first, see ``parting.clean_labels``; reported as
+        ``relabelled_faces``).
     directions : (P, 3) unit extraction directions.
-    membranes : list or None. Not supported in this version (raises when non-empty).
+    membranes : list of {"surface": (Vm (k, 3), Fm (t, 3)), "index": int} or None. Kept
+        topological membranes (§4.5): each becomes a cut (a ``blade_mm`` thin blade of the
+        metamold) through the silicone, so a piece that fills a tunnel is not a handle.
     clearance_mm, vent_diameter_mm, spout_diameter_mm, wall_thickness_mm : float.
     progress : callable(fraction, message) or None.
+    grid_cells : int, label-field grid cells along the box's longest side (``parting``).
+    collar_mm : float or None, exact collar thickness (default ``parting.collar_thickness``).
 
     Returns
     -------
     dict: ``pieces``, ``metamolds``, ``metamold_bases``, ``walls`` (lists of (V, F)),
     ``wall_owner`` (list of int), ``features`` (list per metamold of feature dicts),
-    ``parting_surfaces`` (list of open (V, F)), ``box`` {min, max, axes}, ``pour_directions``
-    (P, 3), ``resin_pour_direction`` (3,), ``vents``, ``spout``, ``registration_keys``,
-    ``dams``, ``silicone_volumes_mm3``, ``resin_volume_mm3``, ``metamold_volumes_mm3``.
+    ``parting_surfaces`` (list of open (V, F): piece i's faces that are neither model nor box,
+    i < P-1), ``box`` {min, max, axes}, ``pour_directions`` (P, 3), ``resin_pour_direction``
+    (3,), ``vents``, ``spout``, ``registration_keys``, ``dams``, ``silicone_volumes_mm3``,
+    ``resin_volume_mm3``, ``metamold_volumes_mm3``, ``channels``, ``membranes`` (int),
+    ``relabelled_faces`` (int), ``interlock_area_fraction`` (P-1 floats: share of a parting
+    surface whose normal opposes the relative pull direction by more than 30 degrees from
+    the plane, i.e. what silicone flex must absorb when the pieces are pulled apart),
+    ``timings`` {"parting": s, "metamold": s} (wall-clock split of this call: label field,
+    collars and silicone pieces / channels, features, metamolds and walls).
     """
     import manifold3d as m3
     V, F = _mesh.as_mesh(V, F)
@@ -207,70 +317,106 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
     P = int(labels.max()) + 1
     if P < 2 or labels.min() < 0 or len(directions) != P:
         raise ValueError("need labels 0..P-1 (P >= 2) and one direction per piece")
-    if membranes:
-        raise MetamoldError("membranes (genus > 0 cuts) are not supported by this version of "
-                            "the mold builder", 3)
     prog = progress or (lambda f, msg: None)
     diag = _mesh.bbox_diagonal(V)
     eps = 1e-6 * diag
     M = to_manifold(V, F)
+    t_start = time.perf_counter()
     prog(0.02, "parting lines")
-    infos = _parting.parting_loops(V, F, labels)
-    # best-fit plane normal of every piece's own boundary (for its silicone pouring cone)
-    pn = []
-    for i in range(P):
-        loops = _parting.boundary_loops(F, labels == i)
-        if not loops:
-            raise MetamoldError(f"piece {i} has no parting line", 2)
-        pts = V[np.concatenate(loops)]
-        c, n = _parting.best_fit_plane(pts)
-        cA = V[np.unique(F[labels == i])].mean(axis=0)
-        if (cA - c) @ n < 0:
-            n = -n
-        if abs(n @ directions[i]) > 0.5 and n @ directions[i] < 0:
-            n = -n
-        pn.append(n)
-    pn = np.array(pn)
+    flipped = 0
+    if clean_islands:
+        labels, flipped = _parting.clean_labels(V, F, labels)
+    if len(np.unique(labels)) != P:
+        raise MetamoldError("a piece vanished when cleaning the segmentation's small islands; "
+                            "try fewer pieces (--max-pieces)", 3)
+    centers, pn = _parting.piece_planes(V, F, labels, directions)
     prog(0.1, "mold box and pouring directions")
     box = _box.choose_box(V, F, labels, pn, clearance=clearance_mm, tilt_deg=tilt_deg,
                           model_manifold=M)
     R, bmin, bmax = _box_frame(box)
-    corners = np.array([[x, y, z] for x in (bmin[0], bmax[0]) for y in (bmin[1], bmax[1])
-                        for z in (bmin[2], bmax[2])]) @ R
     Box = _box.box_mesh_manifold(box)
-    # ---- parting surfaces and silicone regions
-    surfaces = []
-    for k, info in enumerate(infos):
-        prog(0.2 + 0.3 * k / max(1, len(infos)), f"parting surface {k}")
-        c = info["center"]
-        half = 1.2 * np.linalg.norm(corners - c, axis=1).max() + 1.0
-        cands = sorted([np.sign(a @ info["plane_normal"]) * a for a in R],
-                       key=lambda a: -(a @ info["plane_normal"]))
-        cands = cands[:1] + [info["plane_normal"]]
-        if P == 2:
-            dd = directions[0] - directions[1]
-            if np.linalg.norm(dd) > 1e-9:
-                cands.append(np.sign(dd @ info["plane_normal"]) * dd / np.linalg.norm(dd))
-        ps = _parting.build_parting_surface(V, F, info, cands, half, 2.0 * half,
-                                            use_poisson=use_poisson)
-        surfaces.append(ps)
-    W = [to_manifold(*ps.region_mesh) for ps in surfaces]
-    prog(0.5, "silicone pieces")
-    U = []
-    for i in range(P - 1):
-        u = W[i]
-        if i:
-            u = m3.Manifold.batch_boolean([u] + W[:i], m3.OpType.Subtract)
-        U.append(u)
+    # ---- parting surfaces: label field regions + exact collars (parting module doc)
+    prog(0.2, "parting surfaces: label field")
+    field = _parting.PartingField(V, F, labels, box, planes=(centers, pn),
+                                  clearance=clearance_mm, cells=grid_cells)
+    delta = collar_mm if collar_mm is not None else _parting.collar_thickness(V, F)
+    collars = [to_manifold(*c) for c in _parting.collar_shells(V, F, labels, delta,
+                                                                inset=0.5 * delta)]
+    blades = []
+    for mb in membranes or []:
+        Vm, Fm = mb["surface"]
+        blades.append(membrane_blade(Vm, Fm, blade_mm, extend=max(2.0 * delta, 1.5)))
+    Blade = m3.Manifold.batch_boolean(blades, m3.OpType.Add) if blades else None
+    prog(0.35, "silicone pieces")
+    # piece i = ((R_i U N_i) - N_j (j != i) - R_j (j < i)) ^ box - model: every piece is cut
+    # from the model once (coincident model faces in two booleans leave zero-volume sheets).
+    # For two pieces R_1 is the exact complement of R_0 (phi_1 = -phi_0 on the grid).
+    regions = [to_manifold(*field.region(i)) for i in range(P - 1)]
+    # unclipped regions U_i (reaching past the box): the metamold base is slab - U_i, so no
+    # face of it is coplanar with a face of the subtracted solid (coplanar box faces leave
+    # zero-volume sheets and pinched vertices that do not survive an STL round trip)
     big = m3.Manifold.cube([4 * diag] * 3, True).translate(V.mean(axis=0).tolist())
-    U.append(m3.Manifold.batch_boolean([big] + W + [M], m3.OpType.Subtract))
-    base_pieces = [Box ^ u for u in U]
+    # S_i partition space (the last S is the rest: no gap at a junction of three regions);
+    # every piece is then cut from the model once (coincident model faces in two booleans
+    # leave zero-volume sheets)
+    S = []
+    for i in range(P - 1):
+        u = m3.Manifold.batch_boolean([regions[i], collars[i]], m3.OpType.Add)
+        cut = [collars[j] for j in range(P) if j != i] + S[:i]
+        S.append(m3.Manifold.batch_boolean([u] + cut, m3.OpType.Subtract))
+    S.append(m3.Manifold.batch_boolean([big] + S, m3.OpType.Subtract))
+    unclipped = [s - M for s in S]
+    placed = [u ^ Box for u in unclipped]
+    # stray pockets of a region (bubbles of the smoothed field) join the piece around them
+    pockets = []
+    for i in range(P):
+        parts = _largest_first(placed[i])
+        if not parts:
+            raise MetamoldError(f"silicone piece {i} is empty", 3)
+        placed[i] = parts[0]
+        pockets += [(i, q) for q in parts[1:]]
+    for i, q in pockets:
+        k = next((k for k, p in enumerate(placed) if len(_largest_first(p + q)) == 1), None)
+        if k is None:
+            raise MetamoldError("a pocket of silicone touches no piece; try a different "
+                                "segmentation", 3)
+        placed[k] = _largest_first(placed[k] + q)[0]
+        unclipped[i] = unclipped[i] - q     # the metamolds follow the pocket
+        unclipped[k] = unclipped[k] + q
+    base_pieces = placed
+    if Blade is not None:
+        base_pieces = [b - Blade for b in base_pieces]
+        unclipped = [u - Blade for u in unclipped]
+    base_pieces = [(_largest_first(b) or [b])[0] if len(_largest_first(b)) == 1 else b
+                   for b in base_pieces]
     for i, bp in enumerate(base_pieces):
         if bp.is_empty() or len(bp.decompose()) != 1:
             raise MetamoldError(f"silicone piece {i} is not one closed body; try a different "
                                 f"segmentation", 3)
     bp_meshes = [from_manifold(b) for b in base_pieces]
+    # parting surfaces: faces of piece i that lie neither on the model nor on the box
+    parting_out, interlock = [], []
+    import igl
+    for i in range(P - 1):
+        Vb, Fb = bp_meshes[i]
+        C = Vb[Fb].mean(axis=1)
+        q = C @ R.T
+        tol = 1e-4 * diag
+        onbox = np.any((np.abs(q - bmin) < tol) | (np.abs(q - bmax) < tol), axis=1)
+        d2 = np.asarray(igl.point_mesh_squared_distance(C, V, F)[0])
+        keep = ~onbox & (d2 > tol ** 2)
+        Vs, Fs, _ = _mesh.compact(Vb, Fb[keep])
+        parting_out.append((Vs, Fs))
+        # interlocking: piece i pulled along d_i, the rest along -d_i (or d_j for P == 2)
+        pull = directions[i] - (directions[1] if P == 2 and i == 0 else -directions[i])
+        pull = pull / max(np.linalg.norm(pull), 1e-12)
+        nr = _mesh.face_normals_raw(Vs, Fs)
+        ar = 0.5 * np.linalg.norm(nr, axis=1)
+        # the face normals point out of piece i, i.e. against its pull where it is free
+        bad = (-(nr / np.maximum(2 * ar[:, None], 1e-300)) @ pull) < -0.5
+        interlock.append(float(ar[bad].sum() / max(ar.sum(), 1e-300)))
     # ---- channels: spout at the global maximum, vents at retained maxima (§5.2)
+    t_parting = time.perf_counter() - t_start
     prog(0.6, "vents and spout")
     r = np.asarray(box["resin"], np.float64)
     h = V @ r
@@ -307,7 +453,7 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
                                         position=(p + t0 * r).tolist(), axis=r.tolist(),
                                         diameter=ch["diameter"], length=float(t1 - t0),
                                         embed=float(e0), extra=float(extra)))
-    # ---- sealing dams and registration keys on each parting surface
+    # ---- sealing dams and registration keys on each parting surface (§5.3)
     prog(0.7, "sealing dams and registration keys")
     add_to = [[] for _ in range(P)]   # solids added to piece i (plugs, pegs)
     sub_from = [[] for _ in range(P)]
@@ -315,19 +461,17 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
     n_keys = 0
     dam_w = min(3.0, wall_thickness_mm)
     key_d = min(6.0, 0.5 * clearance_mm + 1.0)
-    for ps in surfaces:
-        i = ps.index
-        X, T = ps.surface
-        n = ps.normal
+    reach = 0.5 * float(np.max(bmax - bmin))
+    import manifold3d as m3m
+    for i in range(P - 1):
+        n = pn[i]
         fr = _parting.plane_frame(n)
-        c = ps.center
-        from scipy.interpolate import LinearNDInterpolator
-        XY = np.stack([(X - c) @ fr[0], (X - c) @ fr[1]], 1)
-        hgt = LinearNDInterpolator(XY, (X - c) @ n)
+        c = centers[i]
         mxy = np.stack([(V - c) @ fr[0], (V - c) @ fr[1]], 1)
 
         def lift(xy):
-            return c + xy[:, 0:1] * fr[0] + xy[:, 1:2] * fr[1] + hgt(xy)[:, None] * n
+            pts = c + xy[:, 0:1] * fr[0] + xy[:, 1:2] * fr[1]
+            return field.lift(i, pts, n, reach)
 
         def sides_ok(pts, dist):
             up = _inside(bp_meshes, pts + dist * n)
@@ -335,16 +479,16 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
             j = np.argmax(dn, axis=0)
             ok = up[i].all() and dn.any(axis=0).all() and np.all(j == j[0]) and j[0] != i
             return ok, int(j[0])
-        # dam: convex hull of the model footprint offset by half the clearance
-        import manifold3d as m3m
+        # dam: convex hull of the model footprint offset by half the clearance, on the surface
         hull = m3m.CrossSection([mxy[_hull2(mxy)]]).offset(0.5 * clearance_mm,
                                                            m3m.JoinType.Round, 2.0, 0)
-        loop2 = np.asarray(max(hull.to_polygons(), key=lambda q: abs(_parting._area(q))))
+        loop2 = np.asarray(max(hull.to_polygons(), key=lambda q: abs(_area(q))))
         loop2 = _resample_closed(loop2, max(1.0, dam_w))
         path = lift(loop2)
         if np.all(np.isfinite(path)):
             ok, j = sides_ok(path, 0.75 * dam_w)
-            if ok:
+            seg = np.linalg.norm(np.roll(path, -1, axis=0) - path, axis=1)
+            if ok and seg.max() < 3.0 * dam_w:
                 fd = dict(type="dam", path=path.tolist(), width=dam_w, height=dam_w / 2)
                 features[i].append(dict(fd, sign=-1))
                 features[j].append(dict(fd, sign=1))
@@ -352,19 +496,18 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
                 add_to[i].append(D)
                 sub_from[j].append(D)
                 n_dams += 1
-        # keys at the corners of the box footprint, inset
+        # keys near the corners of the box footprint, inset, on the surface
         ax = int(np.argmax(np.abs(R @ n)))
         o1, o2 = [a for a in range(3) if a != ax]
         inset = max(0.25 * clearance_mm, key_d)
         for s1 in (0, 1):
             for s2 in (0, 1):
-                q = np.zeros(3)
-                q[o1] = bmin[o1] + inset if s1 == 0 else bmax[o1] - inset
-                q[o2] = bmin[o2] + inset if s2 == 0 else bmax[o2] - inset
-                q[ax] = 0.5 * (bmin[ax] + bmax[ax])
-                w = q @ R
-                xy = np.array([[(w - c) @ fr[0], (w - c) @ fr[1]]])
-                kp = lift(xy)[0]
+                qv = np.zeros(3)
+                qv[o1] = bmin[o1] + inset if s1 == 0 else bmax[o1] - inset
+                qv[o2] = bmin[o2] + inset if s2 == 0 else bmax[o2] - inset
+                qv[ax] = 0.5 * (bmin[ax] + bmax[ax])
+                w = qv @ R
+                kp = field.lift(i, w[None, :], R[ax] * np.sign(R[ax] @ n), reach)[0]
                 if not np.all(np.isfinite(kp)):
                     continue
                 qk = R @ kp
@@ -391,9 +534,16 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
         pm = base_pieces[i]
         if add_to[i]:
             pm = m3.Manifold.batch_boolean([pm] + add_to[i], m3.OpType.Add) ^ Box
-        pm = m3.Manifold.batch_boolean([pm] + sub_from[i] + channel_solids + [M],
-                                       m3.OpType.Subtract)
-        pieces.append(pm)
+        # the base piece already excludes the model; subtracting it again would only leave
+        # zero-volume sheets on the coincident faces
+        cut = sub_from[i] + channel_solids + ([M] if add_to[i] else []) + \
+            ([Blade] if Blade is not None else [])
+        pm = m3.Manifold.batch_boolean([pm] + cut, m3.OpType.Subtract)
+        bodies = _largest_first(pm)
+        if len(bodies) != 1:
+            raise MetamoldError(f"silicone piece {i} falls apart when its channels and "
+                                f"features are cut; try a smaller vent diameter", 3)
+        pieces.append(bodies[0])
     # ---- metamold bases and metamolds
     pour = np.asarray(box["pour"])
     bases, metamolds, walls, wall_owner, mm_vol = [], [], [], [], []
@@ -409,13 +559,15 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
             lo, hi = inner.min() - wall_thickness_mm, bmax[ax]
         else:
             lo, hi = bmin[ax], inner.max() + wall_thickness_mm
-        base = _slab(box, ax, lo, hi) - U[i]
-        parts = base.decompose()
+        base = _slab(box, ax, lo, hi) - unclipped[i]
+        parts = _largest_first(base)
         if len(parts) > 1:  # keep the body (stray slivers of other pieces' space)
-            base = max(parts, key=lambda x: x.volume())
+            base = parts[0]
+        elif parts:
+            base = parts[0]
         base_mesh = from_manifold(base)
         bases.append(base_mesh)
-        mmesh = apply_features(base_mesh, features[i])
+        mmesh = from_manifold(_apply_features(to_manifold(*base_mesh), features[i]))
         metamolds.append(mmesh)
         mm_vol.append(float(to_manifold(*mmesh).volume()))
         for wmesh in _l_walls(box, ax, lo, hi, wall_thickness_mm, sgn):
@@ -424,14 +576,6 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
     prog(0.95, "volumes")
     piece_meshes = [from_manifold(p) for p in pieces]
     sil = [float(p.volume()) for p in pieces]
-    parting_out = []
-    for ps in surfaces:
-        X, T = ps.surface
-        qx = X @ R.T
-        inb = np.all((qx >= bmin - eps) & (qx <= bmax + eps), axis=1)
-        keep = inb[T].all(axis=1)
-        Vs, Fs, _ = _mesh.compact(X, T[keep])
-        parting_out.append((Vs, Fs))
     vents = [dict(position=np.asarray(ch["position"]).tolist(), diameter_mm=ch["diameter"])
              for ch in channels if ch["type"] == "vent"]
     sp = channels[0]
@@ -447,8 +591,18 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
         channels=[dict(type=c["type"], position=np.asarray(c["position"]).tolist(),
                        diameter_mm=c["diameter"], length_mm=float(c["length"]))
                   for c in channels],
-        air_traps_blocked=int(np.sum(box["blocked"])),
+        air_traps_blocked=int(np.sum(box["blocked"])), membranes=len(blades),
+        blade_volume_mm3=float(Blade.volume()) if Blade is not None else 0.0,
+        relabelled_faces=int(flipped), labels=labels, collar_mm=float(delta),
+        grid_mm=float(field.h), interlock_area_fraction=interlock,
+        timings=dict(parting=float(t_parting),
+                     metamold=float(time.perf_counter() - t_start - t_parting)),
     )
+
+
+def _area(q):
+    q = np.asarray(q)
+    return 0.5 * np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1])
 
 
 def _hull2(xy):

@@ -9,6 +9,7 @@ from .errors import MetamoldError, StageMissing
 from .pipeline import STAGES
 
 RESULT_VERSION = 1
+FCSTD_TOLERANCE_MM = 0.05
 
 
 def write_outdir(design, folder, reporter):
@@ -64,9 +65,13 @@ def write_fcstd(design, folder, labels):
     model_copy = os.path.join(build, "model" + ext)
     shutil.copyfile(design.path, model_copy)
     metamolds = []
+    from .metamold import from_manifold, to_manifold
     for i, (V, F) in enumerate(mold["metamold_bases"]):
         base = os.path.join(build, f"base_{i}.stl")
-        meshio.write_stl(base, V, F)
+        # FreeCAD's mesh-to-B-rep step grows as n^1.75: its base body is simplified within
+        # FCSTD_TOLERANCE_MM (below printer resolution); STL and STEP keep every triangle.
+        Vb, Fb = from_manifold(to_manifold(V, F).simplify(FCSTD_TOLERANCE_MM))
+        meshio.write_stl(base, Vb, Fb)
         metamolds.append({"base": base, "index": i,
                           "direction": [float(x) for x in design.r["segmentation"][0]["directions"][i]],
                           "features": mold["features"][i]})
@@ -85,9 +90,10 @@ def write_fcstd(design, folder, labels):
     env = dict(os.environ, METAMOLD_BUILD=spec_path, METAMOLD_ROOT=root,
                METAMOLD_FCSTD=os.path.join(folder, "mold.FCStd"))
     r = subprocess.run([freecadcmd(), script], env=env, capture_output=True, text=True)
-    errors = [ln for ln in r.stderr.splitlines() if ln.startswith("metamold: error:")]
+    import re
+    errors = re.findall(r"metamold: error: (.*)", r.stderr + "\n" + r.stdout)
     if r.returncode != 0 or not os.path.isfile(env["METAMOLD_FCSTD"]):
-        msg = errors[-1][len("metamold: error: "):] if errors else \
+        msg = errors[-1].strip() if errors else \
             f"freecadcmd exited with status {r.returncode} while building mold.FCStd"
         raise MetamoldError(msg, exit_code=3)
 

@@ -1,46 +1,48 @@
-"""Parting surfaces (paper §5.1, Fig. 10).
+"""Parting surfaces (paper §5.1, Fig. 10) as the zero set of a volumetric label field.
 
-For every piece but the last, in order, we build one parting surface that separates the
-silicone of that piece (together with the part of the already handled pieces' surface that
-lies on its side, see :func:`grouped_region`) from the silicone of the pieces still to come.
+The paper reconstructs each parting surface by screened Poisson from the oriented point set
+S_B U S_C (boundary samples oriented by ``cross(normal, boundary direction)``, plus a circle on
+the boundary's best-fit plane) and trims it. A trimmed implicit surface meets the model only
+approximately and, for non-planar parting lines, folds or crosses the model. We build the
+surface instead so that it cannot fail:
 
-Construction of one parting surface T for a region A of the model surface (a disk bounded by
-one loop, the parting line):
+1. *Label field.* On a regular grid over the mold box a harmonic function u (0 in the
+   model, 1 on the grid's outer layer) is solved; every grid point follows -grad u down to
+   the model and takes the label of the face it lands near (``PartingField``). Piece i's
+   region is the set of flow lines ending in its faces: a thickened copy of its patch,
+   bounded by the parting line swept outwards along the flow, so it never crosses the model
+   and never folds. Each region indicator chi_i is smoothed (Gaussian, ``smooth`` cells) and
+   the silicone region R_i = {chi_i > max_{j != i} chi_j} is extracted by marching
+   tetrahedra (Freudenthal split of each grid cell, so the surface is a closed 2-manifold by
+   construction; no case-table ambiguity).
+2. *Exact collar.* A grid cannot pass through the parting line exactly. A thin shell of
+   thickness ``delta`` is extruded from the model along its vertex normals and split along the
+   parting line into one collar N_i per piece (model faces of piece i, their offset copies and
+   the strip swept by the parting line). Piece i is ``(R_i U N_i) - N_j (j != i) - model``: its
+   inner surface is exactly the model faces of piece i, and its parting surface leaves the
+   model along the parting line, exactly, on the swept strip.
 
-1. The oriented point set S_B U S_C of the paper: samples on the (not yet used part of the)
-   parting line oriented by ``cross(surface normal, boundary direction)`` and a circle of
-   samples on the boundary's best-fit plane oriented by the plane normal; screened Poisson
-   reconstruction (pymeshlab) of that point set gives a smooth guide surface.
-2. The exact surface is a height field over a projection plane (normal ``n``): a 2-D
-   triangulation of the annulus between the projected parting line and a square larger than
-   the mold box, built from outward offsets of the projected loop (Clipper2 through
-   manifold3d). Its inner ring *is* the parting line (same vertices as the model), so the
-   surface meets the model exactly along it. Heights solve a screened graph-Laplace problem:
-   Dirichlet at the parting line (exact model heights) and at the outer square (the best-fit
-   plane), pulled towards the Poisson guide in between.
-
-   Approximation: the paper uses the trimmed Poisson surface itself; we use it as the target
-   of the screened height field, because a height field is free of self-intersections, meets
-   the parting line exactly and extends cleanly to the box walls. The price: the parting line
-   must project to a simple polygon along some direction near the plane normal, with region A
-   above and the rest of the model below the surface (true for pieces pulled along opposite
-   directions, which the segmentation prefers).
-
-3. The closed *silicone region* ``W`` of A: A's faces (reversed), the height field (reversed:
-   its outward side faces away from A) and a skirt plus cap far outside the box. Silicone
-   piece i is then ``box ∩ W_i`` minus the regions of earlier pieces (the paper's clipping by
-   earlier surfaces), so its inner face is exactly the model faces of piece i.
+Approximations (README): the far part of the parting surface follows the flow of the
+harmonic function, not a screened-Poisson surface through S_B U S_C (the flow is what makes
+the construction fail-safe on real segmentations; the surface does not meet the box walls
+along the best-fit plane, so pieces' volumes follow their patches' share of the model, not
+a plane cut); the surface is piecewise linear at the grid spacing ``h`` (1/110 of the box's
+longest side by default); where the grid surface and the collar disagree (within ~h of the
+parting line, inside ``delta`` of the model) the parting surface has a step of height
+``delta`` (a fraction of a millimetre).
 """
+import itertools
+
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import dijkstra
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from . import mesh as _mesh
 from .errors import MetamoldError
 
 
-# ----------------------------------------------------------------------------- loops
+# ----------------------------------------------------------------------------- loops and planes
 def boundary_loops(F, face_mask):
     """Ordered boundary loops of a set of faces.
 
@@ -67,7 +69,7 @@ def boundary_loops(F, face_mask):
     for a, b in bnd:
         if a in nxt:
             raise MetamoldError("a piece's parting line passes twice through one vertex; "
-                                "clean the segmentation (one disk per piece) and retry")
+                                "clean the segmentation and retry")
         nxt[int(a)] = int(b)
     loops, seen = [], set()
     for s in list(nxt):
@@ -99,445 +101,396 @@ def plane_frame(n):
     return np.stack([e1, e2, n])
 
 
-def grouped_region(F, labels, i, face_graph=None):
-    """Face set A_i for the i-th parting surface (incremental construction, §5.1).
+def piece_planes(V, F, labels, directions=None):
+    """Best-fit plane of each piece's parting line(s), normal towards the piece (§5.1, S_C).
 
-    A_i is piece i's faces plus those faces of earlier pieces (< i) that are closer, through
-    the face graph, to piece i than to the later pieces (> i): a Voronoi split of the already
-    handled surface. The boundary of A_i is then the not-yet-used parting line between piece
-    i and the later pieces, closed across already handled surface (which earlier silicone
-    regions clip away).
-
-    Returns (m,) bool.
+    Returns
+    -------
+    centers (P, 3) float64, normals (P, 3) float64 (unit).
     """
-    A = labels == i
-    handled = labels < i
-    if not handled.any():
-        return A
-    pairs, _ = _mesh.face_adjacency(F)
+    P = int(labels.max()) + 1
+    C, N = [], []
+    for i in range(P):
+        loops = boundary_loops(F, labels == i)
+        if not loops:
+            raise MetamoldError(f"piece {i} has no parting line", 2)
+        c, n = best_fit_plane(V[np.concatenate(loops)])
+        cA = V[np.unique(F[labels == i])].mean(axis=0)
+        if (cA - c) @ n < 0:
+            n = -n
+        if directions is not None and abs(n @ directions[i]) > 0.5 and n @ directions[i] < 0:
+            n = -n
+        C.append(c)
+        N.append(n)
+    return np.array(C), np.array(N)
+
+
+def clean_labels(V, F, labels, max_island_frac=0.05):
+    """Legitimate pre-processing of a segmentation: absorb small label islands.
+
+    Every connected patch of a label other than that label's largest one is given to the
+    label of most of its neighbouring faces, when its area is below ``max_island_frac`` of
+    the model's area (a tiny island would become a separate silicone body).
+
+    Returns
+    -------
+    labels (m,) int64, flipped (int) number of faces relabelled.
+    """
+    labels = np.asarray(labels, np.int64).copy()
     m = len(F)
-    if face_graph is None:
-        face_graph = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),
-                                   shape=(m, m)).tocsr()
-        face_graph = face_graph + face_graph.T
-    la, lb = labels[pairs[:, 0]], labels[pairs[:, 1]]
-    seeds_a = np.unique(np.concatenate([pairs[(la < i) & (lb == i), 0],
-                                        pairs[(lb < i) & (la == i), 1]]))
-    seeds_b = np.unique(np.concatenate([pairs[(la < i) & (lb > i), 0],
-                                        pairs[(lb < i) & (la > i), 1]]))
-    H = np.flatnonzero(handled)
-    sub = face_graph[H][:, H]
-    pos = -np.ones(m, dtype=np.int64)
-    pos[H] = np.arange(len(H))
-    inf = np.full(len(H), np.inf)
-    da = dijkstra(sub, indices=pos[seeds_a], min_only=True) if len(seeds_a) else inf
-    db = dijkstra(sub, indices=pos[seeds_b], min_only=True) if len(seeds_b) else inf
-    A = A.copy()
-    A[H[da < db]] = True
-    return A
-
-
-# ----------------------------------------------------------------------------- S_B U S_C
-def oriented_samples(V, F, loop, used_mask=None, circle_radius=None, n_circle=64,
-                     plane=None):
-    """The oriented point set S_B U S_C of §5.1 (Fig. 10a).
-
-    Parameters
-    ----------
-    loop : (L,) int64 parting-line vertices, oriented with the region on the left.
-    used_mask : (L,) bool or None
-        Edges (loop[k], loop[k+1]) already used by an earlier surface; S_B skips them.
-    circle_radius : float
-        Radius of the circle S_C on the boundary's best-fit plane.
-
-    Returns
-    -------
-    points (k, 3) float64, normals (k, 3) float64 (unit).
-    """
-    VN = _mesh.vertex_normals(V, F)
-    P = V[loop]
-    T = np.roll(P, -1, axis=0) - P
-    mid = 0.5 * (P + np.roll(P, -1, axis=0))
-    nrm = 0.5 * (VN[loop] + VN[np.roll(loop, -1)])
-    # region on the left of T seen from outside: cross(normal, T) points into the region,
-    # so the parting surface's normal (towards the region's silicone) is cross(T, normal)
-    # rotated; we orient samples towards the region's side of the surface (= +plane normal).
-    N = np.cross(nrm, T)
-    keep = np.ones(len(loop), bool) if used_mask is None else ~used_mask
-    c, n = plane if plane is not None else best_fit_plane(P)
-    N = N[keep]
-    Pm = mid[keep]
-    L = np.linalg.norm(N, axis=1, keepdims=True)
-    ok = L[:, 0] > 0
-    N, Pm, L = N[ok], Pm[ok], L[ok]
-    N = N / L
-    # orientation of S_B must agree with the plane normal of S_C (region side up)
-    if len(N) and (N @ n).mean() < 0:
-        N = -N
-    if circle_radius is None:
-        circle_radius = 2.0 * np.linalg.norm(P - c, axis=1).max()
-    fr = plane_frame(n)
-    t = np.linspace(0, 2 * np.pi, n_circle, endpoint=False)
-    C = c + circle_radius * (np.cos(t)[:, None] * fr[0] + np.sin(t)[:, None] * fr[1])
-    return np.vstack([Pm, C]), np.vstack([N, np.tile(n, (n_circle, 1))])
-
-
-def poisson_guide(points, normals, depth=6):
-    """Screened Poisson reconstruction [Kazhdan and Hoppe 2013] of S_B U S_C via pymeshlab.
-
-    Returns the closed surface (Vp, Fp) or None when pymeshlab is unavailable or fails
-    (the height field then falls back to pure Laplace interpolation).
-    """
-    try:
-        import pymeshlab
-        ms = pymeshlab.MeshSet()
-        ms.add_mesh(pymeshlab.Mesh(vertex_matrix=np.asarray(points, np.float64),
-                                   v_normals_matrix=np.asarray(normals, np.float64)))
-        # one thread: on a loaded 2-core machine pymeshlab's default threading is ~10x slower
-        ms.generate_surface_reconstruction_screened_poisson(depth=depth, preclean=True,
-                                                            threads=1)
-        m = ms.current_mesh()
-        Vp = np.asarray(m.vertex_matrix(), np.float64)
-        Fp = np.asarray(m.face_matrix(), np.int64)
-        return (Vp, Fp) if len(Fp) else None
-    except Exception:  # noqa: BLE001 - optional guide; failure is not fatal
-        return None
-
-
-def _guide_heights(guide, frame, c, xy, h0):
-    """Height of the Poisson guide above each 2-D point, nearest to h0; NaN where missing."""
-    import manifold3d as m3
-    Vp, Fp = guide
-    try:
-        M = m3.Manifold(m3.Mesh64(vert_properties=Vp, tri_verts=Fp.astype(np.uint64)))
-    except Exception:  # noqa: BLE001
-        return np.full(len(xy), np.nan)
-    if M.is_empty():
-        return np.full(len(xy), np.nan)
-    n = frame[2]
-    span = float(np.ptp(Vp @ n)) + 1.0
-    out = np.full(len(xy), np.nan)
-    base = c + xy[:, 0:1] * frame[0] + xy[:, 1:2] * frame[1]
-    for k in range(len(xy)):
-        hits = M.ray_cast(base[k] - span * 2 * n, base[k] + span * 2 * n)
-        if hits:
-            hs = np.array([(np.asarray(h.position) - c) @ n for h in hits])
-            out[k] = hs[np.argmin(np.abs(hs - h0[k]))]
-    return out
-
-
-# ----------------------------------------------------------------------------- height field
-def _simple_polygon(xy):
-    """True when the closed polygon xy (k, 2) is simple (Clipper union keeps its area)."""
-    import manifold3d as m3
-    a = 0.5 * np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1])
-    if a <= 0:
-        return False
-    cs = m3.CrossSection([xy], m3.FillRule.NonZero)
-    polys = cs.to_polygons()
-    return len(polys) == 1 and abs(cs.area() - a) <= 1e-6 * abs(a) + 1e-9
-
-
-def height_field_surface(V, loop, frame, c, half_size, guide=None, screen=0.05):
-    """Exact parting surface as a height field over the plane (c, frame[2]).
-
-    Parameters
-    ----------
-    V : (n, 3) float64 model vertices.
-    loop : (L,) int64 parting line, counter-clockwise seen from +frame[2].
-    frame : (3, 3) rows e1, e2, n.  c : (3,) plane origin.
-    half_size : float, half side of the outer square (must contain the mold box footprint).
-    guide : (Vp, Fp) Poisson guide surface or None.
-
-    Returns
-    -------
-    X : (k, 3) float64 surface vertices; the first L are exactly V[loop].
-    T : (t, 3) int64 triangles, normals towards +n.
-    outer : (o,) int64 indices of the outer square boundary, counter-clockwise.
-    """
-    import manifold3d as m3
-    L = len(loop)
-    P = V[loop] - c
-    xy0 = np.stack([P @ frame[0], P @ frame[1]], axis=1)
-    h_loop = P @ frame[2]
-    edge = np.linalg.norm(np.roll(xy0, -1, axis=0) - xy0, axis=1).mean()
-    pts = [xy0]
-    tris = []
-    inner_ids = np.arange(L)
-    count = L
-    cs0 = m3.CrossSection([xy0], m3.FillRule.NonZero)
-    delta = max(edge, 1e-3 * half_size)
-    while True:
-        if np.abs(np.vstack(pts[-1:])).max() + delta * 1.7 > 0.85 * half_size:
+    area = _mesh.face_areas(V, F)
+    total = area.sum()
+    pairs, _ = _mesh.face_adjacency(F)
+    flipped = 0
+    for _ in range(8):
+        same = labels[pairs[:, 0]] == labels[pairs[:, 1]]
+        A = sp.coo_matrix((np.ones(same.sum()), (pairs[same, 0], pairs[same, 1])),
+                          shape=(m, m))
+        _, comp = connected_components(A, directed=False)
+        changed = False
+        for L in np.unique(labels):
+            cs = np.unique(comp[labels == L])
+            if len(cs) < 2:
+                continue
+            ca = np.bincount(comp, weights=area, minlength=comp.max() + 1)
+            big = cs[np.argmax(ca[cs])]
+            for q in cs:
+                if q == big or ca[q] > max_island_frac * total:
+                    continue
+                fq = comp == q
+                nb = np.concatenate([labels[pairs[fq[pairs[:, 0]] & ~fq[pairs[:, 1]], 1]],
+                                     labels[pairs[fq[pairs[:, 1]] & ~fq[pairs[:, 0]], 0]]])
+                if len(nb) == 0:
+                    continue
+                labels[fq] = np.bincount(nb).argmax()
+                flipped += int(fq.sum())
+                changed = True
+        if not changed:
             break
-        off = cs0.offset(delta, m3.JoinType.Round, 2.0, 0)
-        off = off.simplify(0.05 * delta)
-        polys = off.to_polygons()
-        ring = max(polys, key=lambda q: abs(_area(q)))
-        ring = np.asarray(ring, np.float64)
-        if _area(ring) < 0:
-            ring = ring[::-1]
-        tris.append(_ring_tris(ring, count, pts[-1] if len(pts) > 1 else xy0, inner_ids))
-        inner_ids = np.arange(count, count + len(ring))
-        pts.append(ring)
-        count += len(ring)
-        delta *= 1.7
-    # outer square
-    s = half_size
-    k = 24
-    g = np.linspace(-s, s, k + 1)[:-1]
-    sq = np.vstack([np.stack([g, np.full(k, -s)], 1), np.stack([np.full(k, s), g], 1),
-                    np.stack([-g, np.full(k, s)], 1), np.stack([np.full(k, -s), -g], 1)])
-    tris.append(_ring_tris(sq, count, pts[-1], inner_ids))
-    outer = np.arange(count, count + len(sq))
-    pts.append(sq)
-    XY = np.vstack(pts)
-    T = np.vstack(tris).astype(np.int64)
-    # heights: screened graph Laplace, Dirichlet at the loop and the square
-    nv = len(XY)
-    E = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
-    E = np.unique(E, axis=0)
-    A = sp.coo_matrix((np.ones(2 * len(E)), (np.r_[E[:, 0], E[:, 1]], np.r_[E[:, 1], E[:, 0]])),
-                      shape=(nv, nv)).tocsr()
-    deg = np.asarray(A.sum(axis=1)).ravel()
-    Lap = sp.diags(deg) - A
-    fixed = np.zeros(nv, bool)
-    fixed[:L] = True
-    fixed[outer] = True
-    hb = np.zeros(nv)
-    hb[:L] = h_loop
-    free = np.flatnonzero(~fixed)
-    fx = np.flatnonzero(fixed)
-    Luu = Lap[free][:, free]
-    rhs = -Lap[free][:, fx] @ hb[fx]
-    h = hb.copy()
-    if len(free):
-        h[free] = spsolve(Luu.tocsc(), rhs)
-        if guide is not None:
-            g = _guide_heights(guide, frame, c, XY[free], h[free])
-            w = np.where(np.isfinite(g), screen * deg[free], 0.0)
-            g = np.where(np.isfinite(g), g, 0.0)
-            h[free] = spsolve((Luu + sp.diags(w)).tocsc(), rhs + w * g)
-    X = c + XY[:, 0:1] * frame[0] + XY[:, 1:2] * frame[1] + h[:, None] * frame[2]
-    X[:L] = V[loop]
-    return X, T, outer
+    return labels, flipped
 
 
-def _area(q):
-    q = np.asarray(q)
-    return 0.5 * np.sum(q[:, 0] * np.roll(q[:, 1], -1) - np.roll(q[:, 0], -1) * q[:, 1])
+# ----------------------------------------------------------------------------- marching tets
+_CORNERS = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)])
+_TETS = []
+for _p in itertools.permutations(range(3)):
+    _v = [np.zeros(3, int)]
+    for _ax in _p:
+        _w = _v[-1].copy()
+        _w[_ax] = 1
+        _v.append(_w)
+    _TETS.append([int(np.flatnonzero((_CORNERS == x).all(1))[0]) for x in _v])
+_TETS = np.array(_TETS)  # (6, 4) corner ids: the Freudenthal (Kuhn) split of a cube
 
 
-def _ring_tris(outer_xy, outer_start, inner_xy, inner_ids):
-    """Triangulate the annulus between a CCW outer ring and a CCW inner ring (no new points)."""
-    import manifold3d as m3
-    hole = inner_xy[::-1]
-    tri = np.asarray(m3.triangulate([outer_xy, hole]), dtype=np.int64)
-    no = len(outer_xy)
-    ids = np.concatenate([outer_start + np.arange(no), inner_ids[::-1]])
-    return ids[tri]
-
-
-# ----------------------------------------------------------------------------- silicone region
-def silicone_region(V, F, A_mask, loop, X, T, outer, n, top):
-    """Closed solid W: A's faces (reversed), the height field (reversed) and a skirt to a cap.
+def marching_tets(phi):
+    """Closed surface of ``{phi > 0}`` on a grid by marching tetrahedra.
 
     Parameters
     ----------
-    V, F : model mesh.  A_mask : (m,) bool region faces.  loop : (L,) parting line.
-    X, T, outer : from :func:`height_field_surface` (X[:L] == V[loop]).
-    n : (3,) unit normal of the height field (towards A's side).
-    top : float, height (along n, absolute: X @ n) of the cap, above everything.
+    phi : (nx, ny, nz) float64 grid values; the outer layer must be negative (closed result).
 
     Returns
     -------
-    (Vw (k, 3) float64, Fw (t, 3) int64): closed, outward oriented.
+    X : (k, 3) float64 vertices in grid index coordinates, T : (t, 3) int64 triangles
+    oriented outwards (normals towards decreasing phi). A closed, oriented 2-manifold: every
+    cell is split the same way, so neighbouring tetrahedra share faces and edge vertices.
     """
-    L = len(loop)
-    nv = len(V)
-    # vertex ids: model vertices keep their ids; height-field vertices after them
-    ids = np.concatenate([loop, nv + np.arange(len(X) - L)])
-    Vx = np.vstack([V, X[L:]])
-    FA = F[A_mask][:, ::-1]
-    FT = ids[T][:, ::-1]
-    o = ids[outer]
-    O = X[outer]
-    lift = O + (top - O @ n)[:, None] * n[None, :]
-    base_top = len(Vx)
-    Vx = np.vstack([Vx, lift, lift.mean(axis=0, keepdims=True)])
-    tid = base_top + np.arange(len(outer))
-    cen = base_top + len(outer)
-    o2, t2 = np.roll(o, -1), np.roll(tid, -1)
-    walls = np.vstack([np.stack([o, o2, t2], 1), np.stack([o, t2, tid], 1)])
-    cap = np.stack([np.full(len(outer), cen), tid, t2], 1)
-    Fw = np.vstack([FA, FT, walls, cap]).astype(np.int64)
-    Vw, Fw, _ = _mesh.compact(Vx, Fw)
-    return Vw, Fw
+    phi = np.where(phi == 0.0, -1e-12, phi).astype(np.float64)
+    nx, ny, nz = phi.shape
+    ins = phi > 0
+    sub = [ins[a:nx - 1 + a, b:ny - 1 + b, c:nz - 1 + c] for a, b, c in _CORNERS]
+    s = np.sum(sub, axis=0)
+    cells = np.argwhere((s > 0) & (s < 8))
+    if len(cells) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.int64)
+    strides = np.array([ny * nz, nz, 1])
+    cid = cells @ strides
+    coff = _CORNERS @ strides
+    g = cid[:, None, None] + coff[_TETS][None, :, :]            # (k, 6, 4)
+    g = g.reshape(-1, 4)
+    pos = np.concatenate([cells[:, None, None, :] + _CORNERS[_TETS][None]], 0).reshape(-1, 4, 3)
+    val = phi.ravel()[g]
+    inn = val > 0
+    cnt = inn.sum(1)
+    tris_e = []   # each triangle as 3 edges (pairs of local tet vertex ids) + tet row
+    rows = []
+    ref = []      # inside (or outside) reference vertex for orientation, and sign
+    perm = np.argsort(~inn, axis=1, kind="stable")             # inside vertices first
+    # one inside
+    r = np.flatnonzero(cnt == 1)
+    if len(r):
+        a, b, c, d = perm[r].T
+        tris_e.append(np.stack([np.stack([a, b], 1), np.stack([a, c], 1), np.stack([a, d], 1)], 1))
+        rows.append(r)
+        ref.append(np.stack([a, np.ones_like(a)], 1))
+    # three inside: one outside vertex d
+    r = np.flatnonzero(cnt == 3)
+    if len(r):
+        a, b, c, d = perm[r].T
+        tris_e.append(np.stack([np.stack([d, a], 1), np.stack([d, b], 1), np.stack([d, c], 1)], 1))
+        rows.append(r)
+        ref.append(np.stack([d, -np.ones_like(d)], 1))
+    # two inside (a, b), two outside (c, d): quad ac, bc, bd, ad
+    r = np.flatnonzero(cnt == 2)
+    if len(r):
+        a, b, c, d = perm[r].T
+        ac, bc, bd, ad = (np.stack(x, 1) for x in ((a, c), (b, c), (b, d), (a, d)))
+        tris_e.append(np.stack([ac, bc, bd], 1))
+        tris_e.append(np.stack([ac, bd, ad], 1))
+        rows += [r, r]
+        ref += [np.stack([a, np.ones_like(a)], 1)] * 2
+    E = np.concatenate(tris_e)          # (t, 3, 2) local ids
+    R = np.concatenate(rows)
+    Rf = np.concatenate(ref)
+    ga = g[R[:, None], E[:, :, 0]]      # (t, 3) global grid ids
+    gb = g[R[:, None], E[:, :, 1]]
+    pa = pos[R[:, None], E[:, :, 0]].astype(np.float64)
+    pb = pos[R[:, None], E[:, :, 1]].astype(np.float64)
+    # orientation from the edge midpoints (exact), consistent for any interpolation in (0, 1)
+    mid = 0.5 * (pa + pb)
+    nrm = np.cross(mid[:, 1] - mid[:, 0], mid[:, 2] - mid[:, 0])
+    pr = pos[R, Rf[:, 0]].astype(np.float64)
+    side = np.einsum("ij,ij->i", nrm, mid.mean(1) - pr) * Rf[:, 1]
+    flip = side < 0
+    ga[flip] = ga[flip][:, ::-1]
+    gb[flip] = gb[flip][:, ::-1]
+    pa[flip] = pa[flip][:, ::-1]
+    pb[flip] = pb[flip][:, ::-1]
+    # shared vertices: one per grid edge
+    lo, hi = np.minimum(ga, gb), np.maximum(ga, gb)
+    key = (lo * (nx * ny * nz) + hi).ravel()
+    uk, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    fa = ga.ravel()[first]
+    fb = gb.ravel()[first]
+    va, vb = phi.ravel()[fa], phi.ravel()[fb]
+    t = np.clip(va / (va - vb), 1e-3, 1 - 1e-3)
+    Pa = pa.reshape(-1, 3)[first]
+    Pb = pb.reshape(-1, 3)[first]
+    X = Pa + t[:, None] * (Pb - Pa)
+    T = inv.reshape(-1, 3).astype(np.int64)
+    return X, T
 
 
-def surface_side_ok(V, labels_A, loop, X, T, frame, tol):
-    """Check that region A lies above the height field and the rest below (sampled at vertices).
-
-    Returns the fraction of off-loop model vertices on the wrong side (0.0 = clean).
-    """
-    from scipy.interpolate import LinearNDInterpolator
-    n = frame[2]
-    XY = np.stack([X @ frame[0], X @ frame[1]], 1)
-    interp = LinearNDInterpolator(XY, X @ n)
-    onloop = np.zeros(len(V), bool)
-    onloop[loop] = True
-    Q = V[~onloop]
-    qa = labels_A[~onloop]
-    qxy = np.stack([Q @ frame[0], Q @ frame[1]], 1)
-    loop_xy = np.stack([V[loop] @ frame[0], V[loop] @ frame[1]], 1)
-    inside = _points_in_polygon(qxy, loop_xy)
-    hq = interp(qxy[~inside])
-    dh = (Q[~inside] @ n) - hq
-    a = qa[~inside]
-    wrong = np.isfinite(dh) & (((a) & (dh < -tol)) | ((~a) & (dh > tol)))
-    return float(wrong.sum()) / max(1, len(Q))
+# ----------------------------------------------------------------------------- the label field
+_OFFS = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
+                  if (a, b, c) != (0, 0, 0)])
 
 
-def _points_in_polygon(q, poly, chunk=4096):
-    """Even-odd point-in-polygon test, q (k, 2), poly (L, 2) -> (k,) bool."""
-    a = poly
-    b = np.roll(poly, -1, axis=0)
-    out = np.zeros(len(q), bool)
-    for s in range(0, len(q), chunk):
-        x = q[s:s + chunk, 0:1]
-        y = q[s:s + chunk, 1:2]
-        cond = (a[None, :, 1] > y) != (b[None, :, 1] > y)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            xint = a[None, :, 0] + (y - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / \
-                (b[None, :, 1] - a[None, :, 1])
-        out[s:s + chunk] = (np.count_nonzero(cond & (x < xint), axis=1) % 2) == 1
-    return out
+class PartingField:
+    """Piece labels of the space between the model and the mold box (module doc, step 1).
 
+    A harmonic function u (u = 0 in the model, 1 on the grid's outer layer, 7-point Laplace
+    in between) makes the space between model and box a product S^2 x [0, 1] along its
+    gradient flow. Every grid point follows the discrete steepest descent of u down to the
+    model and takes the label of the model face it lands near, so piece i's region is the
+    set of flow lines ending in piece i's faces: a thickened copy of that patch, hence a
+    ball for a disk-shaped patch, and its boundary is the parting line swept outwards along
+    the flow (no self-intersection, never through the model). The indicator of each region,
+    slightly smoothed, is the field phi_i whose zero set is extracted by marching tetrahedra.
 
-class PartingSurface:
-    """One parting surface of §5.1 and the silicone region on its region's side.
+    Parameters
+    ----------
+    V, F : model mesh (mm); labels : (m,) int64 piece per face.
+    box : dict with ``axes`` (3, 3) rows, ``min``, ``max`` (3,) (see ``box.choose_box``).
+    cells : int, grid cells along the box's longest side.
+    smooth : float, Gaussian smoothing of the region indicators, in cells.
 
     Attributes
     ----------
-    index : int, piece index i (the surface separates A_i from later pieces).
-    region : (m,) bool, the face set A_i.
-    loop : (L,) int64 parting line.
-    normal : (3,) unit height-field normal (towards A_i), plane_normal : best-fit normal.
-    surface : (X, T) open height-field surface; region_mesh : (Vw, Fw) closed solid W_i.
+    h : float grid spacing (mm); shape : (3,) grid points; origin : (3,) in the box frame;
+    label : (nx, ny, nz) int64 piece of every grid point; u : harmonic function;
+    cg_iterations : int.
     """
 
-    def __init__(self, index, region, loop, normal, plane_normal, center, surface,
-                 region_mesh, used_mask):
-        self.index = index
-        self.region = region
-        self.loop = loop
-        self.normal = normal
-        self.plane_normal = plane_normal
-        self.center = center
-        self.surface = surface
-        self.region_mesh = region_mesh
-        self.used_mask = used_mask
+    def __init__(self, V, F, labels, box, cells=110, smooth=2.0, **_ignored):
+        import igl
+        from scipy.sparse.linalg import cg
+        R = np.asarray(box["axes"], np.float64)
+        bmin, bmax = np.asarray(box["min"], float), np.asarray(box["max"], float)
+        self.R = R
+        self.h = float(np.max(bmax - bmin)) / cells
+        self.origin = bmin - 2.0 * self.h
+        self.shape = tuple(int(k) for k in
+                           np.ceil((bmax + 2.0 * self.h - self.origin) / self.h).astype(int) + 1)
+        self.P = int(labels.max()) + 1
+        self.smooth = float(smooth)
+        nx, ny, nz = self.shape
+        gi = [np.arange(k) for k in self.shape]
+        Q = np.stack(np.meshgrid(*gi, indexing="ij"), -1).reshape(-1, 3) * self.h + self.origin
+        X = Q @ R
+        N = len(X)
+        inside = np.asarray(igl.fast_winding_number(V, F, X)) > 0.5
+        outer = np.zeros(self.shape, bool)
+        outer[[0, -1], :, :] = outer[:, [0, -1], :] = outer[:, :, [0, -1]] = True
+        outer = outer.ravel()
+        # harmonic u: Dirichlet 0 in the model, 1 on the outer layer (7-point stencil)
+        free = ~inside & ~outer
+        idx = -np.ones(N, np.int64)
+        fi = np.flatnonzero(free)
+        idx[fi] = np.arange(len(fi))
+        strides = np.array([ny * nz, nz, 1])
+        rows, cols, rhs = [], [], np.zeros(len(fi))
+        for ax in range(3):
+            for sgn in (-1, 1):
+                nb = fi + sgn * strides[ax]
+                ok = idx[nb] >= 0
+                rows.append(idx[fi][ok])
+                cols.append(idx[nb][ok])
+                rhs += outer[nb].astype(float)
+        A = sp.coo_matrix((np.full(sum(len(r) for r in rows), -1.0),
+                           (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(len(fi), len(fi))).tocsr() + 6.0 * sp.identity(len(fi))
+        dm = cKDTree(V).query(X[fi], workers=-1)[0]
+        qf = Q[fi]
+        dw = np.min(np.hstack([qf - (self.origin), (self.origin + self.h * (np.array(self.shape) - 1)) - qf]),
+                    axis=1)
+        x0 = dm / np.maximum(dm + dw, 1e-12)
+        it = [0]
+
+        def cb(_):
+            it[0] += 1
+        sol, _ = cg(A, rhs, x0=x0, rtol=1e-7, maxiter=3000, M=sp.identity(len(fi)) / 6.0,
+                    callback=cb)
+        self.cg_iterations = it[0]
+        u = np.zeros(N)
+        u[outer] = 1.0
+        u[fi] = sol
+        # streamlines of -grad u (RK2, 1.5-cell steps) from every grid point to the model
+        from scipy.ndimage import map_coordinates
+        ug = u.reshape(self.shape)
+        G = np.stack(np.gradient(ug), 0)
+        Gn = G / np.maximum(np.linalg.norm(G, axis=0), 1e-12)
+        ins_f = inside.reshape(self.shape).astype(np.float64)
+
+        def direction(p):
+            d = np.stack([map_coordinates(Gn[k], p.T, order=1, mode="nearest")
+                          for k in range(3)], 1)
+            return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
+        todo = np.flatnonzero(free)
+        pos = (Q[todo] - self.origin) / self.h
+        land = pos.copy()
+        active = np.arange(len(todo))
+        stepc = 1.5
+        for _ in range(int(3 * max(self.shape) / stepc)):
+            if len(active) == 0:
+                break
+            p = pos[active]
+            k1 = direction(p)
+            p2 = p - 0.5 * stepc * k1
+            k2 = direction(p2)
+            p = p - stepc * k2
+            pos[active] = p
+            done = map_coordinates(ins_f, p.T, order=1, mode="nearest") > 0.5
+            land[active[done]] = p[done]
+            active = active[~done]
+        land[active] = pos[active]
+        self.unlanded = int(len(active))
+        Cf = V[F].mean(axis=1)
+        tree = cKDTree(Cf)
+        lab_all = np.zeros(N, np.int64)
+        _, nf = tree.query((land * self.h + self.origin) @ R, workers=-1)
+        lab_all[todo] = labels[nf]
+        rest = np.flatnonzero(~free)
+        _, nf = tree.query(X[rest], workers=-1)
+        lab_all[rest] = labels[nf]
+        self.label = lab_all.reshape(self.shape)
+        self.u = u.reshape(self.shape)
+        self.inside = inside.reshape(self.shape)
+
+    def values(self, i):
+        """phi_i (nx, ny, nz) float64, positive inside piece i's region; outer layer < 0
+        (-0.5)."""
+        from scipy.ndimage import gaussian_filter
+        if not hasattr(self, "_chi"):
+            self._chi = []
+            for k in range(self.P):
+                c = (self.label == k).astype(np.float64)
+                if self.smooth > 0:
+                    c = gaussian_filter(c, self.smooth, mode="nearest")
+                self._chi.append(c)
+        # smoothed indicator minus the largest other one: for two pieces (chi_0 - 0.5) * 2;
+        # for more, the regions meet along the bisectors and leave no band at a triple line
+        phi = self._chi[i] - np.max([c for k, c in enumerate(self._chi) if k != i], axis=0)
+        phi[[0, -1], :, :] = -0.5
+        phi[:, [0, -1], :] = -0.5
+        phi[:, :, [0, -1]] = -0.5
+        return phi
+
+    def region(self, i):
+        """Closed mesh (V (k, 3) float64 world mm, F (t, 3) int64) of {phi_i > 0}."""
+        X, T = marching_tets(self.values(i))
+        W = (X * self.h + self.origin) @ self.R
+        return W, T
+
+    def lift(self, i, points, n, reach):
+        """Move points along n onto the zero set of phi_i (nearest crossing); NaN if none.
+
+        Parameters
+        ----------
+        points : (k, 3) float64; n : (3,) unit; reach : float, mm searched each way.
+
+        Returns
+        -------
+        (k, 3) float64.
+        """
+        from scipy.interpolate import RegularGridInterpolator
+        gi = [self.origin[a] + self.h * np.arange(self.shape[a]) for a in range(3)]
+        f = RegularGridInterpolator(gi, self.values(i), bounds_error=False, fill_value=-1.0)
+        ts = np.arange(-reach, reach + 1e-9, 0.5 * self.h)
+        P = np.asarray(points, float)
+        S = P[:, None, :] + ts[None, :, None] * np.asarray(n, float)[None, None, :]
+        vals = f((S @ self.R.T).reshape(-1, 3)).reshape(len(P), len(ts))
+        out = np.full_like(P, np.nan)
+        for k in range(len(P)):
+            sc = np.flatnonzero(np.sign(vals[k, :-1]) != np.sign(vals[k, 1:]))
+            if len(sc) == 0:
+                continue
+            j = sc[np.argmin(np.abs(ts[sc]))]
+            a, b = vals[k, j], vals[k, j + 1]
+            t = ts[j] + (ts[j + 1] - ts[j]) * a / (a - b)
+            out[k] = P[k] + t * np.asarray(n, float)
+        return out
 
 
-def parting_loops(V, F, labels):
-    """Regions A_i and parting lines for i = 0..P-2 with best-fit planes.
-
-    Returns list of dicts {index, region (m,) bool, loop (L,) int64, used (L,) bool,
-    center (3,), plane_normal (3,) oriented towards A_i's side}.
-    """
-    P = int(labels.max()) + 1
-    out = []
-    m = len(F)
-    pairs, _ = _mesh.face_adjacency(F)
-    G = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m)).tocsr()
-    G = G + G.T
-    for i in range(P - 1):
-        A = grouped_region(F, labels, i, G)
-        loops = boundary_loops(F, A)
-        if len(loops) != 1:
-            raise MetamoldError(
-                f"piece {i}'s region is bounded by {len(loops)} parting lines; this version "
-                f"builds parting surfaces only for regions that are disks (one parting line); "
-                f"try fewer pieces (--max-pieces) or a different segmentation")
-        loop = loops[0]
-        # vertices of edges of the loop that border earlier pieces (already used)
-        vlab_later = np.zeros(len(V), bool)
-        vlab_later[F[labels > i].ravel()] = True
-        nxt = np.roll(loop, -1)
-        used = ~(vlab_later[loop] & vlab_later[nxt])
-        Pl = V[loop]
-        c, nrm = best_fit_plane(Pl)
-        cA = V[np.unique(F[A])].mean(axis=0)
-        if (cA - c) @ nrm < 0:
-            nrm = -nrm
-        out.append(dict(index=i, region=A, loop=loop, used=used, center=c, plane_normal=nrm))
-    return out
+# ----------------------------------------------------------------------------- exact collars
+def collar_thickness(V, F):
+    """Default collar thickness delta: 0.3 of the median edge length, within [0.15, 0.8] mm."""
+    E, _ = _mesh.edges(F)
+    el = float(np.median(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)))
+    return float(np.clip(0.3 * el, 0.15, 0.8))
 
 
-def build_parting_surface(V, F, info, candidates, half_size, top, use_poisson=True, tol=None):
-    """Build the exact parting surface and silicone region for one loop (see module doc).
+def collar_shells(V, F, labels, delta, inset=0.0):
+    """Collars N_i (module doc, step 2): the model's offset shell split along the parting line.
 
     Parameters
     ----------
-    info : dict from :func:`parting_loops`.
-    candidates : list of (3,) unit projection normals to try in order (box axes first).
-    half_size : float, half side of the square domain; top : float, cap height margin.
+    V, F : closed outward model mesh; labels : (m,) int64; delta : float, shell thickness.
+    inset : float, how far the shell's inner side is pushed into the model (so that the
+        later subtraction of the model cuts the collar instead of touching it face to face,
+        which leaves zero-volume sheets in mesh booleans).
 
     Returns
     -------
-    PartingSurface
+    list of (V (k, 3) float64, F (t, 3) int64), one closed outward solid per piece: the
+    piece's model faces moved ``inset`` inwards (reversed), copies moved ``delta`` outwards
+    along the vertex normals, and
+    a wall along every parting-line edge (shared, reversed, with the neighbour's collar).
     """
-    loop = info["loop"]
-    A = info["region"]
-    c = info["center"]
-    vA = np.zeros(len(V), bool)
-    vA[np.unique(F[A])] = True
-    vA[loop] = True
-    # vertices strictly in A (touching A faces but not later ones) count as "above"
-    vB = np.zeros(len(V), bool)
-    vB[np.unique(F[~A])] = True
-    labels_A = vA & ~vB
-    if tol is None:
-        tol = 1e-3 * _mesh.bbox_diagonal(V)
-    guide = None
-    if use_poisson:
-        rad = 0.5 * half_size
-        pts, nrm = oriented_samples(V, F, loop, info["used"], circle_radius=rad,
-                                    plane=(c, info["plane_normal"]))
-        guide = poisson_guide(pts, nrm)
-    last_err = None
-    for n in candidates:
-        n = np.asarray(n, np.float64)
-        n = n / np.linalg.norm(n)
-        if n @ info["plane_normal"] < 0.2:
-            continue
-        fr = plane_frame(n)
-        lp = loop
-        xy = np.stack([(V[lp] - c) @ fr[0], (V[lp] - c) @ fr[1]], 1)
-        if _area(xy) < 0:
-            lp = lp[::-1]
-            xy = xy[::-1]
-        if not _simple_polygon(xy):
-            last_err = "the parting line does not project to a simple curve"
-            continue
-        X, T, outer = height_field_surface(V, lp, fr, c, half_size, guide=guide)
-        bad = surface_side_ok(V, labels_A, lp, X, T, fr, tol)
-        if bad > 0 and guide is not None:
-            X2, T2, outer2 = height_field_surface(V, lp, fr, c, half_size, guide=None)
-            bad2 = surface_side_ok(V, labels_A, lp, X2, T2, fr, tol)
-            if bad2 < bad:
-                X, T, outer, bad = X2, T2, outer2, bad2
-        if bad > 0:
-            last_err = "the parting surface would cut through the model"
-            continue
-        top_h = float(max((V @ n).max(), (X @ n).max()) + top)
-        W = silicone_region(V, F, A, lp, X, T, outer, n, top_h)
-        # lp might be reversed relative to A's orientation: W must be consistently oriented
-        if _mesh.signed_volume(*W) < 0:
-            last_err = "inconsistent parting surface orientation"
-            continue
-        return PartingSurface(info["index"], A, lp, n, info["plane_normal"], c, (X, T), W,
-                              info["used"])
-    raise MetamoldError(
-        f"could not build the parting surface of piece {info['index']}: {last_err}; try a "
-        f"different number of pieces (--max-pieces) or a finer segmentation (--faces)")
+    N = _mesh.vertex_normals(V, F)
+    n = len(V)
+    Vo = np.vstack([V - inset * N, V + delta * N])
+    out = []
+    for i in range(int(labels.max()) + 1):
+        A = F[labels == i]
+        he = np.stack([A, np.roll(A, -1, axis=1)], axis=2).reshape(-1, 2)
+        key = he[:, 0] * n + he[:, 1]
+        rkey = he[:, 1] * n + he[:, 0]
+        b = he[~np.isin(key, rkey)]
+        walls = np.vstack([np.stack([b[:, 0], b[:, 1], b[:, 1] + n], 1),
+                           np.stack([b[:, 0], b[:, 1] + n, b[:, 0] + n], 1)])
+        Fi = np.vstack([A[:, ::-1], A + n, walls]).astype(np.int64)
+        Vi, Fi, _ = _mesh.compact(Vo, Fi)
+        out.append((Vi, Fi))
+    return out

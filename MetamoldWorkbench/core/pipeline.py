@@ -45,6 +45,7 @@ class DesignParams:
     clearance_mm: float = 10.0
     vent_diameter_mm: float = 3.0
     spout_diameter_mm: float = 8.0
+    grid_cells: int = 110
     time_limit_s: float = 60.0
     fixed_directions: list = field(default_factory=list)
     forbidden_cones: list = field(default_factory=list)
@@ -312,8 +313,10 @@ class Design:
             res = mm.build_mold(prep["V_full"], prep["F_full"], seg["labels_full"],
                                 seg["directions"], membranes=membranes,
                                 clearance_mm=p.clearance_mm, vent_diameter_mm=p.vent_diameter_mm,
-                                spout_diameter_mm=p.spout_diameter_mm, progress=progress)
-            arrays, meta = {}, {}
+                                spout_diameter_mm=p.spout_diameter_mm, grid_cells=p.grid_cells,
+                                progress=progress)
+            _refuse_linked_pieces(res, prep["V_full"], prep["F_full"])
+            arrays, meta = {}, {"timings": res.get("timings", {})}
             for key in ("pieces", "metamolds", "metamold_bases", "walls", "parting_surfaces"):
                 meshes = res.get(key, [])
                 meta[f"n_{key}"] = len(meshes)
@@ -329,13 +332,37 @@ class Design:
             return arrays, meta
 
         self._run("mold", "parting", {"clearance": p.clearance_mm, "vent": p.vent_diameter_mm,
-                                      "spout": p.spout_diameter_mm}, ["segmentation"], compute)
+                                      "spout": p.spout_diameter_mm, "grid": p.grid_cells},
+                  ["segmentation"], compute)
         arrays, meta = self.r["mold"]
+        split = meta.get("timings") or {}
+        if not self.last_hit and "metamold" in split:
+            # build_mold times its two halves; report them under the CONTRACT's keys.
+            self.timings["metamold"] = float(split["metamold"])
+            self.timings["parting"] = max(0.0, self.timings["parting"] - self.timings["metamold"])
         mold = dict(meta)
         for key in ("pieces", "metamolds", "metamold_bases", "walls", "parting_surfaces"):
             mold[key] = [(arrays[f"{key}_{i}_V"], arrays[f"{key}_{i}_F"])
                          for i in range(meta[f"n_{key}"])]
         self.mold = mold
+
+
+def _refuse_linked_pieces(res, V, F):
+    """Stop rather than write a piece that is not a topological ball (CONTRACT).
+
+    A silicone piece with a handle, its channels plugged, would lock onto the cast.
+    """
+    from . import checks
+    pieces = res["pieces"]
+    for i, piece in enumerate(pieces):
+        others = [q for j, q in enumerate(pieces) if j != i]
+        if not checks.piece_is_ball_when_plugged(piece, res["vents"], res["spout"],
+                                                 res["resin_pour_direction"], (V, F), others):
+            raise MetamoldError(
+                f"silicone piece {i} came out with a handle (not a topological ball once its "
+                "channels are plugged), so it could not be pulled off the cast; this version "
+                "cannot part this segmentation: try --max-pieces 3, another --faces, or "
+                "--grid-cells 160", exit_code=MetamoldError.ENGINE)
 
 
 def _membranes_for_mold(prep, topo_a, keep):

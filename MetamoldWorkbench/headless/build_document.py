@@ -12,7 +12,6 @@ one-line message on stderr (an uncaught exception in freecadcmd would still exit
 import json
 import os
 import sys
-import traceback
 
 
 def _root():
@@ -66,14 +65,13 @@ def main():
     return 0
 
 
-try:
-    code = main()
-except Exception as exc:
-    if os.environ.get("METAMOLD_DEBUG"):
-        traceback.print_exc()
-    sys.stderr.write(f"metamold: error: building the FreeCAD document failed: "
-                     f"{exc.__class__.__name__}: {' '.join(str(exc).split())}\n")
-    code = 3
-sys.stdout.flush()
-sys.stderr.flush()
-os._exit(code)
+_root_dir = os.environ.get("METAMOLD_ROOT") or os.path.dirname(os.path.dirname(
+    os.path.dirname(os.path.abspath(__file__))))
+# This checkout's package, even where FreeCAD's Mod folder links another one.
+sys.path.insert(0, _root_dir)
+for _name in [m for m in sys.modules
+              if m == "MetamoldWorkbench" or m.startswith("MetamoldWorkbench.")]:
+    del sys.modules[_name]
+from MetamoldWorkbench.headless import run  # noqa: E402
+
+run(main, "building the FreeCAD document")

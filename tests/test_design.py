@@ -130,7 +130,8 @@ def test_metamolds_closed_not_overlapping_and_step_matches(sphere_run):
         with open(os.path.join(out, f"metamold_{i}.step")) as fh:
             text = fh.read()
         assert text.count("=FACETED_BREP(") == 1 and text.count("=CLOSED_SHELL(") == 1
-        assert text.count("=FACE_SURFACE(") == len(mm[1])
+        raw = meshio.read_mesh(os.path.join(out, f"metamold_{i}.stl"))[1]
+        assert text.count("=FACE_SURFACE(") == len(raw)  # same triangles as the STL
 
 
 def test_a_second_cold_run_gives_the_same_result(sphere_run):

@@ -23,10 +23,27 @@ def _f(x):
     return np.where(has_dot, t, np.where(has_e, with_e, np.char.add(t, ".")))
 
 
+WELD_MM = 1e-5  # below OpenCASCADE's 1e-6..1e-5 mm vertex tolerance, slivers would not close
+
+
+def clean_for_step(V, F, weld_mm=WELD_MM):
+    """Merge vertices closer than ``weld_mm`` and drop the triangles that collapse.
+
+    Booleans leave a few sliver triangles whose corners are closer than a STEP reader's
+    tolerance; as planar faces they would break the closed shell. Merging their corners
+    removes them the way a reader would, and keeps the shell closed.
+    """
+    from .prepare import remove_bad_faces, weld
+    from .mesh import bbox_diagonal
+    diag = max(bbox_diagonal(V), 1e-300)
+    V2, F2, _ = weld(V, F, rel_tol=weld_mm / diag)
+    F2, _, _ = remove_bad_faces(V2, F2)
+    return V2, F2
+
+
 def step_text(V, F, name="metamold"):
     """The STEP file contents for one closed, outward-oriented mesh (mm)."""
-    V = np.asarray(V, dtype=np.float64)
-    F = np.asarray(F, dtype=np.int64)
+    V, F = clean_for_step(np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64))
     nv, nf = len(V), len(F)
     out = []
     stamp = time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(0))

@@ -9,6 +9,7 @@ setup:
 	@sh .ci/setup.sh
 
 demo: setup
+	mkdir -p $(OUT)
 	./metamold design Resources/examples/spot.obj -o $(OUT)/spot --size 80 \
 	  && echo "demo: results in $(OUT)/spot" \
 	  || { rc=$$?; echo "demo: the pipeline stopped (exit $$rc); see the message above"; exit $$rc; }

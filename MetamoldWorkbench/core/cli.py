@@ -270,8 +270,11 @@ def cmd_design(args):
     if os.path.exists(out) and not os.path.isdir(out):
         raise MetamoldError(f"output path {out} exists and is not a folder; choose another -o")
     parent = os.path.dirname(out)
-    if not os.path.isdir(parent):
-        raise MetamoldError(f"the folder {parent} does not exist; create it or choose another -o")
+    try:
+        os.makedirs(parent, exist_ok=True)
+    except OSError as exc:
+        raise MetamoldError(f"cannot create the folder {parent} ({exc.strerror}); choose "
+                            "another -o") from None
     reporter = Reporter(args.progress)
     work = os.path.abspath(args.work or _default_work())
     t0 = time.perf_counter()

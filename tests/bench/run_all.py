@@ -46,11 +46,22 @@ def run_case(name, size, faces, k, work):
     out = os.path.join(work, name.split(".")[0])
     t0 = time.perf_counter()
     before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    r = subprocess.run([os.path.join(ROOT, "metamold"), "design", os.path.join(MODELS, name),
-                        "-o", out, "--size", str(size), "--faces", str(faces),
-                        "--directions", str(k), "--work", os.path.join(work, "cache"),
-                        "--no-cache", "--progress", "quiet"],
-                       capture_output=True, text=True)
+    proc = subprocess.Popen([os.path.join(ROOT, "metamold"), "design",
+                             os.path.join(MODELS, name), "-o", out, "--size", str(size),
+                             "--faces", str(faces), "--directions", str(k), "--work",
+                             os.path.join(work, "cache"), "--no-cache", "--progress", "json"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # Stage times as the progress lines arrive, so a run that fails late still has them.
+    seen, lines = {}, []
+    for line in proc.stderr:
+        lines.append(line)
+        if line.startswith("{"):
+            ev = json.loads(line)
+            if ev.get("fraction") is not None:
+                first, _ = seen.get(ev["stage"], (time.perf_counter(), None))
+                seen[ev["stage"]] = (first, time.perf_counter())
+    proc.wait()
+    r = subprocess.CompletedProcess(proc.args, proc.returncode, "", "".join(lines))
     wall = time.perf_counter() - t0
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     row = {"model": name, "faces": faces, "k": k, "exit": r.returncode, "wall_s": round(wall, 1),
@@ -63,6 +74,8 @@ def run_case(name, size, faces, k, work):
                    vents=len(res["vents"]))
     else:
         row["error"] = (r.stderr.strip().splitlines() or ["?"])[-1]
+        row["timings"] = {st: round(b - a, 3) for st, (a, b) in seen.items()}
+        row["failed_in"] = list(seen)[-1] if seen else "?"
     return row
 
 
@@ -114,25 +127,34 @@ def markdown(info, rows, stage_figures=()):
                      + f" | {r['pieces']} | {r['ilp']['status']} | {r['ilp']['gap']:.2%} | "
                      f"{r['peak_rss_mb']} |")
         else:
-            L.append(f"| {r['model']} | failed (exit {r['exit']}): {r['error']} |")
+            t = r.get("timings", {})
+            L.append(f"| {r['model']} | " + " | ".join(f"{t[s]:.1f}" if s in t else "-"
+                                                      for s in STAGES)
+                     + f" | failed in {r.get('failed_in', '?')} | | | {r['peak_rss_mb']} |")
+    failed = [r for r in rows if r["exit"] != 0]
+    if failed:
+        L += ["", "Failed designs (stage times above are up to the failure, from progress "
+              "lines):", ""]
+        L += [f"- {r['model']}: {r['error']}" for r in failed]
     L += ["", "## Against the paper (Table 1, Intel i7-6700K 4 GHz, 4 cores, Gurobi)", "",
           "| model | paper: segmentation (min) | here: segmentation (s) | paper pieces | here |",
           "|---|---|---|---|---|"]
     for (name, _, paper_min, paper_pieces), r in zip(CASES, rows):
-        here = f"{r['timings']['segmentation']:.1f}" if r["exit"] == 0 else "failed"
+        seg = r.get("timings", {}).get("segmentation")
+        here = f"{seg:.1f}" if seg is not None else "-"
         pieces = r.get("pieces", "-")
         L.append(f"| {name} | {paper_min if paper_min else '-'} | {here} | "
                  f"{paper_pieces if paper_pieces else '-'} | {pieces} |")
     L += ["", "The paper reports 2–4 min for tubeness and 5–10 min for moldability per model on "
           "its desktop with a GPU, and about 30 s for clustering.", "",
           "## Targets (issues, this machine)", "",
-          "| stage | target | armadillo here |", "|---|---|---|"]
+          "| stage | target | armadillo here (whole design) |", "|---|---|---|"]
     arm = rows[0]
     targets = [("visibility", 10), ("tubeness", 20), ("moldability", 10), ("segmentation", 30),
                ("parting", 60), ("total", 180)]
     for stage, target in targets:
-        val = f"{arm['timings'][stage]:.1f} s" if arm["exit"] == 0 else "failed"
-        L.append(f"| {stage} | ≤ {target} s | {val} |")
+        val = arm.get("timings", {}).get(stage)
+        L.append(f"| {stage} | ≤ {target} s | {'-' if val is None else f'{val:.1f} s'} |")
     L += ["", "## Stage benchmarks", "",
           "Each stage on its own (`tests/bench/bench_*.py`), on armadillo at 60,000 faces and "
           "k = 650 unless the figures say otherwise; every figure as the script printed it.", ""]

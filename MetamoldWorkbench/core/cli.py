@@ -4,6 +4,7 @@ Errors the user can act on end in one line on stderr and a non-zero exit; OUTDIR
 under a temporary name beside it and renamed only when every file is written.
 """
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -173,9 +174,7 @@ def cmd_segment(args):
                     reporter, use_cache=not args.no_cache)
     design.run(until="segmentation")
     out = os.path.abspath(args.out)
-    staging = f"{out}.partial-{os.getpid()}"
-    os.makedirs(staging)
-    try:
+    with _staged(out) as staging:
         prep = design.r["prepare"][0]
         seg, seg_m = design.r["segmentation"]
         labels = seg["labels"][:len(prep["F"])]
@@ -186,10 +185,6 @@ def cmd_segment(args):
         with open(os.path.join(staging, "segmentation.json"), "w") as fh:
             _json.dump({"directions": seg["directions"].tolist(), "ilp": seg_m["ilp"],
                         "removed_labels": seg_m["removed_labels"]}, fh, indent=2)
-        _publish(staging, out)
-    finally:
-        if os.path.isdir(staging):
-            shutil.rmtree(staging, ignore_errors=True)
     reporter.info(f"{len(seg['directions'])} pieces; results written to {out}")
     return 0
 
@@ -279,10 +274,8 @@ def cmd_design(args):
     work = os.path.abspath(args.work or _default_work())
     t0 = time.perf_counter()
     design = Design(args.model, _params(args), work, reporter, use_cache=not args.no_cache)
-    staging = f"{out}.partial-{os.getpid()}"
-    try:
-        design.run()
-        os.makedirs(staging)
+    design.run()
+    with _staged(out) as staging:
         reporter.stage("export")
         t_export = time.perf_counter()
         output.write_outdir(design, staging, reporter)
@@ -290,23 +283,30 @@ def cmd_design(args):
         reporter.update(1.0, "done")
         design.timings["total"] = time.perf_counter() - t0
         output.write_result_json(design, staging)
-        _publish(staging, out)
-    finally:
-        if os.path.isdir(staging):
-            shutil.rmtree(staging, ignore_errors=True)
     reporter.info(f"results written to {out}")
     return 0
 
 
-def _publish(staging, out):
-    """Replace ``out`` by the finished ``staging`` folder with renames only."""
-    if os.path.isdir(out):
-        old = f"{out}.old-{os.getpid()}"
-        os.replace(out, old)
-        os.replace(staging, out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(staging, out)
+@contextlib.contextmanager
+def _staged(out):
+    """A folder beside ``out`` that replaces it, by renames only, if the block succeeds.
+
+    On any failure the staging folder is removed and ``out`` is left as it was.
+    """
+    staging = f"{out}.partial-{os.getpid()}"
+    os.makedirs(staging)
+    try:
+        yield staging
+        if os.path.isdir(out):
+            old = f"{out}.old-{os.getpid()}"
+            os.replace(out, old)
+            os.replace(staging, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(staging, out)
+    finally:
+        if os.path.isdir(staging):
+            shutil.rmtree(staging, ignore_errors=True)
 
 
 def main(argv=None):

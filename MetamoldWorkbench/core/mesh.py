@@ -73,7 +73,10 @@ def edges(F):
     """
     he = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
     he_sorted = np.sort(he, axis=1)
-    E, inv = np.unique(he_sorted, axis=0, return_inverse=True)
+    # One int64 key per edge: the same order as row-wise unique, several times faster.
+    n = int(F.max()) + 1 if F.size else 1
+    keys, inv = np.unique(he_sorted[:, 0] * n + he_sorted[:, 1], return_inverse=True)
+    E = np.stack([keys // n, keys % n], axis=1)
     return E, inv.reshape(-1, 3)
 
 

@@ -5,7 +5,7 @@ import os
 import numpy as np
 
 from . import meshio, step
-from .errors import MetamoldError, StageMissing
+from .errors import MetamoldError
 from .pipeline import STAGES
 
 RESULT_VERSION = 1
@@ -32,14 +32,6 @@ def write_outdir(design, folder, reporter):
         step.write_step(os.path.join(folder, f"metamold_{i}.step"), V, F)
     for i, (V, F) in enumerate(mold["walls"]):
         meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), V, F)
-    if mold.get("exploded_png", True):
-        try:
-            from .metamold import render_exploded_png
-        except ImportError:
-            render_exploded_png = None
-        if render_exploded_png is not None:
-            render_exploded_png(os.path.join(folder, "exploded.png"), mold, prep_a["V_full"],
-                                prep_a["F_full"])
     write_fcstd(design, folder, labels)
 
 

@@ -16,7 +16,7 @@ import importlib.util
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,10 +24,6 @@ from .errors import MetamoldError, StageMissing
 
 STAGES = ("prepare", "visibility", "tubeness", "moldability", "segmentation", "topology",
           "parting", "metamold", "export")
-
-# Bump a stage's version when its algorithm changes, so stale cache entries are not reused.
-STAGE_VERSION = {"prepare": 1, "topology": 1, "visibility": 1, "tubeness": 1, "moldability": 1,
-                 "segmentation": 1, "mold": 1}
 
 
 @dataclass
@@ -85,8 +81,7 @@ class StageCache:
 
     @staticmethod
     def key(stage, params, parents=()):
-        blob = json.dumps({"stage": stage, "version": STAGE_VERSION.get(stage, 1),
-                           "code": code_digest(), "params": params, "parents": list(parents)},
+        blob = json.dumps({"stage": stage, "code": code_digest(), "params": params, "parents": list(parents)},
                           sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:24]
 
@@ -389,7 +384,3 @@ def _jsonable(obj):
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     return obj
-
-
-def params_dict(params):
-    return asdict(params)

@@ -72,7 +72,7 @@ def _cyl(p0, axis, length, d):
 
 
 def piece_is_ball_when_plugged(piece, vents, spout, resin_dir, model=None, others=(),
-                               margin=0.3, reach=1e4):
+                               margin=0.3, reach=1e4, region=None):
     """Plug every channel with a slightly larger cylinder and test for a topological ball.
 
     Parameters
@@ -81,6 +81,10 @@ def piece_is_ball_when_plugged(piece, vents, spout, resin_dir, model=None, other
     resin_dir : (3,) channel axis.  model, others : (V, F) meshes the plugs must not fill
     (the cavity and the other pieces), so a plug only closes this piece's own channels.
     margin : mm added to each channel diameter.
+    region : (V, F) or None, the piece's region before its channels were cut (known to the
+        engine, not from the files): when given, a plug is the cylinder within it, exactly
+        this piece's channel holes (a channel that a parting surface splits is a groove in
+        each piece, and the other piece's half must not count).
 
     Returns
     -------
@@ -94,12 +98,15 @@ def piece_is_ball_when_plugged(piece, vents, spout, resin_dir, model=None, other
     for p, d in _channel_list(vents, spout):
         p0 = p - 0.5 * d * np.asarray(resin_dir, float)
         plugs.append(_cyl(p0, resin_dir, reach, d + margin) ^ hull)
-    cut = [_M(model)] if model is not None else []
-    cut += [_M(o) for o in others]
     if plugs:
         plug = m3.Manifold.batch_boolean(plugs, m3.OpType.Add)
-        if cut:
-            plug = m3.Manifold.batch_boolean([plug] + cut, m3.OpType.Subtract)
+        if region is not None:
+            plug = plug ^ _M(region)
+        else:
+            cut = [_M(model)] if model is not None else []
+            cut += [_M(o) for o in others]
+            if cut:
+                plug = m3.Manifold.batch_boolean([plug] + cut, m3.OpType.Subtract)
         P = P + plug
     own = _M(piece)
     # stray plug bits that do not touch this piece do not count

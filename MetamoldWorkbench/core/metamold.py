@@ -2,12 +2,13 @@
 
 Solids (all booleans through manifold3d, every output a closed manifold):
 
-- R_i: label-field region of piece i, N_i: its exact collar (see ``parting``). S_i =
-  (R_i U N_i) - N_j (j != i) - S_j (j < i) for i < P-1, the last S = everything else, so
-  the S_i partition space; U_i = S_i - model (each piece cut from the model once).
-- Silicone piece i = box ∩ U_i (stray pockets joined to the piece around them), plus its
-  sealing-dam plugs and registration pegs, minus the dams/keys of the neighbouring piece,
-  minus every vent and spout channel.
+- R_i: label-field region of piece i (see ``parting``). S_i = R_i - S_j (j < i) for
+  i < P-1, the last S = everything else, so the S_i partition space; U_i = S_i - model
+  (each piece cut from the model once).
+- Silicone piece i = box ∩ U_i (stray pockets joined to the piece around them), minus the
+  membrane blades that remove a handle from it (§4.5), plus its sealing-dam plugs and
+  registration pegs, minus the dams/keys of the neighbouring piece, minus every vent and
+  spout channel.
 - Metamold i (the printed bottom that piece i is poured onto): the slab of the box footprint
   between its flat underside and the box face where piece i's silicone surface is free,
   minus the *unclipped* U_i (it reaches past the box, so no face of the slab is coplanar
@@ -256,16 +257,16 @@ def membrane_blade(Vm, Fm, thickness, extend):
     Ne = _mesh.vertex_normals(Ve, Fe)
     lab = np.zeros(len(Fe), np.int64)
     base = Ve - 0.5 * thickness * Ne
-    # thicken exactly like a collar: faces reversed at -t/2, copies at +t/2, boundary walls
-    shell = _parting.collar_shells(base, Fe, lab, thickness)[0]
-    # collar_shells offsets along the normals of ``base``; that is the membrane's normal field
+    # thicken: faces reversed at -t/2, copies at +t/2, walls along the boundary
+    shell = _parting.offset_shells(base, Fe, lab, thickness)[0]
+    # offset_shells offsets along the normals of ``base``; that is the membrane's normal field
     return to_manifold(*shell)
 
 
 # ----------------------------------------------------------------------------- build_mold
 def _largest_first(M, rel=1e-7):
-    """Bodies of M, largest first, without the zero-volume sheets that coincident faces of
-    the collars and the model leave behind in manifold3d's booleans."""
+    """Bodies of M, largest first, without the zero-volume sheets that coincident faces
+    leave behind in manifold3d's booleans."""
     parts = sorted(M.decompose(), key=lambda x: -x.volume())
     if not parts:
         return parts
@@ -273,9 +274,10 @@ def _largest_first(M, rel=1e-7):
     return [p for p in parts if p.volume() > rel * ref]
 
 
-def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
+def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surface=None,
+               clearance_mm=10.0,
                vent_diameter_mm=3.0, spout_diameter_mm=8.0, wall_thickness_mm=3.0,
-               progress=None, tilt_deg=10.0, grid_cells=110, collar_mm=None,
+               progress=None, tilt_deg=10.0, grid_cells=110,
                blade_mm=0.6, clean_islands=True):
     """Parting surfaces, box, silicone pieces and metamolds with features (§5).
 
@@ -286,17 +288,27 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
         (small islands are absorbed first, see ``parting.clean_labels``; reported as
         ``relabelled_faces``).
     directions : (P, 3) unit extraction directions.
-    membranes : list of {"surface": (Vm (k, 3), Fm (t, 3)), "index": int} or None. Kept
-        topological membranes (§4.5): each becomes a cut (a ``blade_mm`` thin blade of the
-        metamold) through the silicone, so a piece that fills a tunnel is not a handle.
+    membranes : list of {"surface": (Vm (k, 3), Fm (t, 3)), "index": int, "label": int} or
+        None: candidate cuts from the topological membranes (§4.5,
+        ``topology.membrane_cuts``). A candidate becomes a cut (a ``blade_mm`` thin blade of
+        the metamold of piece ``label``) when it removes a handle from that piece without
+        splitting it, so a piece that fills a tunnel is not linked through it.
+    sheets : (Vs, Fs, Ls) or None: every membrane's faces (both sides, oriented towards
+        their side) with their segmentation labels; the label fields follow them, so a
+        membrane with different labels on its sides is part of a parting surface.
+    label_surface : (Vl, Fl, Ll) or None: the segmented surface the label fields are built
+        from (default the model with ``labels``). The engine passes the segmentation mesh:
+        its parting lines are finer than those transferred to a coarse input mesh, and the
+        pieces' parting lines then follow the segmentation wherever they cross the model.
     clearance_mm, vent_diameter_mm, spout_diameter_mm, wall_thickness_mm : float.
     progress : callable(fraction, message) or None.
     grid_cells : int, label-field grid cells along the box's longest side (``parting``).
-    collar_mm : float or None, exact collar thickness (default ``parting.collar_thickness``).
 
     Returns
     -------
     dict: ``pieces``, ``metamolds``, ``metamold_bases``, ``walls`` (lists of (V, F)),
+    ``base_pieces`` (each piece's region before its channels and features: what a plug of
+    its own channels must stay within),
     ``wall_owner`` (list of int), ``features`` (list per metamold of feature dicts),
     ``parting_surfaces`` (list of open (V, F): piece i's faces that are neither model nor box,
     i < P-1), ``box`` {min, max, axes}, ``pour_directions`` (P, 3), ``resin_pour_direction``
@@ -306,7 +318,7 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
     surface whose normal opposes the relative pull direction by more than 30 degrees from
     the plane, i.e. what silicone flex must absorb when the pieces are pulled apart),
     ``timings`` {"parting": s, "metamold": s} (wall-clock split of this call: label field,
-    collars and silicone pieces / channels, features, metamolds and walls).
+    silicone pieces / channels, features, metamolds and walls).
     """
     import manifold3d as m3
     V, F = _mesh.as_mesh(V, F)
@@ -335,35 +347,29 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
                           model_manifold=M)
     R, bmin, bmax = _box_frame(box)
     Box = _box.box_mesh_manifold(box)
-    # ---- parting surfaces: label field regions + exact collars (parting module doc)
-    prog(0.2, "parting surfaces: label field")
-    field = _parting.PartingField(V, F, labels, box, planes=(centers, pn),
-                                  clearance=clearance_mm, cells=grid_cells)
-    delta = collar_mm if collar_mm is not None else _parting.collar_thickness(V, F)
-    collars = [to_manifold(*c) for c in _parting.collar_shells(V, F, labels, delta,
-                                                                inset=0.5 * delta)]
-    blades = []
-    for mb in membranes or []:
-        Vm, Fm = mb["surface"]
-        blades.append(membrane_blade(Vm, Fm, blade_mm, extend=max(2.0 * delta, 1.5)))
-    Blade = m3.Manifold.batch_boolean(blades, m3.OpType.Add) if blades else None
+    # ---- parting surfaces: harmonic label fields (parting module doc)
+    prog(0.2, "parting surfaces: label fields")
+    if label_surface is None:
+        Vl, Fl, Ll = V, F, labels
+    else:
+        Vl, Fl, Ll = label_surface
+        Vl, Fl = _mesh.as_mesh(Vl, Fl)
+        Ll, _ = _parting.clean_labels(Vl, Fl, np.asarray(Ll, np.int64).ravel())
+        if len(np.unique(Ll)) != P:
+            raise MetamoldError("a piece vanished when cleaning the segmentation's small "
+                                "islands; try fewer pieces (--max-pieces)", 3)
+    field = _parting.PartingField(Vl, Fl, Ll, box, cells=grid_cells, sheets=sheets)
     prog(0.35, "silicone pieces")
-    # piece i = ((R_i U N_i) - N_j (j != i) - R_j (j < i)) ^ box - model: every piece is cut
-    # from the model once (coincident model faces in two booleans leave zero-volume sheets).
-    # For two pieces R_1 is the exact complement of R_0 (phi_1 = -phi_0 on the grid).
     regions = [to_manifold(*field.region(i)) for i in range(P - 1)]
     # unclipped regions U_i (reaching past the box): the metamold base is slab - U_i, so no
     # face of it is coplanar with a face of the subtracted solid (coplanar box faces leave
-    # zero-volume sheets and pinched vertices that do not survive an STL round trip)
+    # zero-volume sheets and pinched vertices that do not survive an STL round trip).
+    # The S_i partition space (the last S is the rest: no gap at a junction of three
+    # regions); every piece is cut from the model once.
     big = m3.Manifold.cube([4 * diag] * 3, True).translate(V.mean(axis=0).tolist())
-    # S_i partition space (the last S is the rest: no gap at a junction of three regions);
-    # every piece is then cut from the model once (coincident model faces in two booleans
-    # leave zero-volume sheets)
     S = []
     for i in range(P - 1):
-        u = m3.Manifold.batch_boolean([regions[i], collars[i]], m3.OpType.Add)
-        cut = [collars[j] for j in range(P) if j != i] + S[:i]
-        S.append(m3.Manifold.batch_boolean([u] + cut, m3.OpType.Subtract))
+        S.append(m3.Manifold.batch_boolean([regions[i]] + S[:i], m3.OpType.Subtract))
     S.append(m3.Manifold.batch_boolean([big] + S, m3.OpType.Subtract))
     unclipped = [s - M for s in S]
     placed = [u ^ Box for u in unclipped]
@@ -384,9 +390,23 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
         unclipped[i] = unclipped[i] - q     # the metamolds follow the pocket
         unclipped[k] = unclipped[k] + q
     base_pieces = placed
-    if Blade is not None:
-        base_pieces = [b - Blade for b in base_pieces]
-        unclipped = [u - Blade for u in unclipped]
+    # membranes (§4.5): a candidate cut is kept when it removes a handle from its piece
+    # without splitting it; the metamold of that piece carries it as a thin blade
+    piece_blades = [[] for _ in range(P)]
+    kept_loops = set()
+    for mb in membranes or []:
+        i = int(mb.get("label", -1))
+        if not 0 <= i < P or base_pieces[i].genus() == 0:
+            continue
+        Vm, Fm = mb["surface"]
+        B = membrane_blade(Vm, Fm, blade_mm, extend=max(2.0 * field.h, 1.5))
+        trial = _largest_first(base_pieces[i] - B)
+        if len(trial) == 1 and trial[0].genus() < base_pieces[i].genus():
+            base_pieces[i] = trial[0]
+            unclipped[i] = unclipped[i] - B
+            piece_blades[i].append(B)
+            kept_loops.add(int(mb.get("index", len(kept_loops))))
+    Blades = [m3.Manifold.batch_boolean(b, m3.OpType.Add) if b else None for b in piece_blades]
     base_pieces = [(_largest_first(b) or [b])[0] if len(_largest_first(b)) == 1 else b
                    for b in base_pieces]
     for i, bp in enumerate(base_pieces):
@@ -533,11 +553,14 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
     for i in range(P):
         pm = base_pieces[i]
         if add_to[i]:
-            pm = m3.Manifold.batch_boolean([pm] + add_to[i], m3.OpType.Add) ^ Box
-        # the base piece already excludes the model; subtracting it again would only leave
-        # zero-volume sheets on the coincident faces
-        cut = sub_from[i] + channel_solids + ([M] if add_to[i] else []) + \
-            ([Blade] if Blade is not None else [])
+            # the added ridges and pegs are trimmed first (box, cavity, membrane blades) and
+            # then fused: cutting the piece itself again by a solid it already excludes
+            # would leave zero-volume sheets and spurious handles on the coincident faces
+            extra = m3.Manifold.batch_boolean(add_to[i], m3.OpType.Add) ^ Box
+            extra = m3.Manifold.batch_boolean(
+                [extra, M] + ([Blades[i]] if Blades[i] is not None else []), m3.OpType.Subtract)
+            pm = pm + extra
+        cut = sub_from[i] + channel_solids
         pm = m3.Manifold.batch_boolean([pm] + cut, m3.OpType.Subtract)
         bodies = _largest_first(pm)
         if len(bodies) != 1:
@@ -581,7 +604,8 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
     sp = channels[0]
     prog(1.0, "mold done")
     return dict(
-        pieces=piece_meshes, metamolds=metamolds, metamold_bases=bases, features=features,
+        pieces=piece_meshes, base_pieces=bp_meshes, metamolds=metamolds, metamold_bases=bases,
+        features=features,
         walls=walls, wall_owner=wall_owner, parting_surfaces=parting_out,
         box=dict(min=bmin, max=bmax, axes=R), pour_directions=pour,
         resin_pour_direction=r, vents=vents,
@@ -591,9 +615,9 @@ def build_mold(V, F, labels, directions, membranes=None, clearance_mm=10.0,
         channels=[dict(type=c["type"], position=np.asarray(c["position"]).tolist(),
                        diameter_mm=c["diameter"], length_mm=float(c["length"]))
                   for c in channels],
-        air_traps_blocked=int(np.sum(box["blocked"])), membranes=len(blades),
-        blade_volume_mm3=float(Blade.volume()) if Blade is not None else 0.0,
-        relabelled_faces=int(flipped), labels=labels, collar_mm=float(delta),
+        air_traps_blocked=int(np.sum(box["blocked"])), membranes=len(kept_loops),
+        blade_volume_mm3=float(sum(b.volume() for b in Blades if b is not None)),
+        relabelled_faces=int(flipped), labels=labels,
         grid_mm=float(field.h), interlock_area_fraction=interlock,
         timings=dict(parting=float(t_parting),
                      metamold=float(time.perf_counter() - t_start - t_parting)),

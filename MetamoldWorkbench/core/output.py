@@ -25,6 +25,8 @@ def write_outdir(design, folder, reporter):
     render_segmentation_png(os.path.join(folder, "preview.png"), prep_a["V"], prep_a["F"],
                             labels, seg_a["directions"])
     mold = design.mold
+    render_exploded_png(os.path.join(folder, "exploded.png"), prep_a["V_full"], prep_a["F_full"],
+                        mold, seg_a["directions"])
     for i, (V, F) in enumerate(mold["pieces"]):
         meshio.write_stl(os.path.join(folder, f"piece_{i}.stl"), V, F)
     for i, (V, F) in enumerate(mold["metamolds"]):
@@ -33,6 +35,46 @@ def write_outdir(design, folder, reporter):
     for i, (V, F) in enumerate(mold["walls"]):
         meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), V, F)
     write_fcstd(design, folder, labels)
+
+
+def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
+    """The exploded assembly (paper Fig. 2): model, silicone pieces and metamolds.
+
+    Piece i moves along its extraction direction d_i by 0.6 of the box's size and its
+    metamold (with the features) by 1.4, so each part is seen where it comes off. The view
+    looks across the directions (nearly perpendicular to d_0), the resin pouring
+    direction up.
+
+    Parameters
+    ----------
+    path : str; V, F : the model; mold : ``Design.mold``; directions : (P, 3) unit.
+    """
+    from .render import PIECE_COLORS, render_image, write_png
+    D = np.asarray(directions, np.float64)
+    b = mold["box"]
+    span = float(np.max(np.asarray(b["max"]) - np.asarray(b["min"])))
+    parts, colors = [(V, F)], [np.full((len(F), 3), 200, np.uint8)]
+    for i, d in enumerate(D):
+        c = np.asarray(PIECE_COLORS[i % len(PIECE_COLORS)], np.float64)
+        for key, k, shade in (("pieces", 0.6, 0.55), ("metamolds", 1.4, 1.0)):
+            Vi, Fi = mold[key][i]
+            parts.append((np.asarray(Vi) + k * span * d, Fi))
+            # silicone in a pale tint of the piece's colour, the printed metamold full
+            colors.append(np.tile(np.clip(c * shade + 255 * (1 - shade), 0, 255)
+                                  .astype(np.uint8), (len(Fi), 1)))
+    off = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
+    Vall = np.vstack([p[0] for p in parts])
+    Fall = np.vstack([np.asarray(p[1]) + o for p, o in zip(parts, off)])
+    up = np.asarray(mold.get("resin_pour_direction", (0, 0, 1)), np.float64)
+    side = np.cross(D[0], up)
+    if np.linalg.norm(side) < 1e-6:
+        side = np.cross(D[0], [1.0, 0, 0] if abs(D[0][0]) < 0.9 else [0, 1.0, 0])
+    side /= np.linalg.norm(side)
+    view = side + 0.3 * up + 0.1 * D[0]
+    if abs(up @ D[0]) > 0.9:   # directions along the resin axis: look from the side, z up
+        up = np.cross(side, D[0])
+    img = render_image(Vall, Fall, np.vstack(colors), view_dir=view, up=up, size=size)
+    write_png(path, img)
 
 
 def freecadcmd():

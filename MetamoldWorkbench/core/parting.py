@@ -1,35 +1,32 @@
-"""Parting surfaces (paper §5.1, Fig. 10) as the zero set of a volumetric label field.
+"""Parting surfaces (paper §5.1, Fig. 10) as level sets of harmonic label fields.
 
 The paper reconstructs each parting surface by screened Poisson from the oriented point set
-S_B U S_C (boundary samples oriented by ``cross(normal, boundary direction)``, plus a circle on
-the boundary's best-fit plane) and trims it. A trimmed implicit surface meets the model only
-approximately and, for non-planar parting lines, folds or crosses the model. We build the
-surface instead so that it cannot fail:
+S_B U S_C (boundary samples oriented by ``cross(normal, boundary direction)``, plus a circle
+on the boundary's best-fit plane) and trims it. An implicit surface fitted to points meets
+the model only approximately and, for a non-planar parting line, may cross the model or fold.
+We solve the same kind of problem (a smooth implicit surface through the parting line that
+flattens out away from the model) as a boundary-value problem instead, so that the
+segmentation's labels, not fitted points, decide the sides:
 
-1. *Label field.* On a regular grid over the mold box a harmonic function u (0 in the
-   model, 1 on the grid's outer layer) is solved; every grid point follows -grad u down to
-   the model and takes the label of the face it lands near (``PartingField``). Piece i's
-   region is the set of flow lines ending in its faces: a thickened copy of its patch,
-   bounded by the parting line swept outwards along the flow, so it never crosses the model
-   and never folds. Each region indicator chi_i is smoothed (Gaussian, ``smooth`` cells) and
-   the silicone region R_i = {chi_i > max_{j != i} chi_j} is extracted by marching
-   tetrahedra (Freudenthal split of each grid cell, so the surface is a closed 2-manifold by
-   construction; no case-table ambiguity).
-2. *Exact collar.* A grid cannot pass through the parting line exactly. A thin shell of
-   thickness ``delta`` is extruded from the model along its vertex normals and split along the
-   parting line into one collar N_i per piece (model faces of piece i, their offset copies and
-   the strip swept by the parting line). Piece i is ``(R_i U N_i) - N_j (j != i) - model``: its
-   inner surface is exactly the model faces of piece i, and its parting surface leaves the
-   model along the parting line, exactly, on the swept strip.
+1. *Label fields* (``PartingField``). On a regular grid over the mold box, phi_i is the
+   harmonic function (7-point Laplace, natural boundary on the grid's outer layer) whose
+   values on the grid points within 1.5 cells of the segmented surface are piece i's soft
+   indicator from exact point-to-patch distances. The topological membranes (§4.5) are
+   labelled surfaces too, each side with its own label, so a membrane with different labels
+   on its sides becomes part of a parting surface through its tunnel.
+2. *Regions.* Piece i's region is ``{phi_i > max_{j != i} phi_j}``, extracted by marching
+   tetrahedra (Freudenthal split of every cell: a closed, oriented 2-manifold without
+   case-table ambiguity). Near the model its boundary is the bisector of two patches, so it
+   leaves the model along the parting line; away from it, it is the least-energy surface
+   spanning that line and meets the box walls square. By the maximum principle every
+   connected part of a region touches its own patch: no stray pockets.
 
-Approximations (README): the far part of the parting surface follows the flow of the
-harmonic function, not a screened-Poisson surface through S_B U S_C (the flow is what makes
-the construction fail-safe on real segmentations; the surface does not meet the box walls
-along the best-fit plane, so pieces' volumes follow their patches' share of the model, not
-a plane cut); the surface is piecewise linear at the grid spacing ``h`` (1/110 of the box's
-longest side by default); where the grid surface and the collar disagree (within ~h of the
-parting line, inside ``delta`` of the model) the parting surface has a step of height
-``delta`` (a fraction of a millimetre).
+Approximations (README): the parting surface is a harmonic level set on a grid, not a
+screened-Poisson surface through S_B U S_C (a Dirichlet problem on the labelled shell
+cannot cross or miss the model, which a fitted implicit surface can); it is piecewise
+linear at the grid spacing ``h`` (1/110 of the box's longest side by default), and the
+pieces' parting line on the model is where that surface crosses it: within about one cell
+of the segmentation's label boundary, smoother than the staircase of mesh edges.
 """
 import itertools
 
@@ -273,37 +270,42 @@ def marching_tets(phi):
 
 
 # ----------------------------------------------------------------------------- the label field
-_OFFS = np.array([[a, b, c] for a in (-1, 0, 1) for b in (-1, 0, 1) for c in (-1, 0, 1)
-                  if (a, b, c) != (0, 0, 0)])
+def _max_edge(V, F):
+    E, _ = _mesh.edges(F)
+    return float(np.max(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)))
+
 
 
 class PartingField:
-    """Piece labels of the space between the model and the mold box (module doc, step 1).
+    """Piece labels of the space around the model as harmonic label fields (module doc).
 
-    A harmonic function u (u = 0 in the model, 1 on the grid's outer layer, 7-point Laplace
-    in between) makes the space between model and box a product S^2 x [0, 1] along its
-    gradient flow. Every grid point follows the discrete steepest descent of u down to the
-    model and takes the label of the model face it lands near, so piece i's region is the
-    set of flow lines ending in piece i's faces: a thickened copy of that patch, hence a
-    ball for a disk-shaped patch, and its boundary is the parting line swept outwards along
-    the flow (no self-intersection, never through the model). The indicator of each region,
-    slightly smoothed, is the field phi_i whose zero set is extracted by marching tetrahedra.
+    On a regular grid over the mold box (two cells past it) the label field of piece i is
+    the harmonic function phi_i (7-point Laplace, natural boundary on the grid's outer
+    layer, so the parting surfaces meet the box walls square) with Dirichlet values on the
+    shell of grid points within ``1.5 h`` of the model: there phi_i is the soft indicator
+    ``clip((d_other - d_i) / h, -1, 1) / 2 + 1/2`` from the exact distances d_i to piece
+    i's faces and d_other to the others'. The zero set of ``phi_i - max_{j != i} phi_j`` is
+    piece i's parting surface: near the model it is the bisector of the two patches, which
+    leaves the model along the parting line; away from it the smoothest surface (least
+    Dirichlet energy) that spans it, like the paper's Poisson surface. By the maximum
+    principle every region touches its own patch, so no stray pockets form.
 
     Parameters
     ----------
     V, F : model mesh (mm); labels : (m,) int64 piece per face.
     box : dict with ``axes`` (3, 3) rows, ``min``, ``max`` (3,) (see ``box.choose_box``).
     cells : int, grid cells along the box's longest side.
-    smooth : float, Gaussian smoothing of the region indicators, in cells.
+    sheets : (Vs (k, 3), Fs (t, 3), Ls (t,)) or None: the topological membranes' faces
+        (§4.5), both sides, each side oriented towards its own silicone, with the labels
+        the segmentation gave them.
 
     Attributes
     ----------
     h : float grid spacing (mm); shape : (3,) grid points; origin : (3,) in the box frame;
-    label : (nx, ny, nz) int64 piece of every grid point; u : harmonic function;
-    cg_iterations : int.
+    phi : list of P (nx, ny, nz) float64 label fields; cg_iterations : int (largest solve).
     """
 
-    def __init__(self, V, F, labels, box, cells=110, smooth=2.0, **_ignored):
+    def __init__(self, V, F, labels, box, cells=110, sheets=None):
         import igl
         from scipy.sparse.linalg import cg
         R = np.asarray(box["axes"], np.float64)
@@ -314,104 +316,86 @@ class PartingField:
         self.shape = tuple(int(k) for k in
                            np.ceil((bmax + 2.0 * self.h - self.origin) / self.h).astype(int) + 1)
         self.P = int(labels.max()) + 1
-        self.smooth = float(smooth)
         nx, ny, nz = self.shape
         gi = [np.arange(k) for k in self.shape]
         Q = np.stack(np.meshgrid(*gi, indexing="ij"), -1).reshape(-1, 3) * self.h + self.origin
         X = Q @ R
         N = len(X)
-        inside = np.asarray(igl.fast_winding_number(V, F, X)) > 0.5
-        outer = np.zeros(self.shape, bool)
-        outer[[0, -1], :, :] = outer[:, [0, -1], :] = outer[:, :, [0, -1]] = True
-        outer = outer.ravel()
-        # harmonic u: Dirichlet 0 in the model, 1 on the outer layer (7-point stencil)
-        free = ~inside & ~outer
+        # labelled surfaces: the model's faces, and each side of every membrane moved half a
+        # cell towards its own side (so the bisector of two differently labelled sides is
+        # the membrane itself: the parting surface passes through that tunnel there)
+        Vx, Fx, Lx = V, F, np.asarray(labels, np.int64)
+        if sheets is not None and len(sheets[1]):
+            Vs, Fs, Ls = sheets
+            # near its boundary loop a membrane would contend with the model's own labels
+            dm, _, _ = igl.point_mesh_squared_distance(_mesh.face_centroids(Vs, Fs), V, F)
+            away = np.sqrt(np.asarray(dm)) > 1.5 * self.h
+            Fs, Ls = Fs[away], np.asarray(Ls)[away]
+            Ns = _mesh.face_normals(Vs, Fs)
+            Vo = (Vs[Fs] + 0.5 * self.h * Ns[:, None, :]).reshape(-1, 3)
+            Fo = np.arange(len(Vo)).reshape(-1, 3) + len(V)
+            Vx, Fx = np.vstack([V, Vo]), np.vstack([F, Fo])
+            Lx = np.concatenate([Lx, np.asarray(Ls, np.int64)])
+        # the shell: grid points near those surfaces, with exact distances to each label
+        near = cKDTree(Vx).query(X, distance_upper_bound=1.5 * self.h + _max_edge(Vx, Fx),
+                                 workers=-1)[0] < np.inf
+        cand = np.flatnonzero(near)
+        d2, _, _ = igl.point_mesh_squared_distance(X[cand], Vx, Fx)
+        shell = cand[np.sqrt(np.asarray(d2)) <= 1.5 * self.h]
+        dist = np.empty((self.P, len(shell)))
+        for i in range(self.P):
+            di, _, _ = igl.point_mesh_squared_distance(X[shell], Vx, Fx[Lx == i])
+            dist[i] = np.sqrt(np.asarray(di))
+        fixed = np.zeros(N, bool)
+        fixed[shell] = True
+        free = np.flatnonzero(~fixed)
         idx = -np.ones(N, np.int64)
-        fi = np.flatnonzero(free)
-        idx[fi] = np.arange(len(fi))
+        idx[free] = np.arange(len(free))
         strides = np.array([ny * nz, nz, 1])
-        rows, cols, rhs = [], [], np.zeros(len(fi))
+        pos = np.stack(np.unravel_index(free, self.shape), 1)
+        rows, cols, brow, bcol = [], [], [], []
+        deg = np.zeros(len(free))
         for ax in range(3):
             for sgn in (-1, 1):
-                nb = fi + sgn * strides[ax]
-                ok = idx[nb] >= 0
-                rows.append(idx[fi][ok])
-                cols.append(idx[nb][ok])
-                rhs += outer[nb].astype(float)
-        A = sp.coo_matrix((np.full(sum(len(r) for r in rows), -1.0),
-                           (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(len(fi), len(fi))).tocsr() + 6.0 * sp.identity(len(fi))
-        dm = cKDTree(V).query(X[fi], workers=-1)[0]
-        qf = Q[fi]
-        dw = np.min(np.hstack([qf - (self.origin), (self.origin + self.h * (np.array(self.shape) - 1)) - qf]),
-                    axis=1)
-        x0 = dm / np.maximum(dm + dw, 1e-12)
-        it = [0]
+                ok = (pos[:, ax] + sgn >= 0) & (pos[:, ax] + sgn < self.shape[ax])
+                nb = free[ok] + sgn * strides[ax]
+                deg[ok] += 1
+                f_nb = idx[nb] >= 0
+                rows.append(idx[free[ok]][f_nb])
+                cols.append(idx[nb][f_nb])
+                brow.append(idx[free[ok]][~f_nb])
+                bcol.append(nb[~f_nb])
+        rows, cols = np.concatenate(rows), np.concatenate(cols)
+        brow, bcol = np.concatenate(brow), np.concatenate(bcol)
+        A = (sp.diags(deg) - sp.coo_matrix((np.ones(len(rows)), (rows, cols)),
+                                          shape=(len(free), len(free)))).tocsr()
+        shell_pos = -np.ones(N, np.int64)
+        shell_pos[shell] = np.arange(len(shell))
+        _, nearest = cKDTree(X[shell]).query(X[free], workers=-1)
+        Minv = sp.diags(1.0 / deg)
+        self.phi = []
+        self.cg_iterations = 0
+        for i in range(self.P if self.P > 2 else 1):
+            other = np.min(np.delete(dist, i, axis=0), axis=0)
+            g = 0.5 + 0.5 * np.clip((other - dist[i]) / self.h, -1.0, 1.0)
+            rhs = np.bincount(brow, weights=g[shell_pos[bcol]], minlength=len(free))
+            it = [0]
 
-        def cb(_):
-            it[0] += 1
-        sol, _ = cg(A, rhs, x0=x0, rtol=1e-7, maxiter=3000, M=sp.identity(len(fi)) / 6.0,
-                    callback=cb)
-        self.cg_iterations = it[0]
-        u = np.zeros(N)
-        u[outer] = 1.0
-        u[fi] = sol
-        # streamlines of -grad u (RK2, 1.5-cell steps) from every grid point to the model
-        from scipy.ndimage import map_coordinates
-        ug = u.reshape(self.shape)
-        G = np.stack(np.gradient(ug), 0)
-        Gn = G / np.maximum(np.linalg.norm(G, axis=0), 1e-12)
-        ins_f = inside.reshape(self.shape).astype(np.float64)
-
-        def direction(p):
-            d = np.stack([map_coordinates(Gn[k], p.T, order=1, mode="nearest")
-                          for k in range(3)], 1)
-            return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12)
-        todo = np.flatnonzero(free)
-        pos = (Q[todo] - self.origin) / self.h
-        land = pos.copy()
-        active = np.arange(len(todo))
-        stepc = 1.5
-        for _ in range(int(3 * max(self.shape) / stepc)):
-            if len(active) == 0:
-                break
-            p = pos[active]
-            k1 = direction(p)
-            p2 = p - 0.5 * stepc * k1
-            k2 = direction(p2)
-            p = p - stepc * k2
-            pos[active] = p
-            done = map_coordinates(ins_f, p.T, order=1, mode="nearest") > 0.5
-            land[active[done]] = p[done]
-            active = active[~done]
-        land[active] = pos[active]
-        self.unlanded = int(len(active))
-        Cf = V[F].mean(axis=1)
-        tree = cKDTree(Cf)
-        lab_all = np.zeros(N, np.int64)
-        _, nf = tree.query((land * self.h + self.origin) @ R, workers=-1)
-        lab_all[todo] = labels[nf]
-        rest = np.flatnonzero(~free)
-        _, nf = tree.query(X[rest], workers=-1)
-        lab_all[rest] = labels[nf]
-        self.label = lab_all.reshape(self.shape)
-        self.u = u.reshape(self.shape)
-        self.inside = inside.reshape(self.shape)
+            def cb(_):
+                it[0] += 1
+            sol, _ = cg(A, rhs, x0=g[nearest], rtol=1e-6, maxiter=3000, M=Minv, callback=cb)
+            self.cg_iterations = max(self.cg_iterations, it[0])
+            phi = np.empty(N)
+            phi[shell] = g
+            phi[free] = sol
+            self.phi.append(phi.reshape(self.shape))
+        if self.P == 2:
+            self.phi.append(1.0 - self.phi[0])
 
     def values(self, i):
-        """phi_i (nx, ny, nz) float64, positive inside piece i's region; outer layer < 0
-        (-0.5)."""
-        from scipy.ndimage import gaussian_filter
-        if not hasattr(self, "_chi"):
-            self._chi = []
-            for k in range(self.P):
-                c = (self.label == k).astype(np.float64)
-                if self.smooth > 0:
-                    c = gaussian_filter(c, self.smooth, mode="nearest")
-                self._chi.append(c)
-        # smoothed indicator minus the largest other one: for two pieces (chi_0 - 0.5) * 2;
-        # for more, the regions meet along the bisectors and leave no band at a triple line
-        phi = self._chi[i] - np.max([c for k, c in enumerate(self._chi) if k != i], axis=0)
+        """phi_i - max_{j != i} phi_j (nx, ny, nz) float64, positive in piece i's region;
+        the outer layer is set to -0.5 so every region's surface is closed."""
+        phi = self.phi[i] - np.max([c for k, c in enumerate(self.phi) if k != i], axis=0)
         phi[[0, -1], :, :] = -0.5
         phi[:, [0, -1], :] = -0.5
         phi[:, :, [0, -1]] = -0.5
@@ -453,30 +437,21 @@ class PartingField:
         return out
 
 
-# ----------------------------------------------------------------------------- exact collars
-def collar_thickness(V, F):
-    """Default collar thickness delta: 0.3 of the median edge length, within [0.15, 0.8] mm."""
-    E, _ = _mesh.edges(F)
-    el = float(np.median(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)))
-    return float(np.clip(0.3 * el, 0.15, 0.8))
-
-
-def collar_shells(V, F, labels, delta, inset=0.0):
-    """Collars N_i (module doc, step 2): the model's offset shell split along the parting line.
+# ----------------------------------------------------------------------------- thin shells
+def offset_shells(V, F, labels, delta, inset=0.0):
+    """A surface's offset shell split along label boundaries (used to thicken membranes).
 
     Parameters
     ----------
-    V, F : closed outward model mesh; labels : (m,) int64; delta : float, shell thickness.
-    inset : float, how far the shell's inner side is pushed into the model (so that the
-        later subtraction of the model cuts the collar instead of touching it face to face,
-        which leaves zero-volume sheets in mesh booleans).
+    V, F : oriented surface mesh; labels : (m,) int64; delta : float, shell thickness.
+    inset : float, how far the shell's inner side is pushed against the normals.
 
     Returns
     -------
     list of (V (k, 3) float64, F (t, 3) int64), one closed outward solid per piece: the
     piece's model faces moved ``inset`` inwards (reversed), copies moved ``delta`` outwards
     along the vertex normals, and
-    a wall along every parting-line edge (shared, reversed, with the neighbour's collar).
+    a wall along every label-boundary edge (shared, reversed, with the neighbour's shell).
     """
     N = _mesh.vertex_normals(V, F)
     n = len(V)

@@ -296,17 +296,22 @@ class Design:
         prep = self.r["prepare"][0]
         seg = self.r["segmentation"][0]
         topo_a, topo_m = self.r["topology"]
-        membranes = None
+        membranes = sheets = None
         if topo_m.get("loops", 0):
+            sel = topo_a["membrane_id"] >= 0
+            from .mesh import compact
+            Vs, Fs, _ = compact(topo_a["V"], topo_a["F"][sel])
+            sheets = (Vs, Fs, np.asarray(seg["labels"], np.int64)[sel])
             topo = _require("topology", "topology")
-            keep, _ = topo.resolve_membranes(topo_a["F"], topo_a["membrane_id"], seg["labels"])
-            self.kept_membranes = int(np.sum(keep))
-            if np.any(keep):
-                membranes = _membranes_for_mold(prep, topo_a, keep)
+            cuts = topo.membrane_cuts(topo_a["V"], topo_a["F"], topo_a["membrane_id"],
+                                      seg["labels"])
+            membranes = cuts or None
 
         def compute(progress):
             res = mm.build_mold(prep["V_full"], prep["F_full"], seg["labels_full"],
-                                seg["directions"], membranes=membranes,
+                                seg["directions"], membranes=membranes, sheets=sheets,
+                                label_surface=(prep["V"], prep["F"],
+                                               seg["labels"][:len(prep["F"])]),
                                 clearance_mm=p.clearance_mm, vent_diameter_mm=p.vent_diameter_mm,
                                 spout_diameter_mm=p.spout_diameter_mm, grid_cells=p.grid_cells,
                                 progress=progress)
@@ -323,7 +328,7 @@ class Design:
                         "channels", "metamold_volumes_mm3"):
                 if key in res:
                     meta[key] = _jsonable(res[key])
-            meta["membranes"] = int(getattr(self, "kept_membranes", 0))
+            meta["membranes"] = int(res.get("membranes", 0))
             return arrays, meta
 
         self._run("mold", "parting", {"clearance": p.clearance_mm, "vent": p.vent_diameter_mm,
@@ -349,29 +354,19 @@ def _refuse_linked_pieces(res, V, F):
     """
     from . import checks
     pieces = res["pieces"]
+    regions = res.get("base_pieces")
     for i, piece in enumerate(pieces):
         others = [q for j, q in enumerate(pieces) if j != i]
+        # a plug fills this piece's own channels: the cylinders within its region before
+        # they were cut (a channel split by a parting surface is a groove in both pieces)
         if not checks.piece_is_ball_when_plugged(piece, res["vents"], res["spout"],
-                                                 res["resin_pour_direction"], (V, F), others):
+                                                 res["resin_pour_direction"], (V, F), others,
+                                                 region=regions[i] if regions else None):
             raise MetamoldError(
                 f"silicone piece {i} came out with a handle (not a topological ball once its "
                 "channels are plugged), so it could not be pulled off the cast; this version "
                 "cannot part this segmentation: try --max-pieces 3, another --faces, or "
                 "--grid-cells 160", exit_code=MetamoldError.ENGINE)
-
-
-def _membranes_for_mold(prep, topo_a, keep):
-    """Kept membranes as (loop vertex indices on the model, spanning surface (V, F))."""
-    out = []
-    V2, F2, mid = topo_a["V"], topo_a["F"], topo_a["membrane_id"]
-    for loop in np.flatnonzero(keep):
-        sel = mid == 2 * loop
-        Fm = F2[sel]
-        used = np.unique(Fm)
-        remap = -np.ones(len(V2), np.int64)
-        remap[used] = np.arange(len(used))
-        out.append({"surface": (V2[used], remap[Fm]), "index": int(loop)})
-    return out
 
 
 def _jsonable(obj):

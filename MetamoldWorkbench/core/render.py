@@ -118,7 +118,31 @@ def render_image(V, F, face_colors=None, view_dir=(1.0, -1.5, 0.8), up=(0.0, 0.0
         buckets = np.minimum(np.ceil(np.log2(steps)).astype(np.int64), 12)
         best_key = np.full(H * W, np.inf)
         best_face = np.full(H * W, -1, dtype=np.int64)
-        for b in np.unique(buckets):
+        # large triangles (box walls): every pixel of the bounding box, barycentric test
+        for f in np.flatnonzero(buckets > 6):
+            t = T[f]
+            lo = np.maximum(np.floor(t.min(axis=0)).astype(np.int64), 0)
+            hi = np.minimum(np.ceil(t.max(axis=0)).astype(np.int64), [W - 1, H - 1])
+            if np.any(hi < lo):
+                continue
+            xs, ys = np.meshgrid(np.arange(lo[0], hi[0] + 1), np.arange(lo[1], hi[1] + 1))
+            q = np.stack([xs.ravel() + 0.5, ys.ravel() + 0.5], 1)
+            e1, e2 = t[1] - t[0], t[2] - t[0]
+            det = e1[0] * e2[1] - e1[1] * e2[0]
+            if abs(det) < 1e-12:
+                continue
+            r = q - t[0]
+            b1 = (r[:, 0] * e2[1] - r[:, 1] * e2[0]) / det
+            b2 = (e1[0] * r[:, 1] - e1[1] * r[:, 0]) / det
+            ok = (b1 >= 0) & (b2 >= 0) & (b1 + b2 <= 1)
+            dv = depth[F[f]]
+            key = -(dv[0] + b1[ok] * (dv[1] - dv[0]) + b2[ok] * (dv[2] - dv[0]))
+            pix = ys.ravel()[ok] * W + xs.ravel()[ok]
+            better = key < best_key[pix]
+            best_key[pix[better]] = key[better]
+            best_face[pix[better]] = f
+        buckets[buckets > 6] = -1
+        for b in np.unique(buckets[buckets >= 0]):
             nsub = 2 ** int(b)
             i, j = np.meshgrid(np.arange(nsub + 1), np.arange(nsub + 1), indexing="ij")
             keep = i + j <= nsub

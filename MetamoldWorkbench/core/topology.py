@@ -992,3 +992,45 @@ def render_loops_png(path, V, F, loops, membranes=None, view_dir=(1.0, -1.5, 0.8
     img = render.side_by_side(*panels) if len(panels) > 1 else panels[0]
     render.write_png(path, img)
     return img
+
+
+def membrane_cuts(V2, F2, membrane_id, labels):
+    """Candidate cuts in the silicone from the membranes (§4.5, Fig. 9d).
+
+    The paper keeps a membrane when both its sides carry one label and drops it otherwise.
+    A segment boundary that crosses only one side of a membrane leaves a part of the disk
+    with one label on both sides, where that piece's silicone may pass through the tunnel;
+    every such part is a candidate too. Which candidates become cuts is decided on the
+    silicone pieces themselves (``metamold.build_mold`` keeps a cut exactly when it removes
+    a handle from its piece without splitting it). Face k of side 0 is the reversed copy of
+    face k of side 1 (``add_membranes``), which pairs the two sides.
+
+    Parameters
+    ----------
+    V2 (n2, 3) float64, F2 (m2, 3) int64, membrane_id (m2,) int64 : from ``add_membranes``.
+    labels : (m2,) int64 segment label per face.
+
+    Returns
+    -------
+    list of dict, one per loop and label found on both sides: ``surface`` (V (k, 3)
+    float64, F (t, 3) int64) the part of side 0's disk with that label on both sides;
+    ``index`` int loop; ``label`` int; ``whole`` bool it is the entire membrane.
+    """
+    membrane_id = np.asarray(membrane_id, np.int64)
+    labels = np.asarray(labels, np.int64)
+    n_loops = int(membrane_id.max()) // 2 + 1 if len(membrane_id) and membrane_id.max() >= 0 \
+        else 0
+    out = []
+    for i in range(n_loops):
+        f0 = np.flatnonzero(membrane_id == 2 * i)
+        f1 = np.flatnonzero(membrane_id == 2 * i + 1)
+        agree = labels[f0] == labels[f1]
+        for lab in np.unique(labels[f0][agree]):
+            sel = agree & (labels[f0] == lab)
+            Fm = F2[f0[sel]]
+            used = np.unique(Fm)
+            remap = -np.ones(len(V2), np.int64)
+            remap[used] = np.arange(len(used))
+            out.append({"surface": (V2[used], remap[Fm]), "index": i, "label": int(lab),
+                        "whole": bool(sel.all())})
+    return out

@@ -1,7 +1,55 @@
 import os
 import sys
 
+import numpy as np
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if ROOT not in sys.path:
     sys.path.insert(0, ROOT)
 SHARED_MODELS = os.path.join(os.path.dirname(ROOT), "shared", "models")
+
+
+def assert_mold_contract(V, F, res, regions=None):
+    """Every CONTRACT point of a mold (``build_mold``'s result or ``Design.mold``), verified
+    with core.checks from the meshes (manifold3d volumes, Euler genus, ray probes, winding
+    numbers), not from the numbers the engine reports. ``regions``: each piece's region
+    before its channels (the engine's ``base_pieces``) for the plug test; without it the
+    plugs stay out of the other pieces as the files show them."""
+    from MetamoldWorkbench.core import checks as ck
+    from MetamoldWorkbench.core import mesh as mh
+    b = res["box"]
+    r = res["resin_pour_direction"]
+    P = len(res["pieces"])
+    chv = sum(np.pi * c["diameter_mm"] ** 2 / 4 * c["length_mm"] for c in res["channels"])
+    ok, info = ck.cavity_reproduces_model(res["pieces"], (V, F), b["min"], b["max"], b["axes"],
+                                          chv + res.get("blade_volume_mm3", 0.0),
+                                          channels=res["channels"], resin_dir=r,
+                                          slit_area=res.get("slit_area_mm2", 0.0))
+    assert ok, info
+    ok, worst = ck.pieces_disjoint(res["pieces"], (V, F))
+    assert ok, worst
+    ok, blocked = ck.vents_open(res["pieces"], res["vents"], res["spout"], r)
+    assert ok, blocked
+    rad = 0.02 * mh.bbox_diagonal(V)
+    ok, bad = ck.every_air_trap_maximum_vented((V, F), r, res["vents"], res["spout"], rad,
+                                               3 * rad)
+    assert ok, bad
+    for i, p in enumerate(res["pieces"]):
+        assert ck.is_closed_manifold(p)
+        assert ck.components(p) == 1
+        others = [q for j, q in enumerate(res["pieces"]) if j != i]
+        assert ck.piece_is_ball_when_plugged(p, res["vents"], res["spout"], r, (V, F), others,
+                                             region=regions[i] if regions else None), i
+        ok, ov = ck.metamold_not_overlapping(p, res["metamolds"][i])
+        assert ok, ov
+        # reported silicone volume == volume of the piece's mesh within 0.5 %
+        assert abs(res["silicone_volumes_mm3"][i] - ck.volume(p)) <= 0.005 * ck.volume(p)
+    for m in res["metamolds"] + res["walls"]:
+        assert ck.is_closed_manifold(m) and ck.components(m) == 1
+    # sum of silicone + model == box volume within 1 %
+    vb = float(np.prod(np.asarray(b["max"]) - np.asarray(b["min"])))
+    assert abs(sum(res["silicone_volumes_mm3"]) + res["resin_volume_mm3"] - vb) <= 0.01 * vb
+    assert len(res["metamolds"]) == P and len(res["metamold_bases"]) == P
+    assert abs(np.linalg.norm(r) - 1) < 1e-9
+    assert set(res["timings"]) == {"parting", "metamold"}
+    assert min(res["timings"].values()) >= 0

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from conftest import SHARED_MODELS
+from conftest import SHARED_MODELS, assert_mold_contract
 from MetamoldWorkbench.core import checks as ck
 from MetamoldWorkbench.core import mesh as mh
 from MetamoldWorkbench.core import metamold as mm
@@ -42,45 +42,9 @@ def _built(name):
     return _CACHE[name]
 
 
-def _assert_contract(V, F, res):
-    b = res["box"]
-    r = res["resin_pour_direction"]
-    P = len(res["pieces"])
-    chv = sum(np.pi * c["diameter_mm"] ** 2 / 4 * c["length_mm"] for c in res["channels"])
-    ok, info = ck.cavity_reproduces_model(res["pieces"], (V, F), b["min"], b["max"], b["axes"],
-                                          chv, channels=res["channels"], resin_dir=r)
-    assert ok, info
-    ok, worst = ck.pieces_disjoint(res["pieces"], (V, F))
-    assert ok, worst
-    ok, blocked = ck.vents_open(res["pieces"], res["vents"], res["spout"], r)
-    assert ok, blocked
-    rad = 0.02 * mh.bbox_diagonal(V)
-    ok, bad = ck.every_air_trap_maximum_vented((V, F), r, res["vents"], res["spout"], rad,
-                                               3 * rad)
-    assert ok, bad
-    for i, p in enumerate(res["pieces"]):
-        assert ck.is_closed_manifold(p)
-        assert ck.components(p) == 1
-        others = [q for j, q in enumerate(res["pieces"]) if j != i]
-        assert ck.piece_is_ball_when_plugged(p, res["vents"], res["spout"], r, (V, F), others)
-        ok, ov = ck.metamold_not_overlapping(p, res["metamolds"][i])
-        assert ok, ov
-        # reported silicone volume == volume of the piece's mesh within 0.5 %
-        assert abs(res["silicone_volumes_mm3"][i] - ck.volume(p)) <= 0.005 * ck.volume(p)
-    for m in res["metamolds"] + res["walls"]:
-        assert ck.is_closed_manifold(m) and ck.components(m) == 1
-    # sum of silicone + model == box volume within 1 %
-    vb = float(np.prod(np.asarray(b["max"]) - np.asarray(b["min"])))
-    assert abs(sum(res["silicone_volumes_mm3"]) + res["resin_volume_mm3"] - vb) <= 0.01 * vb
-    assert len(res["metamolds"]) == P and len(res["metamold_bases"]) == P
-    assert abs(np.linalg.norm(r) - 1) < 1e-9
-    assert set(res["timings"]) == {"parting", "metamold"}
-    assert min(res["timings"].values()) >= 0
-
-
 def test_sphere_two_hemispheres():
     V, F, lab, D, res = _built("sphere")
-    _assert_contract(V, F, res)
+    assert_mold_contract(V, F, res)
     # known answers: the box is the sphere's bounding cube plus 10 mm clearance ...
     ext = np.asarray(res["box"]["max"]) - np.asarray(res["box"]["min"])
     assert np.allclose(ext, 2 * 30.0 + 20.0, atol=0.5)
@@ -97,7 +61,7 @@ def test_sphere_two_hemispheres():
 
 def test_bunny_two_pieces():
     V, F, lab, D, res = _built("bunny")
-    _assert_contract(V, F, res)
+    assert_mold_contract(V, F, res)
 
 
 def test_apply_features_reproduces_and_edits():
@@ -134,7 +98,7 @@ def test_three_pieces_hand_labelled():
     res = mm.build_mold(V, F, lab, np.array([[0, 0, 1.0], [-1.0, 0, 0], [1.0, 0, 0]]),
                         grid_cells=GRID)
     assert len(res["pieces"]) == 3
-    _assert_contract(V, F, res)
+    assert_mold_contract(V, F, res)
     # the two lower pieces are mirror images: equal silicone within 3 %
     v = res["silicone_volumes_mm3"]
     assert abs(v[1] - v[2]) < 0.03 * max(v[1], v[2])

@@ -4,8 +4,8 @@
   Malomo et al. 2016 (FlexMolds): a maximum along ``up`` is kept only if, for every tilt of the
   mold by up to ``tilt_deg``, a maximum of the tilted height stays within ``radius`` of it
   (a maximum that disappears under a slight tilt lets the air escape by tilting the cast).
-  Approximation: "local" means highest within ``radius`` along the vertex graph (a few
-  rings), which filters high-frequency bumps smaller than a vent.
+  "Local" means highest within the ball of ``radius`` (at least the vertex's longest edge),
+  which filters high-frequency bumps smaller than a vent.
 - Silicone pouring candidates for piece i: directions in a cone around the normal of its
   parting line's best-fit plane, keeping those with fewest silicone air traps (downward
   facing maxima of the piece's model surface).
@@ -51,16 +51,27 @@ class MaximaFinder:
     def __init__(self, V, F, radius, mask=None):
         self.V = V
         self.N = _mesh.vertex_normals(V, F)
-        E, _ = _mesh.edges(F)
-        if mask is not None:
-            E = E[mask[E[:, 0]] & mask[E[:, 1]]]
         self.mask = np.ones(len(V), bool) if mask is None else mask
         n = len(V)
-        A = sp.coo_matrix((np.ones(2 * len(E)), (np.r_[E[:, 0], E[:, 1]],
-                                                   np.r_[E[:, 1], E[:, 0]])), shape=(n, n))
+        # neighbourhood of a vertex: the ball of ``radius`` around it, never smaller than its
+        # longest edge (the definition ``checks.air_trap_maxima`` uses, as a sparse graph)
+        E, _ = _mesh.edges(F)
+        el = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
+        rv = np.zeros(n)
+        np.maximum.at(rv, E[:, 0], el)
+        np.maximum.at(rv, E[:, 1], el)
+        reach = np.maximum(float(radius), 1.01 * rv)
+        tree = cKDTree(V)
+        pr = tree.query_pairs(float(radius), output_type="ndarray")
+        rows, cols = [pr[:, 0], pr[:, 1]], [pr[:, 1], pr[:, 0]]
+        for v in np.flatnonzero(reach > radius):
+            nb = np.asarray(tree.query_ball_point(V[v], reach[v]), np.int64)
+            rows.append(np.full(len(nb), v))
+            cols.append(nb)
+        A = sp.coo_matrix((np.ones(sum(len(r) for r in rows)),
+                           (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
         self.A = A.tocsr()
-        el = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1).mean() if len(E) else 1.0
-        self.rings = int(np.clip(np.ceil(radius / max(el, 1e-9)), 1, 8))
+        self.A.sum_duplicates()
         self.radius = float(radius)
         # a dome's maximum moves by ~ curvature radius * tilt under a tilt: match tilted
         # maxima within a fraction of the model size, not only within the neighbourhood
@@ -70,17 +81,18 @@ class MaximaFinder:
         """Indices (k,) int64 of vertices highest along ``up`` within the neighbourhood."""
         h = self.V @ np.asarray(up, np.float64)
         h = np.where(self.mask, h, -np.inf)
-        m = h.copy()
+        up = np.asarray(up, np.float64)
+        return np.flatnonzero(self.mask & (h >= self.neighbour_max(h)) & (self.N @ up > 0.0)
+                              & np.isfinite(h))
+
+    def neighbour_max(self, h):
+        """(n,) largest of h over each vertex's neighbourhood (itself included)."""
         ip, ix = self.A.indptr, self.A.indices
         has = np.diff(ip) > 0
-        for _ in range(self.rings):
-            nb = np.full(len(h), -np.inf)
-            if len(ix):
-                red = np.maximum.reduceat(m[ix], ip[:-1][has])
-                nb[has] = red
-            m = np.maximum(m, nb)
-        up = np.asarray(up, np.float64)
-        return np.flatnonzero(self.mask & (h >= m) & (self.N @ up > 0.0) & np.isfinite(h))
+        m = h.copy()
+        if len(ix):
+            m[has] = np.maximum(h[has], np.maximum.reduceat(h[ix], ip[:-1][has]))
+        return m
 
     def tilt_tolerant(self, up, tilt_deg=10.0, n_tilt=8):
         """Maxima along ``up`` that survive every tilt up to ``tilt_deg`` (Malomo et al. 2016)."""
@@ -109,26 +121,10 @@ class MaximaFinder:
 def _down_maxima(finder, up):
     """Silicone air traps: downward-facing vertices (outward normal . up < -0.2) that are the
     highest point of their neighbourhood along ``up`` (air gathers under such overhangs)."""
-    mask_save = finder.mask
-    down = mask_save & (finder.N @ up < -0.2)
-    h = np.where(down, finder.V @ up, -np.inf)
-    m = h.copy()
-    ip, ix = finder.A.indptr, finder.A.indices
-    has = np.diff(ip) > 0
-    for _ in range(finder.rings):
-        nb = np.full(len(h), -np.inf)
-        if len(ix):
-            nb[has] = np.maximum.reduceat(m[ix], ip[:-1][has])
-        m = np.maximum(m, nb)
+    down = finder.mask & (finder.N @ up < -0.2)
     # a downward-facing point is a trap if it is a maximum of the whole surface neighbourhood
-    hall = np.where(mask_save, finder.V @ up, -np.inf)
-    mall = hall.copy()
-    for _ in range(finder.rings):
-        nb = np.full(len(hall), -np.inf)
-        if len(ix):
-            nb[has] = np.maximum.reduceat(mall[ix], ip[:-1][has])
-        mall = np.maximum(mall, nb)
-    return np.flatnonzero(down & (h >= mall) & np.isfinite(h))
+    hall = np.where(finder.mask, finder.V @ up, -np.inf)
+    return np.flatnonzero(down & (hall >= finder.neighbour_max(hall)) & np.isfinite(hall))
 
 
 def orthonormal_axes(a, b=None):

@@ -132,13 +132,14 @@ def pieces_disjoint(pieces, model, rel_tol=1e-4):
 
 def cavity_reproduces_model(pieces, model, box_min, box_max, box_axes, channel_volume=0.0,
                             rel_tol=0.01, offset=None, samples=2000, seed=0, channels=(),
-                            resin_dir=None):
+                            resin_dir=None, slit_area=0.0):
     """Pieces + model fill the box, and the model surface is wrapped by the pieces.
 
     Two tests: (1) volume(box) ~ sum(volume(piece)) + volume(model) + channel volume within
     rel_tol of the box volume; (2) points just outside the model surface (offset along the
     face normal, random faces) lie inside exactly one piece, except inside channels
-    (``channels``: list of {"position", "diameter_mm"} running along ``resin_dir``).
+    (``channels``: list of {"position", "diameter_mm"} running along ``resin_dir``) and
+    the share ``slit_area`` / area that membrane cuts (thin blades, §4.5) leave bare.
 
     Returns (ok: bool, info dict).
     """
@@ -176,7 +177,7 @@ def cavity_reproduces_model(pieces, model, box_min, box_max, box_axes, channel_v
             in_ch |= (radial <= 0.5 * c["diameter_mm"] + offset) & (along > -c["diameter_mm"])
     cnt[in_ch & (cnt == 0)] = 1
     frac_one = float(np.mean(cnt == 1))
-    ok2 = frac_one >= 0.995 and not np.any(cnt > 1)
+    ok2 = frac_one >= 0.995 - float(slit_area) / float(0.5 * A.sum()) and not np.any(cnt > 1)
     return ok1 and ok2, dict(box=vb, pieces=vs, model=vm, gap=gap, frac_wrapped=frac_one)
 
 

@@ -29,6 +29,7 @@ surface's footprint corners; membranes (genus > 0) are cut as thin blades (``bla
 import time
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from . import mesh as _mesh
 from . import box as _box
@@ -263,6 +264,111 @@ def membrane_blade(Vm, Fm, thickness, extend):
     return to_manifold(*shell)
 
 
+# ----------------------------------------------------------------------------- handle repair
+def _cube(a, b):
+    import manifold3d as m3
+    return m3.Manifold.cube((np.asarray(b) - np.asarray(a)).tolist()).translate(
+        np.asarray(a, float).tolist())
+
+
+def _handle_boxes(Pm, cell, fill=None, max_boxes=24):
+    """Small boxes (about four cells a side) that each hold a part of Pm with genus > 0.
+
+    Octree search over Pm's bounding box with overlapping children (each 5/8 of its parent
+    along every axis, so a small handle on a cut is whole in one of them), descending only
+    where some part of Pm inside the box has a handle. A box cutting Pm in a ring also
+    counts (say, silicone around a finger), so callers must check any change globally;
+    with ``fill`` (the model) the test is on ``Pm U fill``, which closes such rings.
+
+    Returns
+    -------
+    list of (lo (3,), hi (3,)) float64 world boxes, smallest scale only.
+    """
+    lo, hi = (np.asarray(b, np.float64) for b in np.split(np.asarray(Pm.bounding_box()), 2))
+    out = []
+    Q = Pm if fill is None else Pm + fill
+
+    def rec(a, b):
+        if len(out) >= max_boxes:
+            return
+        parts = (Q ^ _cube(a, b)).decompose()
+        if not any(p.genus() > 0 for p in parts):
+            return
+        if np.max(b - a) <= 4.0 * cell:
+            c = 0.5 * (a + b)
+            if all(np.max(np.abs(c - 0.5 * (x + y))) > 2.0 * cell for x, y in out):
+                out.append((a, b))
+            return
+        if any(np.all(a >= x - cell) and np.all(b <= y + cell) for x, y in out):
+            return
+        mid, q = 0.5 * (a + b), (b - a) / 8.0
+        for k in range(8):
+            bits = np.array([(k >> 2) & 1, (k >> 1) & 1, k & 1], bool)
+            rec(np.where(bits, mid - q, a), np.where(bits, b, mid + q))
+    rec(lo - 1e-3, hi + 1e-3)
+    return out
+
+
+def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
+    """Remove handles smaller than the label grid by moving a few cells of silicone (§5).
+
+    A level set on a grid can close a tiny loop where a parting line zigzags at the scale
+    of the grid (or where a coarse membrane has mixed labels): the piece gets a handle a
+    few cells across. For each such handle (``_handle_boxes``) the silicone of one piece
+    inside a small cube goes to the neighbouring piece, or the neighbour's comes over,
+    whichever leaves both single bodies, lowers this piece's genus and does not raise the
+    other's. The parting surface moves there by at most the cube (about six cells).
+
+    Parameters
+    ----------
+    pieces, unclipped : lists of manifold3d.Manifold, changed in place.
+    cell : float, grid spacing (mm). model : manifold3d.Manifold, the cast (the search
+        looks first at ``piece U model``, where silicone around a finger is no ring).
+
+    Returns
+    -------
+    int, handles removed.
+    """
+    P = len(pieces)
+    fixed_count = 0
+    for i in range(P):
+        for _ in range(rounds):
+            g = pieces[i].genus()
+            if g <= 0:
+                break
+            done = False
+            boxes = _handle_boxes(pieces[i], cell, fill=model) or _handle_boxes(pieces[i], cell)
+            for a, b in boxes:
+                C = _cube(a - cell, b + cell)
+                X = pieces[i] ^ C
+                for j in range(P):
+                    Y = pieces[j] ^ C if j != i else None
+                    if Y is None or Y.is_empty():
+                        continue
+                    for give in (True, False):
+                        ni, nj = (pieces[i] - C, pieces[j] + X) if give else \
+                            (pieces[i] + Y, pieces[j] - C)
+                        bi, bj = _largest_first(ni), _largest_first(nj)
+                        if len(bi) != 1 or len(bj) != 1 or bi[0].genus() >= g or \
+                                bj[0].genus() > pieces[j].genus():
+                            continue
+                        moved = X if give else Y
+                        src, dst = (i, j) if give else (j, i)
+                        pieces[i], pieces[j] = bi[0], bj[0]
+                        unclipped[src] = unclipped[src] - moved
+                        unclipped[dst] = unclipped[dst] + moved
+                        done = True
+                        fixed_count += 1
+                        break
+                    if done:
+                        break
+                if done:
+                    break
+            if not done:
+                break
+    return fixed_count
+
+
 # ----------------------------------------------------------------------------- build_mold
 def _largest_first(M, rel=1e-7):
     """Bodies of M, largest first, without the zero-volume sheets that coincident faces
@@ -307,14 +413,18 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     Returns
     -------
     dict: ``pieces``, ``metamolds``, ``metamold_bases``, ``walls`` (lists of (V, F)),
-    ``base_pieces`` (each piece's region before its channels and features: what a plug of
-    its own channels must stay within),
+    ``base_pieces`` (each piece with its dams and keys, before its channels are cut: what
+    a plug of its own channels must stay within),
     ``wall_owner`` (list of int), ``features`` (list per metamold of feature dicts),
     ``parting_surfaces`` (list of open (V, F): piece i's faces that are neither model nor box,
     i < P-1), ``box`` {min, max, axes}, ``pour_directions`` (P, 3), ``resin_pour_direction``
     (3,), ``vents``, ``spout``, ``registration_keys``, ``dams``, ``silicone_volumes_mm3``,
     ``resin_volume_mm3``, ``metamold_volumes_mm3``, ``channels``, ``membranes`` (int),
-    ``relabelled_faces`` (int), ``interlock_area_fraction`` (P-1 floats: share of a parting
+    ``relabelled_faces`` (int), ``slit_area_mm2`` (float: at most this much of the model's
+    surface lies bare along the membrane cuts, blade width times cut boundary length),
+    ``skipped_features`` (list of str: dams or keys that could
+    not be placed, and why), ``repaired_handles`` (int, see ``_repair_small_handles``),
+    ``interlock_area_fraction`` (P-1 floats: share of a parting
     surface whose normal opposes the relative pull direction by more than 30 degrees from
     the plane, i.e. what silicone flex must absorb when the pieces are pulled apart),
     ``timings`` {"parting": s, "metamold": s} (wall-clock split of this call: label field,
@@ -349,15 +459,12 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     Box = _box.box_mesh_manifold(box)
     # ---- parting surfaces: harmonic label fields (parting module doc)
     prog(0.2, "parting surfaces: label fields")
-    if label_surface is None:
-        Vl, Fl, Ll = V, F, labels
-    else:
-        Vl, Fl, Ll = label_surface
-        Vl, Fl = _mesh.as_mesh(Vl, Fl)
-        Ll, _ = _parting.clean_labels(Vl, Fl, np.asarray(Ll, np.int64).ravel())
-        if len(np.unique(Ll)) != P:
-            raise MetamoldError("a piece vanished when cleaning the segmentation's small "
-                                "islands; try fewer pieces (--max-pieces)", 3)
+    Vl, Fl, Ll = (V, F, labels) if label_surface is None else label_surface
+    Vl, Fl = _mesh.as_mesh(Vl, Fl)
+    Ll, _ = _parting.clean_labels(Vl, Fl, np.asarray(Ll, np.int64).ravel())
+    if len(np.unique(Ll)) != P:
+        raise MetamoldError("a piece vanished when cleaning the segmentation's small "
+                            "islands; try fewer pieces (--max-pieces)", 3)
     field = _parting.PartingField(Vl, Fl, Ll, box, cells=grid_cells, sheets=sheets)
     prog(0.35, "silicone pieces")
     regions = [to_manifold(*field.region(i)) for i in range(P - 1)]
@@ -394,6 +501,7 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     # without splitting it; the metamold of that piece carries it as a thin blade
     piece_blades = [[] for _ in range(P)]
     kept_loops = set()
+    slit_area = 0.0
     for mb in membranes or []:
         i = int(mb.get("label", -1))
         if not 0 <= i < P or base_pieces[i].genus() == 0:
@@ -402,11 +510,15 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
         B = membrane_blade(Vm, Fm, blade_mm, extend=max(2.0 * field.h, 1.5))
         trial = _largest_first(base_pieces[i] - B)
         if len(trial) == 1 and trial[0].genus() < base_pieces[i].genus():
+            lp = _parting.boundary_loops(Fm, np.ones(len(Fm), bool))
+            slit_area += blade_mm * sum(float(np.linalg.norm(
+                Vm[np.roll(q, -1)] - Vm[q], axis=1).sum()) for q in lp)
             base_pieces[i] = trial[0]
             unclipped[i] = unclipped[i] - B
             piece_blades[i].append(B)
             kept_loops.add(int(mb.get("index", len(kept_loops))))
     Blades = [m3.Manifold.batch_boolean(b, m3.OpType.Add) if b else None for b in piece_blades]
+    repaired = _repair_small_handles(base_pieces, unclipped, field.h, M)
     base_pieces = [(_largest_first(b) or [b])[0] if len(_largest_first(b)) == 1 else b
                    for b in base_pieces]
     for i, bp in enumerate(base_pieces):
@@ -479,6 +591,7 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     sub_from = [[] for _ in range(P)]
     n_dams = 0
     n_keys = 0
+    skipped = []
     dam_w = min(3.0, wall_thickness_mm)
     key_d = min(6.0, 0.5 * clearance_mm + 1.0)
     reach = 0.5 * float(np.max(bmax - bmin))
@@ -493,63 +606,97 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
             pts = c + xy[:, 0:1] * fr[0] + xy[:, 1:2] * fr[1]
             return field.lift(i, pts, n, reach)
 
+        def keeps_topology(i, j, S):
+            """A ridge/peg S fused to piece i and cut from piece j leaves both one body of
+            the same genus (a feature that leaves the parting surface would not)."""
+            add = (S ^ Box) - M
+            for k, q in ((i, base_pieces[i] + add), (j, base_pieces[j] - S)):
+                b = _largest_first(q)
+                if len(b) != 1 or b[0].genus() != base_pieces[k].genus():
+                    return False
+            return True
+
         def sides_ok(pts, dist):
             up = _inside(bp_meshes, pts + dist * n)
             dn = _inside(bp_meshes, pts - dist * n)
             j = np.argmax(dn, axis=0)
             ok = up[i].all() and dn.any(axis=0).all() and np.all(j == j[0]) and j[0] != i
             return ok, int(j[0])
-        # dam: convex hull of the model footprint offset by half the clearance, on the surface
-        hull = m3m.CrossSection([mxy[_hull2(mxy)]]).offset(0.5 * clearance_mm,
-                                                           m3m.JoinType.Round, 2.0, 0)
-        loop2 = np.asarray(max(hull.to_polygons(), key=lambda q: abs(_area(q))))
-        loop2 = _resample_closed(loop2, max(1.0, dam_w))
-        path = lift(loop2)
-        if np.all(np.isfinite(path)):
-            ok, j = sides_ok(path, 0.75 * dam_w)
-            seg = np.linalg.norm(np.roll(path, -1, axis=0) - path, axis=1)
-            if ok and seg.max() < 3.0 * dam_w:
+        # dam: convex hull of the model footprint offset into the clearance, lifted onto the
+        # parting surface; the first offset whose loop stays on the surface is used
+        path = None
+        for frac in (0.5, 0.35, 0.65, 0.25, 0.8):
+            hull = m3m.CrossSection([mxy[_hull2(mxy)]]).offset(frac * clearance_mm,
+                                                               m3m.JoinType.Round, 2.0, 0)
+            loop2 = np.asarray(max(hull.to_polygons(), key=lambda q: abs(_area(q))))
+            loop2 = _resample_closed(loop2, max(1.0, dam_w))
+            cand = lift(loop2)
+            if not np.all(np.isfinite(cand)):
+                continue
+            ok, j = sides_ok(cand, 0.75 * dam_w)
+            seg = np.linalg.norm(np.roll(cand, -1, axis=0) - cand, axis=1)
+            clear = np.min(cKDTree(V).query(cand)[0]) > 0.5 * dam_w + 1.0
+            D = _tube(cand, dam_w) if ok and clear and seg.max() < 3.0 * dam_w else None
+            if D is not None and keeps_topology(i, j, D):
+                path = cand
                 fd = dict(type="dam", path=path.tolist(), width=dam_w, height=dam_w / 2)
                 features[i].append(dict(fd, sign=-1))
                 features[j].append(dict(fd, sign=1))
-                D = _tube(path, dam_w)
                 add_to[i].append(D)
                 sub_from[j].append(D)
                 n_dams += 1
-        # keys near the corners of the box footprint, inset, on the surface
+                break
+        if path is None:
+            skipped.append(f"no sealing dam on parting surface {i}: no loop around the model "
+                           "stays on it")
+        # keys between the dam and the box walls: the footprint's corners, then the
+        # middles of its sides, at most four, each on the surface with one piece either side
         ax = int(np.argmax(np.abs(R @ n)))
         o1, o2 = [a for a in range(3) if a != ax]
         inset = max(0.25 * clearance_mm, key_d)
-        for s1 in (0, 1):
-            for s2 in (0, 1):
-                qv = np.zeros(3)
-                qv[o1] = bmin[o1] + inset if s1 == 0 else bmax[o1] - inset
-                qv[o2] = bmin[o2] + inset if s2 == 0 else bmax[o2] - inset
-                qv[ax] = 0.5 * (bmin[ax] + bmax[ax])
-                w = qv @ R
-                kp = field.lift(i, w[None, :], R[ax] * np.sign(R[ax] @ n), reach)[0]
-                if not np.all(np.isfinite(kp)):
-                    continue
-                qk = R @ kp
-                if np.any(qk < bmin + key_d) or np.any(qk > bmax - key_d):
-                    continue
-                if np.min(np.linalg.norm(V - kp, axis=1)) < key_d + 1.0:
-                    continue
-                if n_dams and np.min(np.linalg.norm(path - kp, axis=1)) < key_d / 2 + dam_w:
-                    continue
-                ok, j = sides_ok(kp[None, :], 0.6 * key_d)
-                if not ok:
-                    continue
-                fk = dict(type="key", position=kp.tolist(), diameter=key_d)
-                features[i].append(dict(fk, sign=-1))
-                features[j].append(dict(fk, sign=1))
-                Ks = feature_solid(fk)
-                add_to[i].append(Ks)
-                sub_from[j].append(Ks)
-                n_keys += 1
+        spots = [(s1, s2) for s1 in (0.0, 1.0) for s2 in (0.0, 1.0)] + \
+            [(0.5, 0.0), (0.5, 1.0), (0.0, 0.5), (1.0, 0.5)]
+        placed_keys = []
+        for s1, s2 in spots:
+            if len(placed_keys) == 4:
+                break
+            qv = np.zeros(3)
+            qv[o1] = bmin[o1] + inset + s1 * (bmax[o1] - bmin[o1] - 2 * inset)
+            qv[o2] = bmin[o2] + inset + s2 * (bmax[o2] - bmin[o2] - 2 * inset)
+            qv[ax] = 0.5 * (bmin[ax] + bmax[ax])
+            w = qv @ R
+            kp = field.lift(i, w[None, :], R[ax] * np.sign(R[ax] @ n), reach)[0]
+            if not np.all(np.isfinite(kp)):
+                continue
+            qk = R @ kp
+            wall = 0.5 * key_d + 1.5            # the key's radius and a rim of silicone
+            if np.any(qk < bmin + wall) or np.any(qk > bmax - wall):
+                continue
+            if np.min(np.linalg.norm(V - kp, axis=1)) < key_d + 1.0:
+                continue
+            if path is not None and np.min(np.linalg.norm(path - kp, axis=1)) < key_d / 2 + dam_w:
+                continue
+            if any(np.linalg.norm(kp - q) < 2.5 * key_d for q in placed_keys):
+                continue
+            ok, j = sides_ok(kp[None, :], 0.6 * key_d)
+            if not ok:
+                continue
+            fk = dict(type="key", position=kp.tolist(), diameter=key_d)
+            Ks = feature_solid(fk)
+            if not keeps_topology(i, j, Ks):
+                continue
+            features[i].append(dict(fk, sign=-1))
+            features[j].append(dict(fk, sign=1))
+            add_to[i].append(Ks)
+            sub_from[j].append(Ks)
+            placed_keys.append(kp)
+            n_keys += 1
+        if len(placed_keys) < 2:
+            skipped.append(f"only {len(placed_keys)} registration keys on parting surface {i}: "
+                           "the surface is too steep or too close to the model at the others")
     # ---- final silicone pieces
     prog(0.8, "booleans")
-    pieces = []
+    pieces, featured = [], []
     for i in range(P):
         pm = base_pieces[i]
         if add_to[i]:
@@ -560,8 +707,10 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
             extra = m3.Manifold.batch_boolean(
                 [extra, M] + ([Blades[i]] if Blades[i] is not None else []), m3.OpType.Subtract)
             pm = pm + extra
-        cut = sub_from[i] + channel_solids
-        pm = m3.Manifold.batch_boolean([pm] + cut, m3.OpType.Subtract)
+        if sub_from[i]:
+            pm = m3.Manifold.batch_boolean([pm] + sub_from[i], m3.OpType.Subtract)
+        featured.append(pm)
+        pm = m3.Manifold.batch_boolean([pm] + channel_solids, m3.OpType.Subtract)
         bodies = _largest_first(pm)
         if len(bodies) != 1:
             raise MetamoldError(f"silicone piece {i} falls apart when its channels and "
@@ -604,7 +753,8 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     sp = channels[0]
     prog(1.0, "mold done")
     return dict(
-        pieces=piece_meshes, base_pieces=bp_meshes, metamolds=metamolds, metamold_bases=bases,
+        pieces=piece_meshes, base_pieces=[from_manifold(f) for f in featured],
+        metamolds=metamolds, metamold_bases=bases,
         features=features,
         walls=walls, wall_owner=wall_owner, parting_surfaces=parting_out,
         box=dict(min=bmin, max=bmax, axes=R), pour_directions=pour,
@@ -617,7 +767,9 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
                   for c in channels],
         air_traps_blocked=int(np.sum(box["blocked"])), membranes=len(kept_loops),
         blade_volume_mm3=float(sum(b.volume() for b in Blades if b is not None)),
-        relabelled_faces=int(flipped), labels=labels,
+        slit_area_mm2=float(slit_area),
+        relabelled_faces=int(flipped), labels=labels, skipped_features=skipped,
+        repaired_handles=int(repaired),
         grid_mm=float(field.h), interlock_area_fraction=interlock,
         timings=dict(parting=float(t_parting),
                      metamold=float(time.perf_counter() - t_start - t_parting)),

@@ -308,16 +308,30 @@ class Design:
             membranes = cuts or None
 
         def compute(progress):
-            res = mm.build_mold(prep["V_full"], prep["F_full"], seg["labels_full"],
-                                seg["directions"], membranes=membranes, sheets=sheets,
-                                label_surface=(prep["V"], prep["F"],
-                                               seg["labels"][:len(prep["F"])]),
-                                clearance_mm=p.clearance_mm, vent_diameter_mm=p.vent_diameter_mm,
-                                spout_diameter_mm=p.spout_diameter_mm, grid_cells=p.grid_cells,
-                                progress=progress)
-            _refuse_linked_pieces(res, prep["V_full"], prep["F_full"])
+            # a level set can close a handle at the scale of its grid: if a piece comes out
+            # linked, the parting surfaces are rebuilt on a finer grid (twice at most)
+            cells = p.grid_cells
+            for attempt in range(3):
+                res = mm.build_mold(prep["V_full"], prep["F_full"], seg["labels_full"],
+                                    seg["directions"], membranes=membranes, sheets=sheets,
+                                    label_surface=(prep["V"], prep["F"],
+                                                   seg["labels"][:len(prep["F"])]),
+                                    clearance_mm=p.clearance_mm,
+                                    vent_diameter_mm=p.vent_diameter_mm,
+                                    spout_diameter_mm=p.spout_diameter_mm, grid_cells=cells,
+                                    progress=progress)
+                try:
+                    _refuse_linked_pieces(res, prep["V_full"], prep["F_full"])
+                    break
+                except MetamoldError:
+                    if attempt == 2:
+                        raise
+                    cells = int(round(cells * 1.3))
+                    self.report.info("a silicone piece came out with a handle; rebuilding the "
+                                     f"parting surfaces on a finer grid ({cells} cells)")
             arrays, meta = {}, {"timings": res.get("timings", {})}
-            for key in ("pieces", "metamolds", "metamold_bases", "walls", "parting_surfaces"):
+            for key in ("pieces", "base_pieces", "metamolds", "metamold_bases", "walls",
+                        "parting_surfaces"):
                 meshes = res.get(key, [])
                 meta[f"n_{key}"] = len(meshes)
                 for i, (V, F) in enumerate(meshes):
@@ -325,7 +339,8 @@ class Design:
                     arrays[f"{key}_{i}_F"] = np.asarray(F, np.int64)
             for key in ("box", "resin_pour_direction", "vents", "spout", "registration_keys",
                         "dams", "silicone_volumes_mm3", "resin_volume_mm3", "features",
-                        "channels", "metamold_volumes_mm3"):
+                        "channels", "metamold_volumes_mm3", "skipped_features",
+                        "repaired_handles", "blade_volume_mm3", "slit_area_mm2"):
                 if key in res:
                     meta[key] = _jsonable(res[key])
             meta["membranes"] = int(res.get("membranes", 0))
@@ -335,13 +350,19 @@ class Design:
                                       "spout": p.spout_diameter_mm, "grid": p.grid_cells},
                   ["segmentation"], compute)
         arrays, meta = self.r["mold"]
+        for line in meta.get("skipped_features", []):
+            self.report.info(line)
+        if meta.get("repaired_handles"):
+            self.report.info(f"{meta['repaired_handles']} handle(s) smaller than the label grid "
+                             "removed by moving a few cells of silicone between pieces")
         split = meta.get("timings") or {}
         if not self.last_hit and "metamold" in split:
             # build_mold times its two halves; report them under the CONTRACT's keys.
             self.timings["metamold"] = float(split["metamold"])
             self.timings["parting"] = max(0.0, self.timings["parting"] - self.timings["metamold"])
         mold = dict(meta)
-        for key in ("pieces", "metamolds", "metamold_bases", "walls", "parting_surfaces"):
+        for key in ("pieces", "base_pieces", "metamolds", "metamold_bases", "walls",
+                        "parting_surfaces"):
             mold[key] = [(arrays[f"{key}_{i}_V"], arrays[f"{key}_{i}_F"])
                          for i in range(meta[f"n_{key}"])]
         self.mold = mold

@@ -1,0 +1,108 @@
+"""Whole designs on the shared models and on hand-made shapes, up to the mold (§4, §5).
+
+Each case runs the real pipeline (prepare, visibility, tubeness, moldability, segmentation,
+genus handling, mold) at a reduced resolution (8,000 faces, k = 120, a 80-cell label grid)
+and checks every CONTRACT point on the resulting meshes with core.checks; the model files
+are the public ones in ../shared/models. Known answers: the torus and the double torus keep
+their genus, the sphere parts into two, every model gives 2..3 pieces that are balls.
+"""
+import os
+
+import numpy as np
+import pytest
+
+from conftest import SHARED_MODELS, assert_mold_contract
+from MetamoldWorkbench.core import checks as ck
+from MetamoldWorkbench.core import meshio, primitives as pr
+from MetamoldWorkbench.core.pipeline import Design, DesignParams
+from MetamoldWorkbench.core.progress import Reporter
+
+
+def run_design(path, work, size=None, faces=8000, directions=120, grid_cells=80):
+    params = DesignParams(size=size, faces=faces, directions=directions, grid_cells=grid_cells)
+    d = Design(path, params, str(work), Reporter("quiet"), use_cache=False)
+    d.run()
+    return d
+
+
+def check(d):
+    prep = d.r["prepare"][0]
+    V, F = prep["V_full"], prep["F_full"]
+    res = d.mold
+    P = len(res["pieces"])
+    assert 2 <= P <= d.params.max_pieces
+    assert_mold_contract(V, F, res, regions=res["base_pieces"])
+    return V, F, res
+
+
+# armadillo at the paper's settings: at 8,000 faces its segmentation wraps a piece round a
+# limb and the engine (rightly) refuses it, see the README's known limitations
+@pytest.mark.parametrize("name,size,settings", [
+    ("bunny.off", 100, {}), ("spot.obj", 80, {}), ("fertility.off", 120, {}),
+    ("armadillo.obj", 150, {"faces": 60000, "directions": 650, "grid_cells": 110})])
+def test_shared_model(name, size, settings, tmp_path):
+    d = run_design(os.path.join(SHARED_MODELS, name), tmp_path, size, **settings)
+    V, F, res = check(d)
+    genus = d.r["prepare"][1]["genus"]
+    assert genus == {"fertility.off": 4}.get(name, 0)
+    # the box holds the model with the 10 mm clearance on every side
+    R = np.asarray(res["box"]["axes"])
+    q = V @ R.T
+    assert np.all(q.min(axis=0) - np.asarray(res["box"]["min"]) >= 10.0 - 1e-6)
+    assert np.all(np.asarray(res["box"]["max"]) - q.max(axis=0) >= 10.0 - 1e-6)
+    assert res["dams"] >= 1
+
+
+@pytest.mark.parametrize("axis", ["x", "z"])
+def test_torus_standing_and_lying(axis, tmp_path):
+    V, F = pr.torus(30.0, 10.0, axis=axis)
+    path = str(tmp_path / "torus.stl")
+    meshio.write_stl(path, V, F)
+    d = run_design(path, tmp_path / "work")
+    assert d.r["prepare"][1]["genus"] == 1
+    _, _, res = check(d)
+    # two halves pulled along the torus's axis; the parting surface spans the hole between
+    # the inner and outer equators, so no membrane has to cut a piece
+    ax = {"x": 0, "z": 2}[axis]
+    D = np.asarray(d.r["segmentation"][0]["directions"])
+    assert len(D) == 2 and np.all(np.abs(D[:, ax]) > 0.9) and D[0] @ D[1] < -0.8
+    assert res["membranes"] == 0
+
+
+def test_double_torus(tmp_path):
+    V, F = pr.multi_torus(2)
+    path = str(tmp_path / "double.stl")
+    meshio.write_stl(path, V, F)
+    d = run_design(path, tmp_path / "work", size=120)
+    assert d.r["prepare"][1]["genus"] == 2
+    check(d)
+
+
+def test_standing_torus_pulled_across_its_hole_needs_its_membrane():
+    """Pulled up and down, a standing torus's upper half is an arch: the silicone under it
+    passes through the hole, so without the membrane each piece has a handle; the membrane
+    halves (one label on both sides) are the cuts that make both pieces balls (§4.5)."""
+    from MetamoldWorkbench.core import mesh as mh
+    from MetamoldWorkbench.core import metamold as mm
+    from MetamoldWorkbench.core import topology as topo
+    V, F = pr.torus(30.0, 10.0, nu=96, nv=40, axis="x")
+    D = np.array([[0, 0, 1.0], [0, 0, -1.0]])
+    lab = (mh.face_centroids(V, F)[:, 2] < 0).astype(np.int64)
+    plain = mm.build_mold(V, F, lab, D, grid_cells=70)
+    ok = [ck.piece_is_ball_when_plugged(p, plain["vents"], plain["spout"],
+                                        plain["resin_pour_direction"], (V, F),
+                                        region=plain["base_pieces"][i])
+          for i, p in enumerate(plain["pieces"])]
+    assert not all(ok)
+    loops = topo.tunnel_loops(V, F)
+    assert len(loops) == 1
+    V2, F2, mid = topo.add_membranes(V, F, loops)
+    lab2 = (mh.face_centroids(V2, F2)[:, 2] < 0).astype(np.int64)
+    cuts = topo.membrane_cuts(V2, F2, mid, lab2)
+    assert sorted(c["label"] for c in cuts) == [0, 1]
+    sel = mid >= 0
+    Vs, Fs, _ = mh.compact(V2, F2[sel])
+    res = mm.build_mold(V, F, lab, D, membranes=cuts, sheets=(Vs, Fs, lab2[sel]),
+                        grid_cells=70)
+    assert res["membranes"] == 1
+    assert_mold_contract(V, F, res, regions=res["base_pieces"])

@@ -88,3 +88,13 @@ def screened_poisson(points, normals, depth=8, point_weight=4.0, samples_per_nod
                                                         samplespernode=float(samples_per_node),
                                                         preclean=True)
     return current(ms)
+
+
+def decimate(V, F, target_faces):
+    """Quadric edge-collapse decimation to about ``target_faces`` triangles, keeping the
+    topology and the surface closed (pymeshlab); returns (V, F)."""
+    ms = meshset(V, F)
+    ms.meshing_decimation_quadric_edge_collapse(targetfacenum=int(target_faces),
+                                                preservetopology=True, preservenormal=True,
+                                                qualitythr=0.3, planarquadric=True)
+    return current(ms)

@@ -10,6 +10,7 @@ from .pipeline import STAGES
 
 RESULT_VERSION = 1
 FCSTD_TOLERANCE_MM = 0.05
+FCSTD_MAX_FACES = 12000
 
 
 def write_outdir(design, folder, reporter):
@@ -88,6 +89,27 @@ def freecadcmd():
                         "FreeCAD (Debian: apt-get install freecad-python3)", exit_code=4)
 
 
+def fcstd_base(V, F):
+    """The metamold base body for mold.FCStd: simplified within FCSTD_TOLERANCE_MM, then
+    decimated (quadric edge collapse, topology kept) to at most FCSTD_MAX_FACES triangles.
+
+    FreeCAD's mesh-to-B-rep step grows as n^1.75 and its booleans with the dam and key
+    features as the product of the faces they meet; on a 130,000-triangle base the document
+    took over ten minutes. The document is the editable design; metamold_<i>.stl and .step
+    keep every triangle of the exact body.
+    """
+    from .metamold import from_manifold, to_manifold
+    Vb, Fb = from_manifold(to_manifold(V, F).simplify(FCSTD_TOLERANCE_MM))
+    if len(Fb) > FCSTD_MAX_FACES:
+        from . import meshlab
+        try:
+            Vd, Fd = meshlab.decimate(Vb, Fb, FCSTD_MAX_FACES)
+            Vb, Fb = from_manifold(to_manifold(Vd, Fd))
+        except MetamoldError:
+            pass    # decimation broke the solid: keep the finer body
+    return Vb, Fb
+
+
 def write_fcstd(design, folder, labels):
     """Build mold.FCStd with the headless FreeCAD script (objects stay parametric)."""
     import shutil
@@ -99,16 +121,17 @@ def write_fcstd(design, folder, labels):
     model_copy = os.path.join(build, "model" + ext)
     shutil.copyfile(design.path, model_copy)
     metamolds = []
-    from .metamold import from_manifold, to_manifold
     for i, (V, F) in enumerate(mold["metamold_bases"]):
         base = os.path.join(build, f"base_{i}.stl")
-        # FreeCAD's mesh-to-B-rep step grows as n^1.75: its base body is simplified within
-        # FCSTD_TOLERANCE_MM (below printer resolution); STL and STEP keep every triangle.
-        Vb, Fb = from_manifold(to_manifold(V, F).simplify(FCSTD_TOLERANCE_MM))
+        Vb, Fb = fcstd_base(V, F)
         meshio.write_stl(base, Vb, Fb)
         metamolds.append({"base": base, "index": i,
                           "direction": [float(x) for x in design.r["segmentation"][0]["directions"][i]],
-                          "features": mold["features"][i]})
+                          # the sealing dam stays out of the document: OpenCASCADE's
+                          # boolean of its faceted tube with the faceted base does not end
+                          # in minutes (README); the STL and STEP metamolds carry it
+                          "features": [f for f in mold["features"][i]
+                                       if f["type"] != "dam"]})
     from dataclasses import asdict
     spec = {"params": asdict(design.params), "model_copy": model_copy,
             "segmentation_ply": os.path.join(folder, "segmentation.ply"),

@@ -3,8 +3,9 @@
 Each case runs the real pipeline (prepare, visibility, tubeness, moldability, segmentation,
 genus handling, mold) at a reduced resolution (8,000 faces, k = 120, a 80-cell label grid)
 and checks every CONTRACT point on the resulting meshes with core.checks; the model files
-are the public ones in ../shared/models. Known answers: the torus and the double torus keep
-their genus, the sphere parts into two, every model gives 2..3 pieces that are balls.
+are the public ones in ../shared/models. Known answers: the torus (lying and standing),
+the double torus and the pretzel keep their genus 1, 2, 3 and part into pieces that are
+balls; the tori part along their axis without a membrane cut; every model gives 2..3 pieces.
 """
 import os
 
@@ -69,12 +70,13 @@ def test_torus_standing_and_lying(axis, tmp_path):
     assert res["membranes"] == 0
 
 
-def test_double_torus(tmp_path):
-    V, F = pr.multi_torus(2)
-    path = str(tmp_path / "double.stl")
+@pytest.mark.parametrize("g", [2, 3])
+def test_double_torus_and_pretzel(g, tmp_path):
+    V, F = pr.multi_torus(g)
+    path = str(tmp_path / "multi.stl")
     meshio.write_stl(path, V, F)
-    d = run_design(path, tmp_path / "work", size=120)
-    assert d.r["prepare"][1]["genus"] == 2
+    d = run_design(path, tmp_path / "work", size=60 * g)
+    assert d.r["prepare"][1]["genus"] == g
     check(d)
 
 

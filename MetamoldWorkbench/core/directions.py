@@ -35,3 +35,14 @@ def opposite_index(D):
     """Index of the direction closest to -d for each d in D, (k,) int64."""
     D = np.asarray(D, dtype=np.float64)
     return np.argmax(-(D @ D.T), axis=1)
+
+
+def orthonormal_frame(d):
+    """Right-handed orthonormal frame (e1, e2, d) with e1 x e2 = d, for any nonzero d;
+    (3, 3) float64 rows."""
+    d = np.asarray(d, dtype=np.float64)
+    d = d / np.linalg.norm(d)
+    a = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(a, d)
+    e1 /= np.linalg.norm(e1)
+    return np.stack([e1, np.cross(d, e1), d])

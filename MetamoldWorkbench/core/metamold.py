@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 
 from . import mesh as _mesh
 from . import box as _box
+from .directions import orthonormal_frame
 from . import parting as _parting
 from .errors import MetamoldError
 
@@ -80,7 +81,7 @@ def _cylinder(p0, axis, length, diameter, segments=24):
     axis = axis / np.linalg.norm(axis)
     c = m3.Manifold.cylinder(float(length), float(diameter) / 2.0, float(diameter) / 2.0,
                              int(segments))
-    R = _parting.plane_frame(axis)  # rows e1, e2, axis
+    R = orthonormal_frame(axis)  # rows e1, e2, axis
     T = np.hstack([R.T, np.asarray(p0, np.float64).reshape(3, 1)])
     return c.transform(T)
 
@@ -256,12 +257,9 @@ def membrane_blade(Vm, Fm, thickness, extend):
     Ve = np.vstack(Vx)
     Fe = np.vstack(Fx).astype(np.int64)
     Ne = _mesh.vertex_normals(Ve, Fe)
-    lab = np.zeros(len(Fe), np.int64)
-    base = Ve - 0.5 * thickness * Ne
-    # thicken: faces reversed at -t/2, copies at +t/2, walls along the boundary
-    shell = _parting.offset_shells(base, Fe, lab, thickness)[0]
-    # offset_shells offsets along the normals of ``base``; that is the membrane's normal field
-    return to_manifold(*shell)
+    # thicken: faces reversed at -t/2, copies at +t/2 (along the normals of the moved
+    # surface, the membrane's own normal field), walls along the boundary
+    return to_manifold(*_parting.thin_shell(Ve - 0.5 * thickness * Ne, Fe, thickness))
 
 
 # ----------------------------------------------------------------------------- handle repair
@@ -441,7 +439,6 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
         raise ValueError("need labels 0..P-1 (P >= 2) and one direction per piece")
     prog = progress or (lambda f, msg: None)
     diag = _mesh.bbox_diagonal(V)
-    eps = 1e-6 * diag
     M = to_manifold(V, F)
     t_start = time.perf_counter()
     prog(0.02, "parting lines")
@@ -459,12 +456,14 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     Box = _box.box_mesh_manifold(box)
     # ---- parting surfaces: harmonic label fields (parting module doc)
     prog(0.2, "parting surfaces: label fields")
-    Vl, Fl, Ll = (V, F, labels) if label_surface is None else label_surface
-    Vl, Fl = _mesh.as_mesh(Vl, Fl)
-    Ll, _ = _parting.clean_labels(Vl, Fl, np.asarray(Ll, np.int64).ravel())
-    if len(np.unique(Ll)) != P:
-        raise MetamoldError("a piece vanished when cleaning the segmentation's small "
-                            "islands; try fewer pieces (--max-pieces)", 3)
+    if label_surface is None:
+        Vl, Fl, Ll = V, F, labels
+    else:
+        Vl, Fl = _mesh.as_mesh(*label_surface[:2])
+        Ll, _ = _parting.clean_labels(Vl, Fl, np.asarray(label_surface[2], np.int64).ravel())
+        if len(np.unique(Ll)) != P:
+            raise MetamoldError("a piece vanished when cleaning the segmentation's small "
+                                "islands; try fewer pieces (--max-pieces)", 3)
     field = _parting.PartingField(Vl, Fl, Ll, box, cells=grid_cells, sheets=sheets)
     prog(0.35, "silicone pieces")
     regions = [to_manifold(*field.region(i)) for i in range(P - 1)]
@@ -595,10 +594,9 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     dam_w = min(3.0, wall_thickness_mm)
     key_d = min(6.0, 0.5 * clearance_mm + 1.0)
     reach = 0.5 * float(np.max(bmax - bmin))
-    import manifold3d as m3m
     for i in range(P - 1):
         n = pn[i]
-        fr = _parting.plane_frame(n)
+        fr = orthonormal_frame(n)
         c = centers[i]
         mxy = np.stack([(V - c) @ fr[0], (V - c) @ fr[1]], 1)
 
@@ -626,8 +624,8 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
         # parting surface; the first offset whose loop stays on the surface is used
         path = None
         for frac in (0.5, 0.35, 0.65, 0.25, 0.8):
-            hull = m3m.CrossSection([mxy[_hull2(mxy)]]).offset(frac * clearance_mm,
-                                                               m3m.JoinType.Round, 2.0, 0)
+            hull = m3.CrossSection([mxy[_hull2(mxy)]]).offset(frac * clearance_mm,
+                                                               m3.JoinType.Round, 2.0, 0)
             loop2 = np.asarray(max(hull.to_polygons(), key=lambda q: abs(_area(q))))
             loop2 = _resample_closed(loop2, max(1.0, dam_w))
             cand = lift(loop2)

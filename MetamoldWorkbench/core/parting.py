@@ -88,16 +88,6 @@ def best_fit_plane(P):
     return c, Vt[2]
 
 
-def plane_frame(n):
-    """Right-handed orthonormal frame (e1, e2, n) with e1 x e2 = n; (3, 3) rows."""
-    n = n / np.linalg.norm(n)
-    a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(a, n)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(n, e1)
-    return np.stack([e1, e2, n])
-
-
 def piece_planes(V, F, labels, directions=None):
     """Best-fit plane of each piece's parting line(s), normal towards the piece (§5.1, S_C).
 
@@ -391,15 +381,19 @@ class PartingField:
             self.phi.append(phi.reshape(self.shape))
         if self.P == 2:
             self.phi.append(1.0 - self.phi[0])
+        self._values = {}
 
     def values(self, i):
         """phi_i - max_{j != i} phi_j (nx, ny, nz) float64, positive in piece i's region;
-        the outer layer is set to -0.5 so every region's surface is closed."""
-        phi = self.phi[i] - np.max([c for k, c in enumerate(self.phi) if k != i], axis=0)
-        phi[[0, -1], :, :] = -0.5
-        phi[:, [0, -1], :] = -0.5
-        phi[:, :, [0, -1]] = -0.5
-        return phi
+        the outer layer is set to -0.5 so every region's surface is closed. Computed once
+        per piece (``region`` and every ``lift`` read it)."""
+        if i not in self._values:
+            phi = self.phi[i] - np.max([c for k, c in enumerate(self.phi) if k != i], axis=0)
+            phi[[0, -1], :, :] = -0.5
+            phi[:, [0, -1], :] = -0.5
+            phi[:, :, [0, -1]] = -0.5
+            self._values[i] = phi
+        return self._values[i]
 
     def region(self, i):
         """Closed mesh (V (k, 3) float64 world mm, F (t, 3) int64) of {phi_i > 0}."""
@@ -438,34 +432,22 @@ class PartingField:
 
 
 # ----------------------------------------------------------------------------- thin shells
-def offset_shells(V, F, labels, delta, inset=0.0):
-    """A surface's offset shell split along label boundaries (used to thicken membranes).
+def thin_shell(V, F, delta):
+    """Closed solid of thickness ``delta`` over an open oriented surface (membrane blades).
 
     Parameters
     ----------
-    V, F : oriented surface mesh; labels : (m,) int64; delta : float, shell thickness.
-    inset : float, how far the shell's inner side is pushed against the normals.
+    V (n, 3) float64, F (m, 3) int64 : the surface; delta : float, mm.
 
     Returns
     -------
-    list of (V (k, 3) float64, F (t, 3) int64), one closed outward solid per piece: the
-    piece's model faces moved ``inset`` inwards (reversed), copies moved ``delta`` outwards
-    along the vertex normals, and
-    a wall along every label-boundary edge (shared, reversed, with the neighbour's shell).
+    (V (2n, 3) float64, F (t, 3) int64) closed, outward: the faces reversed, their copies
+    moved ``delta`` along the vertex normals, and a wall along every boundary edge.
     """
     N = _mesh.vertex_normals(V, F)
     n = len(V)
-    Vo = np.vstack([V - inset * N, V + delta * N])
-    out = []
-    for i in range(int(labels.max()) + 1):
-        A = F[labels == i]
-        he = np.stack([A, np.roll(A, -1, axis=1)], axis=2).reshape(-1, 2)
-        key = he[:, 0] * n + he[:, 1]
-        rkey = he[:, 1] * n + he[:, 0]
-        b = he[~np.isin(key, rkey)]
-        walls = np.vstack([np.stack([b[:, 0], b[:, 1], b[:, 1] + n], 1),
-                           np.stack([b[:, 0], b[:, 1] + n, b[:, 0] + n], 1)])
-        Fi = np.vstack([A[:, ::-1], A + n, walls]).astype(np.int64)
-        Vi, Fi, _ = _mesh.compact(Vo, Fi)
-        out.append((Vi, Fi))
-    return out
+    he = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+    b = he[~np.isin(he[:, 0] * n + he[:, 1], he[:, 1] * n + he[:, 0])]
+    walls = np.vstack([np.stack([b[:, 0], b[:, 1], b[:, 1] + n], 1),
+                       np.stack([b[:, 0], b[:, 1] + n, b[:, 0] + n], 1)])
+    return np.vstack([V, V + delta * N]), np.vstack([F[:, ::-1], F + n, walls]).astype(np.int64)

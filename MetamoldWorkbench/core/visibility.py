@@ -67,6 +67,7 @@ import os
 
 import numpy as np
 
+from .directions import orthonormal_frame
 from .errors import MetamoldError
 from .mesh import as_mesh, face_areas, face_centroids, face_normals
 
@@ -386,17 +387,6 @@ def _bounding_sphere(V):
     return c, float(np.sqrt(((V - c) ** 2).sum(axis=1).max()))
 
 
-def _frame(d):
-    """Orthonormal (u, v, d) with u x v = d, for a unit d; (3, 3) float64."""
-    d = np.asarray(d, dtype=np.float64)
-    d = d / np.linalg.norm(d)
-    a = np.array([1.0, 0.0, 0.0]) if abs(d[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(a, d)
-    u /= np.linalg.norm(u)
-    v = np.cross(d, u)
-    return np.stack([u, v, d])
-
-
 def cap_directions(d, cap_deg, samples):
     """``samples`` unit directions on the rim of the cap of polar angle ``cap_deg`` around d.
 
@@ -404,7 +394,7 @@ def cap_directions(d, cap_deg, samples):
     -------
     (samples, 3) float64
     """
-    u, v, d = _frame(d)
+    u, v, d = orthonormal_frame(d)
     t = math.radians(cap_deg)
     a = 2.0 * np.pi * np.arange(samples) / max(samples, 1)
     return (math.cos(t) * d[None, :] + math.sin(t) * (np.cos(a)[:, None] * u[None, :]
@@ -518,7 +508,7 @@ def compute_visibility(V, F, D, cap_deg=5.0, phi_deg=7.0, resolution=None, devic
             frames = np.zeros((nb, 12), dtype=np.float32)
             slots = np.zeros(nb, dtype=np.int32)
             for b, (j, tl, e) in enumerate(batch):
-                fr = _frame(e)
+                fr = orthonormal_frame(e)
                 frames[b, :9] = (fr / h).ravel()
                 frames[b, 9:] = D[j]
                 slots[b] = 2 * local[j] + tl

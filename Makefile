@@ -20,7 +20,7 @@ test-core:
 	PYTHONPATH=. $(PY) -m pytest -q tests
 
 test-freecad:
-	METAMOLD_TESTS=freecad_test_workbench,freecad_test_objects $(FREECADCMD) tests/run_freecad_tests.py
+	METAMOLD_TESTS=freecad_test_workbench,freecad_test_objects,freecad_test_models $(FREECADCMD) tests/run_freecad_tests.py
 
 test-gui:
 	QTWEBENGINE_DISABLE_SANDBOX=1 METAMOLD_TESTS=gui_test_workbench \

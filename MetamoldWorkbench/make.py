@@ -6,6 +6,8 @@ Every GUI command calls one of these, so every action is also a script line::
     mm = make.make_metamold(doc, "base_0.stl", 0, (0, 0, 1))
     make.make_vent(mm, position=(0, 0, 40), axis=(0, 0, 1), diameter=3, length=20)
 """
+import os
+
 import FreeCAD
 
 V = FreeCAD.Vector
@@ -21,15 +23,37 @@ def _feature_python(doc, kind, name, proxy_cls, part=True):
 
 
 def make_project(doc, source_mesh, size=0.0, directions=650, max_pieces=3, faces=60000,
-                 lam=0.1, clearance=10.0, vent_diameter=3.0, spout_diameter=8.0):
-    """The MoldProject: the model file embedded in ``doc`` and the engine's parameters."""
+                 lam=0.1, clearance=10.0, vent_diameter=3.0, spout_diameter=8.0,
+                 grid_cells=110, largest=False, fixed_directions=(), forbidden_cones=(),
+                 max_occluded_area=None):
+    """The MoldProject: the model file embedded in ``doc`` and the engine's parameters.
+
+    ``forbidden_cones``: ((x, y, z), degrees) pairs, as core.pipeline.DesignParams has them.
+    """
     from MetamoldWorkbench.objects.project import MoldProject
     obj = _feature_python(doc, "MoldProject", "MoldProject", MoldProject, part=False)
     obj.SourceMesh = source_mesh
     obj.Size = size or 0.0
     obj.Directions, obj.MaxPieces, obj.Faces, obj.Lambda = directions, max_pieces, faces, lam
     obj.Clearance, obj.VentDiameter, obj.SpoutDiameter = clearance, vent_diameter, spout_diameter
+    obj.GridCells, obj.Largest = int(grid_cells), bool(largest)
+    obj.FixedDirections = [V(*map(float, d)) for d in fixed_directions]
+    obj.ForbiddenCones = [f"{d[0]:g},{d[1]:g},{d[2]:g}:{deg:g}" for d, deg in forbidden_cones]
+    obj.MaxOccludedArea = float(max_occluded_area or 0.0)
     return obj
+
+
+def project_from_params(doc, source_mesh, p):
+    """make_project with the engine's DesignParams as a dict (build.json's ``params``)."""
+    return make_project(doc, source_mesh, size=p.get("size") or 0.0,
+                        directions=p["directions"], max_pieces=p["max_pieces"],
+                        faces=p["faces"], lam=p["lam"], clearance=p["clearance_mm"],
+                        vent_diameter=p["vent_diameter_mm"],
+                        spout_diameter=p["spout_diameter_mm"],
+                        grid_cells=p.get("grid_cells", 110), largest=p.get("largest", False),
+                        fixed_directions=p.get("fixed_directions") or (),
+                        forbidden_cones=p.get("forbidden_cones") or (),
+                        max_occluded_area=p.get("max_occluded_area"))
 
 
 def make_segmentation(doc, ply_path, labels, directions):
@@ -46,24 +70,48 @@ def make_segmentation(doc, ply_path, labels, directions):
 def shape_from_mesh_file(path, tolerance=0.01):
     """A closed triangle mesh file -> one Part solid (planar faces, sewn once)."""
     import Mesh
-    import Part
-    mesh = Mesh.Mesh(path)
-    shell = Part.Shape()
-    shell.makeShapeFromMesh(mesh.Topology, tolerance)
-    solid = Part.makeSolid(shell)
-    if solid.Volume < 0:
-        solid.reverse()
-    return solid
+    from MetamoldWorkbench.objects.metamold import mesh_solid
+    return mesh_solid(Mesh.Mesh(path).Topology, tolerance)
 
 
-def make_metamold(doc, base, index, direction, name=None):
-    """A Metamold from its base body (a mesh file path or a Part shape)."""
+def make_metamold(doc, base, index, direction, name=None, base_with_dams=None):
+    """A Metamold from its base body: a closed mesh file (kept as ``BaseMesh``, the fast
+    path of objects.metamold) or a Part shape. ``base_with_dams``: a mesh file of the base
+    with the engine's sealing dams applied, so the first recompute need not redo them.
+    """
+    import Mesh
     from MetamoldWorkbench.objects.metamold import Metamold
     obj = _feature_python(doc, "Metamold", name or f"Metamold{index}", Metamold)
-    obj.BaseShape = shape_from_mesh_file(base) if isinstance(base, str) else base
+    if isinstance(base, str):
+        obj.BaseMesh = Mesh.Mesh(base)
+        if base_with_dams:
+            obj.BaseShape = shape_from_mesh_file(base_with_dams)
+    else:
+        obj.BaseShape = base
     obj.PieceIndex = int(index)
     obj.Direction = V(*map(float, direction))
     return obj
+
+
+def populate(doc, spec, folder):
+    """Create the Segmentation and every Metamold with its features from the engine's
+    build.json ``spec`` (paths relative to ``folder``); returns the new objects.
+    """
+    from MetamoldWorkbench.objects.metamold import dam_key, _type
+    def path(p):
+        return os.path.join(folder, p)
+    made = [make_segmentation(doc, path(spec["segmentation_ply"]), spec["labels"],
+                              spec["directions"])]
+    for mm in spec["metamolds"]:
+        dams = mm.get("base_with_dams")
+        obj = make_metamold(doc, path(mm["base"]), mm["index"], mm["direction"],
+                            base_with_dams=path(dams) if dams else None)
+        made.append(obj)
+        for f in mm["features"]:
+            made.append(make_feature_from_engine(obj, f))
+        if dams:
+            obj.BaseShapeKey = dam_key([f for f in obj.Features if _type(f) == "SealingDam"])
+    return made
 
 
 def _attach(metamold, feature):

@@ -17,3 +17,29 @@ def engine_python():
     if env:
         return env
     return os.path.join(ROOT, ".venv", "bin", "python")
+
+
+def import_manifold3d():
+    """manifold3d inside FreeCAD's Python, from the engine's .venv when FreeCAD lacks it.
+
+    The venv is made with the same /usr/bin/python3 as FreeCAD's, so its compiled wheels
+    load here; its site-packages goes last on sys.path, so FreeCAD's own numpy stays first.
+    Raises ImportError with what to do when there is none.
+    """
+    import sys
+    try:
+        import manifold3d
+        return manifold3d
+    except ImportError:
+        pass
+    ver = f"python{sys.version_info[0]}.{sys.version_info[1]}"
+    site = os.path.join(os.path.dirname(os.path.dirname(engine_python())), "lib", ver,
+                        "site-packages")
+    if os.path.isdir(site) and site not in sys.path:
+        sys.path.append(site)
+    try:
+        import manifold3d
+        return manifold3d
+    except ImportError:
+        raise ImportError(f"manifold3d (for sealing dams) is not importable; run 'make setup' "
+                          f"in {ROOT} so that {site} has it") from None

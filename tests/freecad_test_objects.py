@@ -115,3 +115,42 @@ class TestMoldDocument(unittest.TestCase):
             self.assertTrue(s.Solids[0].isValid())
             stl = Mesh.Mesh(os.path.join(self.out, f"metamold_{i}.stl"))
             self.assertAlmostEqual(s.Solids[0].Volume / stl.Volume, 1.0, delta=0.001)
+
+    def test_export_step_stl_and_3mf_after_an_edit(self):
+        """`metamold export`: one file per Metamold, each the edited solid, in mm."""
+        import re
+        import xml.etree.ElementTree as ET
+        import zipfile
+        spout = [o for o in self.doc.Objects if _type(o) == "PourSpout"][0]
+        spout.Diameter = float(spout.Diameter) + 2.0
+        self.doc.recompute()
+        edited = os.path.join(self.tmp, "edited.FCStd")
+        self.doc.saveAs(edited)
+        vols = {mm.Label: mm.Shape.Volume for mm in self.metamolds()}
+        for fmt in ("step", "stl", "3mf"):
+            folder = os.path.join(self.tmp, "export-" + fmt)
+            r = subprocess.run([os.path.join(ROOT, "metamold"), "export", edited, "--format",
+                                fmt, "-o", folder], capture_output=True, text=True, timeout=600)
+            self.assertEqual(r.returncode, 0, r.stderr[-1500:])
+            self.assertEqual(sorted(os.listdir(folder)), sorted(f"{k}.{fmt}" for k in vols))
+            for label, v in vols.items():
+                path = os.path.join(folder, f"{label}.{fmt}")
+                if fmt == "step":
+                    s = Part.Shape()
+                    s.read(path)
+                    self.assertEqual(len(s.Solids), 1)
+                    got = s.Solids[0].Volume
+                elif fmt == "stl":
+                    got = Mesh.Mesh(path).Volume
+                else:
+                    with zipfile.ZipFile(path) as z:
+                        root = ET.fromstring(z.read("3D/3dmodel.model"))
+                    self.assertEqual(root.get("unit", "millimeter"), "millimeter")
+                    ns = re.match(r"\{.*\}", root.tag).group(0)
+                    pts = [tuple(float(p.get(c)) for c in "xyz") for p in root.iter(ns + "vertex")]
+                    got = 0.0
+                    for t in root.iter(ns + "triangle"):
+                        a, b, c = (pts[int(t.get(k))] for k in ("v1", "v2", "v3"))
+                        got += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] -
+                                b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])) / 6.0
+                self.assertAlmostEqual(got / v, 1.0, delta=0.01, msg=f"{label}.{fmt}")

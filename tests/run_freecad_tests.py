@@ -17,6 +17,9 @@ for p in (HERE, ROOT):
 
 
 def main():
+    from MetamoldWorkbench.headless import preload
+    preload()   # this checkout's proxies, before a document restores them
+
     names = [n for n in os.environ.get("METAMOLD_TESTS", "").split(",") if n]
     if not names:
         print("run_freecad_tests: set METAMOLD_TESTS to the test modules to run")

@@ -19,9 +19,17 @@ from MetamoldWorkbench.core.pipeline import Design, DesignParams
 from MetamoldWorkbench.core.progress import Reporter
 
 
-def run_design(path, work, size=None, faces=8000, directions=120, grid_cells=80):
-    params = DesignParams(size=size, faces=faces, directions=directions, grid_cells=grid_cells)
-    d = Design(path, params, str(work), Reporter("quiet"), use_cache=False)
+# the shared models' stages are cached here for tests/freecad_test_models.py, which designs
+# bunny and fertility again with these settings (its engine then only exports)
+TEST_WORK = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                         ".test-work")
+
+
+def run_design(path, work, size=None, faces=8000, directions=120, grid_cells=80,
+               use_cache=False):
+    params = DesignParams(size=None if size is None else float(size), faces=faces,
+                          directions=directions, grid_cells=grid_cells)
+    d = Design(path, params, str(work), Reporter("quiet"), use_cache=use_cache)
     d.run()
     return d
 
@@ -42,7 +50,9 @@ def check(d):
     ("bunny.off", 100, {}), ("spot.obj", 80, {}), ("fertility.off", 120, {}),
     ("armadillo.obj", 150, {"faces": 60000, "directions": 650, "grid_cells": 110})])
 def test_shared_model(name, size, settings, tmp_path):
-    d = run_design(os.path.join(SHARED_MODELS, name), tmp_path, size, **settings)
+    shared = not settings     # the freecadcmd tests reuse these stages
+    d = run_design(os.path.join(SHARED_MODELS, name), TEST_WORK if shared else tmp_path, size,
+                   use_cache=shared, **settings)
     V, F, res = check(d)
     genus = d.r["prepare"][1]["genus"]
     assert genus == {"fertility.off": 4}.get(name, 0)

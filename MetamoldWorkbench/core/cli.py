@@ -87,6 +87,11 @@ def build_parser():
                    help="distance from the model to the mold box wall (default 10)")
     d.add_argument("--vent-diameter", type=_positive(float), default=3.0, metavar="MM")
     d.add_argument("--spout-diameter", type=_positive(float), default=8.0, metavar="MM")
+    d.add_argument("--smoothing", type=_positive(float), default=0.1, metavar="LAMBDA",
+                   help="smoothing weight lambda of the segmentation (default 0.1, §4.1)")
+    d.add_argument("--document-spec", action="store_true",
+                   help="write document/build.json (what 'metamold rebuild' turns into the "
+                   "document's objects) instead of mold.FCStd")
     d.add_argument("--grid-cells", type=_positive(int), default=110, metavar="N",
                    help="cells on the mold box's longest side for the parting field (default 110)")
     d.add_argument("--device", metavar="NAME",
@@ -106,15 +111,24 @@ def build_parser():
                        "preview.png (the paper's Fig. 14)")
     g.add_argument("model", help="STL, OBJ, OFF or PLY file")
     g.add_argument("-o", "--out", required=True, metavar="DIR", help="result folder")
-    for a in ("--size", "--faces", "--directions", "--max-pieces", "--largest",
+    for a in ("--size", "--faces", "--directions", "--max-pieces", "--largest", "--smoothing",
               "--fixed-direction", "--forbid-cone", "--max-occluded-area", "--device", "--work",
               "--no-cache", "--progress"):
         g._add_action(next(x for x in d._actions if a in x.option_strings))
     x = sub.add_parser("export", help="export the Metamolds of a mold.FCStd (after edits) as "
                        "STEP or STL")
     x.add_argument("fcstd", help="a mold.FCStd written by 'metamold design'")
-    x.add_argument("--format", choices=("step", "stl"), default="step")
+    x.add_argument("--format", choices=("step", "stl", "3mf"), default="step")
     x.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder")
+    r = sub.add_parser("rebuild", help="re-run the engine for a mold.FCStd whose parameters "
+                       "changed (only the stale stages are recomputed)")
+    r.add_argument("fcstd", help="a mold.FCStd written by 'metamold design'; replaced in place")
+    r.add_argument("--set", action="append", default=[], type=_setting, metavar="NAME=VALUE",
+                   help="set a MoldProject property first, e.g. Clearance=12 (repeatable)")
+    r.add_argument("--force", action="store_true", help="rebuild even if no stage is stale")
+    r.add_argument("--work", metavar="DIR", default=None,
+                   help=f"stage cache folder (default {_default_work()})")
+    r.add_argument("--progress", choices=("bar", "json", "quiet"), default="bar")
     for a in ("--size", "--faces", "--directions", "--largest", "--device", "--work",
               "--no-cache", "--progress"):
         src = next(x for x in d._actions if a in x.option_strings)
@@ -189,26 +203,90 @@ def cmd_segment(args):
     return 0
 
 
-def cmd_export(args):
-    """Run headless/export_document.py under freecadcmd."""
+def _setting(text):
+    name, sep, value = text.partition("=")
+    if not sep or not name.isidentifier():
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE, got '{text}'")
+    try:
+        return name, json.loads(value)
+    except ValueError:
+        return name, value
+
+
+def _headless(script, env, reporter=None):
+    """Run a headless/ script under freecadcmd; returns its stdout. Progress JSON lines on
+    its stderr go to ``reporter``; its one-line error becomes a MetamoldError."""
+    import re
     import subprocess
     from .output import freecadcmd
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = dict(os.environ, METAMOLD_ROOT=root, **env)
+    proc = subprocess.Popen([freecadcmd(), os.path.join(root, "MetamoldWorkbench", "headless",
+                                                        script)],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    import threading
+    out = []
+    t = threading.Thread(target=lambda: out.append(proc.stdout.read()), daemon=True)
+    t.start()
+    err = []
+    for line in proc.stderr:
+        if line.startswith("{") and reporter is not None:
+            try:
+                ev = json.loads(line)
+                if ev.get("stage") and reporter.stage_name != ev["stage"]:
+                    reporter.stage(ev["stage"])
+                reporter.update(float(ev.get("fraction") or 0.0), ev.get("message", ""))
+                continue
+            except (ValueError, TypeError):
+                pass
+        err.append(line)
+    code = proc.wait()
+    t.join()
+    stdout = "".join(out)
+    errors = re.findall(r"metamold: error: (.*)", "".join(err) + "\n" + stdout)
+    if code != 0 or errors:
+        raise MetamoldError(errors[-1].strip() if errors else
+                            f"freecadcmd exited with status {code} running {script}",
+                            exit_code=3)
+    return stdout
+
+
+def cmd_export(args):
+    """Run headless/export_document.py under freecadcmd."""
+    import re
     if not os.path.isfile(args.fcstd):
         raise MetamoldError(f"document not found: {args.fcstd}; check the path")
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    env = dict(os.environ, METAMOLD_FCSTD=os.path.abspath(args.fcstd), METAMOLD_ROOT=root,
-               METAMOLD_EXPORT_DIR=os.path.abspath(args.out), METAMOLD_FORMAT=args.format)
-    script = os.path.join(root, "MetamoldWorkbench", "headless", "export_document.py")
-    r = subprocess.run([freecadcmd(), script], env=env, capture_output=True, text=True)
-    import re
-    errors = re.findall(r"metamold: error: (.*)", r.stderr + "\n" + r.stdout)
-    wrote = re.findall(r"METAMOLD_WROTE (\S+)", r.stdout)
-    if r.returncode != 0 or not wrote:
-        raise MetamoldError(errors[-1].strip() if errors else
-                            f"freecadcmd exited with status {r.returncode} and wrote nothing",
+    stdout = _headless("export_document.py", {
+        "METAMOLD_FCSTD": os.path.abspath(args.fcstd),
+        "METAMOLD_EXPORT_DIR": os.path.abspath(args.out), "METAMOLD_FORMAT": args.format})
+    wrote = re.findall(r"METAMOLD_WROTE (\S+)", stdout)
+    if not wrote:
+        raise MetamoldError("freecadcmd wrote nothing; check the document's Metamolds",
                             exit_code=3)
     for path in wrote:
         sys.stderr.write(f"  wrote {path}\n")
+    return 0
+
+
+def cmd_rebuild(args):
+    """Run headless/rebuild_document.py under freecadcmd (it runs the engine)."""
+    from .progress import Reporter
+    if not os.path.isfile(args.fcstd):
+        raise MetamoldError(f"document not found: {args.fcstd}; check the path")
+    reporter = Reporter(args.progress)
+    env = {"METAMOLD_FCSTD": os.path.abspath(args.fcstd),
+           "METAMOLD_SET": json.dumps(dict(args.set)),
+           "METAMOLD_WORK": os.path.abspath(args.work or _default_work()),
+           "METAMOLD_FORCE": "1" if args.force else "0"}
+    stdout = _headless("rebuild_document.py", env, reporter)
+    if "METAMOLD_REBUILT" in stdout:
+        reporter.info(f"rebuilt {args.fcstd}")
+    elif "METAMOLD_UNCHANGED" in stdout:
+        reporter.info(f"{args.fcstd}: no stage is stale; nothing to rebuild (--force to "
+                      "rebuild anyway)")
+    else:
+        raise MetamoldError("the rebuild ended without saying so; see the messages above",
+                            exit_code=3)
     return 0
 
 
@@ -216,6 +294,7 @@ def _params(args):
     from .pipeline import DesignParams
     return DesignParams(size=args.size, directions=args.directions, max_pieces=args.max_pieces,
                         faces=args.faces, largest=args.largest, device=args.device,
+                        lam=getattr(args, "smoothing", 0.1),
                         clearance_mm=args.clearance, vent_diameter_mm=args.vent_diameter,
                         spout_diameter_mm=args.spout_diameter,
                         grid_cells=getattr(args, "grid_cells", 110),
@@ -275,6 +354,7 @@ def cmd_design(args):
     t0 = time.perf_counter()
     design = Design(args.model, _params(args), work, reporter, use_cache=not args.no_cache)
     design.run()
+    design.document_spec_only = args.document_spec
     with _staged(out) as staging:
         reporter.stage("export")
         t_export = time.perf_counter()
@@ -317,7 +397,7 @@ def main(argv=None):
         return 2
     try:
         return {"design": cmd_design, "fields": cmd_fields, "segment": cmd_segment,
-                "export": cmd_export}[args.command](args)
+                "export": cmd_export, "rebuild": cmd_rebuild}[args.command](args)
     except MetamoldError as err:
         sys.stderr.write(f"\nmetamold: error: {err}\n")
         return err.exit_code

@@ -88,31 +88,8 @@ def _cylinder(p0, axis, length, diameter, segments=24):
 
 def _tube(path, diameter, segments=12):
     """Closed tube (torus-like) of given diameter along a closed polyline path (k, 3)."""
-    path = np.asarray(path, np.float64)
-    k = len(path)
-    T = np.roll(path, -1, axis=0) - np.roll(path, 1, axis=0)
-    T /= np.linalg.norm(T, axis=1, keepdims=True)
-    ref = np.array([0, 0, 1.0])
-    ref = ref if np.all(np.abs(T @ ref) < 0.95) else np.array([1.0, 0, 0])
-    B = np.cross(T, ref)
-    B /= np.linalg.norm(B, axis=1, keepdims=True)
-    N = np.cross(B, T)
-    a = np.linspace(0, 2 * np.pi, segments, endpoint=False)
-    r = diameter / 2.0
-    P = path[:, None, :] + r * (np.cos(a)[None, :, None] * N[:, None, :] +
-                                np.sin(a)[None, :, None] * B[:, None, :])
-    V = P.reshape(-1, 3)
-    i = np.arange(k)[:, None]
-    j = np.arange(segments)[None, :]
-    i2, j2 = (i + 1) % k, (j + 1) % segments
-    a0 = (i * segments + j).ravel()
-    a1 = (i2 * segments + j).ravel()
-    a2 = (i2 * segments + j2).ravel()
-    a3 = (i * segments + j2).ravel()
-    F = np.vstack([np.stack([a0, a1, a2], 1), np.stack([a0, a2, a3], 1)]).astype(np.int64)
-    if _mesh.signed_volume(V, F) < 0:
-        F = F[:, ::-1].copy()
-    return to_manifold(V, F)
+    from .primitives import closed_tube
+    return to_manifold(*closed_tube(path, diameter, segments))
 
 
 def feature_solid(f):

@@ -10,7 +10,7 @@ from .pipeline import STAGES
 
 RESULT_VERSION = 1
 FCSTD_TOLERANCE_MM = 0.05
-FCSTD_MAX_FACES = 12000
+FCSTD_MAX_FACES = 8000
 
 
 def write_outdir(design, folder, reporter):
@@ -35,7 +35,11 @@ def write_outdir(design, folder, reporter):
         step.write_step(os.path.join(folder, f"metamold_{i}.step"), V, F)
     for i, (V, F) in enumerate(mold["walls"]):
         meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), V, F)
-    write_fcstd(design, folder, labels)
+    if getattr(design, "document_spec_only", False):
+        write_document_spec(design, os.path.join(folder, "document"), labels,
+                            os.path.join(folder, "segmentation.ply"))
+    else:
+        write_fcstd(design, folder, labels)
 
 
 def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
@@ -110,38 +114,53 @@ def fcstd_base(V, F):
     return Vb, Fb
 
 
-def write_fcstd(design, folder, labels):
-    """Build mold.FCStd with the headless FreeCAD script (objects stay parametric)."""
+def write_document_spec(design, build, labels, segmentation_ply):
+    """Write ``build/build.json`` and the files it names: what the FreeCAD layer needs to
+    make the document's objects (make.populate). Paths in it are relative to ``build``.
+    """
     import shutil
-    import subprocess
     mold = design.mold
-    build = os.path.join(design.cache.root, "fcbuild", design.keys["mold"])
     os.makedirs(build, exist_ok=True)
     ext = os.path.splitext(design.path)[1].lower()
-    model_copy = os.path.join(build, "model" + ext)
-    shutil.copyfile(design.path, model_copy)
+    shutil.copyfile(design.path, os.path.join(build, "model" + ext))
+    if os.path.abspath(segmentation_ply) != os.path.join(os.path.abspath(build),
+                                                         "segmentation.ply"):
+        shutil.copyfile(segmentation_ply, os.path.join(build, "segmentation.ply"))
     metamolds = []
     for i, (V, F) in enumerate(mold["metamold_bases"]):
-        base = os.path.join(build, f"base_{i}.stl")
         Vb, Fb = fcstd_base(V, F)
-        meshio.write_stl(base, Vb, Fb)
-        metamolds.append({"base": base, "index": i,
-                          "direction": [float(x) for x in design.r["segmentation"][0]["directions"][i]],
-                          # the sealing dam stays out of the document: OpenCASCADE's
-                          # boolean of its faceted tube with the faceted base does not end
-                          # in minutes (README); the STL and STEP metamolds carry it
-                          "features": [f for f in mold["features"][i]
-                                       if f["type"] != "dam"]})
+        meshio.write_stl(os.path.join(build, f"base_{i}.stl"), Vb, Fb)
+        entry = {}
+        dams = [f for f in mold["features"][i] if f["type"] == "dam"]
+        if dams:
+            from .metamold import apply_features
+            Vd, Fd = fcstd_base(*apply_features((V, F), dams))
+            meshio.write_stl(os.path.join(build, f"base_with_dams_{i}.stl"), Vd, Fd)
+            entry["base_with_dams"] = f"base_with_dams_{i}.stl"
+        metamolds.append({**entry, "base": f"base_{i}.stl", "index": i,
+                          "direction": [float(x) for x in
+                                        design.r["segmentation"][0]["directions"][i]],
+                          "features": mold["features"][i]})
     from dataclasses import asdict
-    spec = {"params": asdict(design.params), "model_copy": model_copy,
-            "segmentation_ply": os.path.join(folder, "segmentation.ply"),
+    spec = {"params": asdict(design.params), "model_copy": "model" + ext,
+            "segmentation_ply": "segmentation.ply",
             "labels": [int(x) for x in labels],
             "directions": design.r["segmentation"][0]["directions"].tolist(),
-            "metamolds": metamolds, "stages": list(design.timings),
-            "result": {}}
+            "metamolds": metamolds, "stages": list(STAGES),
+            "result": result_dict(design)}
     spec_path = os.path.join(build, "build.json")
-    with open(spec_path, "w") as fh:
+    with open(spec_path + ".part", "w") as fh:
         json.dump(spec, fh)
+    os.replace(spec_path + ".part", spec_path)
+    return spec_path
+
+
+def write_fcstd(design, folder, labels):
+    """Build mold.FCStd with the headless FreeCAD script (objects stay parametric)."""
+    import subprocess
+    build = os.path.join(design.cache.root, "fcbuild", design.keys["mold"])
+    spec_path = write_document_spec(design, build, labels,
+                                    os.path.join(folder, "segmentation.ply"))
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     script = os.path.join(root, "MetamoldWorkbench", "headless", "build_document.py")
     env = dict(os.environ, METAMOLD_BUILD=spec_path, METAMOLD_ROOT=root,
@@ -153,7 +172,6 @@ def write_fcstd(design, folder, labels):
         msg = errors[-1].strip() if errors else \
             f"freecadcmd exited with status {r.returncode} while building mold.FCStd"
         raise MetamoldError(msg, exit_code=3)
-
 
 
 def result_dict(design):

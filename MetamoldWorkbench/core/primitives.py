@@ -159,3 +159,38 @@ def mushroom(cap_radius=2.0, cap_height=1.0, stem_radius=0.6, stem_height=2.0, n
     Vs, Fs = cylinder(stem_radius, stem_height + cap_height * 0.5, 48, 8,
                       center=(0, 0, (stem_height + cap_height * 0.5) / 2.0))
     return union((Vc, Fc), (Vs, Fs))
+
+
+def closed_tube(path, diameter, segments=12):
+    """Closed tube (a torus-like ring) of ``diameter`` around the closed polyline ``path``
+    (k, 3): rings of ``segments`` points perpendicular to the central-difference tangent.
+    The sealing dam of paper §5.2 (Fig. 12a), in the engine and in the FreeCAD layer.
+    """
+    path = np.asarray(path, np.float64)
+    k = len(path)
+    if k < 3:
+        raise ValueError("a closed tube needs a path of at least 3 points")
+    T = np.roll(path, -1, axis=0) - np.roll(path, 1, axis=0)
+    T /= np.linalg.norm(T, axis=1, keepdims=True)
+    ref = np.array([0, 0, 1.0])
+    ref = ref if np.all(np.abs(T @ ref) < 0.95) else np.array([1.0, 0, 0])
+    B = np.cross(T, ref)
+    B /= np.linalg.norm(B, axis=1, keepdims=True)
+    N = np.cross(B, T)
+    a = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+    r = diameter / 2.0
+    P = path[:, None, :] + r * (np.cos(a)[None, :, None] * N[:, None, :] +
+                                np.sin(a)[None, :, None] * B[:, None, :])
+    V = P.reshape(-1, 3)
+    i = np.arange(k)[:, None]
+    j = np.arange(segments)[None, :]
+    i2, j2 = (i + 1) % k, (j + 1) % segments
+    a0 = (i * segments + j).ravel()
+    a1 = (i2 * segments + j).ravel()
+    a2 = (i2 * segments + j2).ravel()
+    a3 = (i * segments + j2).ravel()
+    F = np.vstack([np.stack([a0, a1, a2], 1), np.stack([a0, a2, a3], 1)]).astype(np.int64)
+    e1, e2 = V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]
+    if np.einsum("ij,ij->i", np.cross(e1, e2), V[F[:, 0]]).sum() < 0:
+        F = F[:, ::-1].copy()
+    return V, F

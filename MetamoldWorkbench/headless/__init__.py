@@ -9,9 +9,21 @@ import sys
 import traceback
 
 
+def preload():
+    """Import the proxy modules before any document is opened.
+
+    Debian's FreeCAD refuses, during a document's restore, the first import of a module that
+    is not under an addon folder; these scripts import this checkout's package (sys.path[0]),
+    so the proxies' modules must already be loaded or the MoldProject loses its proxy.
+    """
+    import MetamoldWorkbench.objects.metamold  # noqa: F401
+    import MetamoldWorkbench.objects.project  # noqa: F401
+
+
 def run(main, what):
     """Call ``main()`` and end the process with its status; errors become one line."""
     try:
+        preload()
         code = main()
     except Exception as exc:
         if os.environ.get("METAMOLD_DEBUG"):

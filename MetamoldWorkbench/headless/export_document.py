@@ -1,7 +1,8 @@
 """freecadcmd script: export every Metamold of a mold.FCStd as STEP or STL, in mm.
 
 Environment: METAMOLD_FCSTD (the document), METAMOLD_EXPORT_DIR (output folder, created),
-METAMOLD_FORMAT ("step" or "stl"). Each Metamold becomes ``<Label>.<ext>`` after a recompute,
+METAMOLD_FORMAT ("step", "stl" or "3mf"; 3MF through FreeCAD's Mesh writer, millimetre
+units). Each Metamold becomes ``<Label>.<ext>`` after a recompute,
 so edited features are included. Exits non-zero with one line on stderr on any error.
 """
 import os
@@ -26,10 +27,10 @@ def export(doc_path, folder, fmt):
             if shape.isNull() or not shape.isValid() or len(shape.Solids) != 1:
                 raise RuntimeError(f"{o.Label} is not one valid solid; fix its features first")
             path = os.path.join(folder, f"{o.Label}.{fmt}")
-            tmp = path + ".part." + fmt
+            tmp = os.path.join(folder, f".{o.Label}.part.{fmt}")
             if fmt == "step":
                 shape.exportStep(tmp)
-            else:
+            else:   # stl, 3mf: FreeCAD's Mesh writer picks the format by extension
                 mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=0.01,
                                               AngularDeflection=0.2618, Relative=False)
                 Mesh.Mesh(mesh).write(tmp)
@@ -50,8 +51,8 @@ def main():
     if not doc_path or not folder:
         sys.stderr.write("metamold: error: METAMOLD_FCSTD and METAMOLD_EXPORT_DIR must be set\n")
         return 2
-    if fmt not in ("step", "stl"):
-        sys.stderr.write(f"metamold: error: unknown format '{fmt}'; use step or stl\n")
+    if fmt not in ("step", "stl", "3mf"):
+        sys.stderr.write(f"metamold: error: unknown format '{fmt}'; use step, stl or 3mf\n")
         return 2
     if not os.path.isfile(doc_path):
         sys.stderr.write(f"metamold: error: document not found: {doc_path}\n")

@@ -14,7 +14,15 @@ OPERATIONS = ["Add", "Subtract"]
 
 
 class Metamold(BaseProxy):
-    """The printable bottom that the silicone of one piece is poured onto (§5.3)."""
+    """The printable bottom that the silicone of one piece is poured onto (§5.3).
+
+    Shape pipeline (fast path for editing, issue 7): ``BaseMesh`` is the engine's base body
+    without features. Sealing dams run along the whole parting surface, and OpenCASCADE's
+    booleans of a faceted tube with a faceted body do not end in minutes, so they are applied
+    to the mesh (manifold3d) and the result is turned into a B-rep once, cached in
+    ``BaseShape`` under ``BaseShapeKey`` (the dams' parameters). Vents, spout and keys are
+    few small solids: B-rep booleans on the cached body, about 1 s per pass on 8,000 faces.
+    """
 
     Type = "Metamold"
     PROPERTIES = (
@@ -22,22 +30,31 @@ class Metamold(BaseProxy):
         ("App::PropertyVector", "Direction", "Metamold", "Extraction direction of the piece",
          None),
         ("App::PropertyLinkList", "Features", "Metamold", "Vents, spout, dams and keys", None),
-        ("Part::PropertyPartShape", "BaseShape", "Metamold",
+        ("Mesh::PropertyMeshKernel", "BaseMesh", "Metamold",
          "The engine's metamold body before features", None),
+        ("Part::PropertyPartShape", "BaseShape", "Metamold",
+         "Cache: the base body with its sealing dams, as a solid", None),
+        ("App::PropertyString", "BaseShapeKey", "Metamold",
+         "Cache key: the sealing dams BaseShape was built with", ""),
     )
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        obj.setEditorMode("BaseShape", 2)
+        for name in ("BaseMesh", "BaseShape", "BaseShapeKey"):
+            obj.setEditorMode(name, 2)
 
     def execute(self, obj):
-        shape = obj.BaseShape.copy()
+        dams = [f for f in obj.Features if _type(f) == "SealingDam"]
+        key = dam_key(dams)
+        if obj.BaseMesh.CountFacets > 0 and (key != obj.BaseShapeKey or obj.BaseShape.isNull()):
+            obj.BaseShape = body_with_dams(obj.BaseMesh, dams)
+            obj.BaseShapeKey = key
+        shape = obj.BaseShape
         if shape.isNull():
             raise ValueError(f"{obj.Label}: its base body is empty; rebuild the mold")
-        adds = [f.Shape for f in obj.Features if getattr(f, "Operation", "Add") == "Add"
-                and not f.Shape.isNull()]
-        subs = [f.Shape for f in obj.Features if getattr(f, "Operation", "") == "Subtract"
-                and not f.Shape.isNull()]
+        others = [f for f in obj.Features if _type(f) != "SealingDam" and not f.Shape.isNull()]
+        adds = [f.Shape for f in others if getattr(f, "Operation", "Add") == "Add"]
+        subs = [f.Shape for f in others if getattr(f, "Operation", "") == "Subtract"]
         if adds:
             shape = shape.fuse(adds)
         if subs:
@@ -46,6 +63,61 @@ class Metamold(BaseProxy):
         if len(solids) == 1:
             shape = solids[0]
         obj.Shape = shape
+
+
+def _type(obj):
+    return getattr(getattr(obj, "Proxy", None), "Type", "")
+
+
+def dam_key(dams):
+    """A string that changes exactly when a dam's operation, width or path changes."""
+    import hashlib
+    import json
+    blob = json.dumps([[d.Operation, round(float(d.Width), 6),
+                        [[round(c, 6) for c in p] for p in d.Path]] for d in dams])
+    return hashlib.sha1(blob.encode()).hexdigest()[:16]
+
+
+def body_with_dams(base_mesh, dams):
+    """BaseMesh with its dams fused ("Add") or cut ("Subtract") by manifold3d, as a solid."""
+    import numpy as np
+    from MetamoldWorkbench.core.primitives import closed_tube
+    from MetamoldWorkbench.paths import import_manifold3d
+    if not dams:
+        return mesh_solid(base_mesh.Topology)
+    m3 = import_manifold3d()
+    pts, tris = base_mesh.Topology
+
+    def manifold(V, F):
+        return m3.Manifold(m3.Mesh64(vert_properties=np.ascontiguousarray(V, np.float64),
+                                     tri_verts=np.ascontiguousarray(F, np.uint64)))
+    M = manifold([tuple(p) for p in pts], tris)
+    if M.status() != m3.Error.NoError:
+        raise ValueError("the base mesh is not a closed manifold; rebuild the mold")
+    for d in dams:
+        if len(d.Path) < 3 or float(d.Width) <= 0:
+            raise ValueError(f"{d.Label}: needs a Path of 3 points or more and a positive Width")
+        tube = manifold(*closed_tube([tuple(p) for p in d.Path], float(d.Width)))
+        M = M + tube if d.Operation == "Add" else M - tube
+    parts = sorted(M.decompose(), key=lambda q: -q.volume())
+    if not parts or parts[0].is_empty():
+        raise ValueError("the sealing dams leave nothing of the metamold")
+    mesh = parts[0].to_mesh64()
+    V = np.asarray(mesh.vert_properties)[:, :3]
+    F = np.asarray(mesh.tri_verts, np.int64)
+    return mesh_solid((V, F))
+
+
+def mesh_solid(topology, tolerance=0.01):
+    """(points, triangles) of a closed mesh -> one Part solid (planar faces, sewn once)."""
+    pts, tris = topology
+    shell = Part.Shape()
+    shell.makeShapeFromMesh(([V(*map(float, p)) for p in pts],
+                             [tuple(int(i) for i in t) for t in tris]), tolerance)
+    solid = Part.makeSolid(shell)
+    if solid.Volume < 0:
+        solid.reverse()
+    return solid
 
 
 class _Feature(BaseProxy):
@@ -132,38 +204,7 @@ class SealingDam(_Feature):
         obj.Shape = _closed_tube(pts, float(obj.Width) / 2.0)
 
 
-def _closed_tube(pts, r, segments=12):
-    """A closed tube of radius r around a closed polyline, as one solid.
-
-    Rings of ``segments`` points perpendicular to the path's central-difference tangent,
-    joined by triangles, sewn once by makeShapeFromMesh: fast for the few thousand
-    triangles of a dam, where a pipe sweep along the loop fails OpenCASCADE's checks.
-    """
-    import math
-    import Mesh
-    k = len(pts)
-    rings = []
-    ref = V(0, 0, 1)
-    tangents = [(pts[(i + 1) % k] - pts[i - 1]) for i in range(k)]
-    if all(abs(t.normalize().dot(ref)) > 0.95 for t in tangents if t.Length > 0):
-        ref = V(1, 0, 0)
-    for i in range(k):
-        t = V(tangents[i]).normalize()
-        b = t.cross(ref)
-        b.normalize()
-        n = b.cross(t)
-        rings.append([pts[i] + n * (r * math.cos(2 * math.pi * j / segments))
-                      + b * (r * math.sin(2 * math.pi * j / segments)) for j in range(segments)])
-    tris = []
-    for i in range(k):
-        a_ring, b_ring = rings[i], rings[(i + 1) % k]
-        for j in range(segments):
-            j2 = (j + 1) % segments
-            tris += [[a_ring[j], b_ring[j], b_ring[j2]], [a_ring[j], b_ring[j2], a_ring[j2]]]
-    mesh = Mesh.Mesh(tris)
-    shell = Part.Shape()
-    shell.makeShapeFromMesh(mesh.Topology, 1e-6)
-    solid = Part.makeSolid(shell)
-    if solid.Volume < 0:
-        solid.reverse()
-    return solid
+def _closed_tube(pts, r):
+    """The dam's ring (core.primitives.closed_tube, as in the engine) as one Part solid."""
+    from MetamoldWorkbench.core.primitives import closed_tube
+    return mesh_solid(closed_tube([tuple(p) for p in pts], 2.0 * r))

@@ -1,29 +1,139 @@
 """MoldProject and Segmentation: the design's inputs and the paper's labels (§4)."""
 from MetamoldWorkbench.objects.base import BaseProxy
 
+#: the engine's stages in the order they run (core.pipeline.STAGES without importing it)
+STAGES = ("prepare", "visibility", "tubeness", "moldability", "segmentation", "topology",
+          "parting", "metamold", "export")
+#: property -> first stage it changes; that stage and every later one become stale
+FIRST_STALE = {
+    "SourceMesh": "prepare", "Size": "prepare", "Faces": "prepare", "Largest": "prepare",
+    "Directions": "visibility",
+    "MaxPieces": "segmentation", "Lambda": "segmentation", "FixedDirections": "segmentation",
+    "ForbiddenCones": "segmentation", "MaxOccludedArea": "segmentation",
+    "Clearance": "parting", "VentDiameter": "parting", "SpoutDiameter": "parting",
+    "GridCells": "parting",
+}
+
+
+def stale_stages(changed):
+    """Stages a change of the properties ``changed`` invalidates, in pipeline order."""
+    firsts = [STAGES.index(FIRST_STALE[c]) for c in changed if c in FIRST_STALE]
+    return list(STAGES[min(firsts):]) if firsts else []
+
 
 class MoldProject(BaseProxy):
-    """The source mesh (embedded in the document) and the engine's parameters."""
+    """The source mesh (embedded in the document) and the engine's parameters.
+
+    ``StageStatus`` holds ``"<stage>: done|stale"`` per engine stage. A parameter that
+    differs from ``BuiltWith`` (the values of the last build) makes its first stage and every
+    later one stale (FIRST_STALE); ``rebuild.rebuild`` re-runs the engine, whose stage cache
+    recomputes exactly the stale stages. Comparing values, not edit events, keeps a restored
+    or re-saved document done.
+    """
 
     Type = "MoldProject"
     PROPERTIES = (
         ("App::PropertyFileIncluded", "SourceMesh", "Model", "The model mesh, embedded", None),
         ("App::PropertyLength", "Size", "Model", "Longest side in mm (0: file units are mm)", 0.0),
+        ("App::PropertyBool", "Largest", "Model", "Keep only the largest body of the file",
+         False),
         ("App::PropertyInteger", "Directions", "Segmentation", "Candidate directions k", 650),
         ("App::PropertyInteger", "MaxPieces", "Segmentation", "Upper bound T on pieces", 3),
         ("App::PropertyInteger", "Faces", "Segmentation", "Segmentation resolution", 60000),
         ("App::PropertyFloat", "Lambda", "Segmentation", "Smoothing weight lambda", 0.1),
+        ("App::PropertyVectorList", "FixedDirections", "Segmentation",
+         "Directions that must be among the pieces'", None),
+        ("App::PropertyStringList", "ForbiddenCones", "Segmentation",
+         "Forbidden direction cones, each 'x,y,z:degrees'", None),
+        ("App::PropertyFloat", "MaxOccludedArea", "Segmentation",
+         "Largest area (mm2) of a piece not visible from its direction; 0: no bound", 0.0),
         ("App::PropertyLength", "Clearance", "Mold", "Model to box wall distance", 10.0),
         ("App::PropertyLength", "VentDiameter", "Mold", "Default air vent diameter", 3.0),
         ("App::PropertyLength", "SpoutDiameter", "Mold", "Default pour spout diameter", 8.0),
+        ("App::PropertyInteger", "GridCells", "Mold",
+         "Cells on the box's longest side for the parting surfaces", 110),
         ("App::PropertyStringList", "StageStatus", "Engine", "State of each engine stage", None),
         ("App::PropertyString", "Result", "Engine", "The engine's result.json", None),
+        ("App::PropertyString", "LastError", "Engine", "The engine's last error, if any", ""),
+        ("App::PropertyString", "SourceDigest", "Engine", "SHA-1 of the embedded mesh", ""),
+        ("App::PropertyString", "BuiltWith", "Engine", "Parameters of the last build (JSON)",
+         ""),
     )
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        for name in ("StageStatus", "Result"):
+        for name in ("StageStatus", "Result", "LastError"):
             obj.setEditorMode(name, 1)
+        obj.setEditorMode("SourceDigest", 2)
+        obj.setEditorMode("BuiltWith", 2)
+
+    def onChanged(self, obj, prop):
+        if prop not in FIRST_STALE or "Restore" in obj.State or obj.Document.Restoring:
+            return
+        if prop == "SourceMesh":
+            digest = _file_digest(obj.SourceMesh)
+            if not digest:
+                return      # not there yet while the document is being saved
+            if "SourceDigest" in obj.PropertiesList and digest != obj.SourceDigest:
+                obj.SourceDigest = digest
+        self.update_status(obj)
+
+    def snapshot(self, obj):
+        """The parameters that decide the design, as plain JSON values."""
+        out = {}
+        for name in FIRST_STALE:
+            if name == "SourceMesh":
+                out[name] = getattr(obj, "SourceDigest", "")
+                continue
+            v = getattr(obj, name, None)
+            if isinstance(v, (list, tuple)):
+                v = [[round(c, 9) for c in x] if hasattr(x, "x") else x for x in v]
+            elif hasattr(v, "Value"):
+                v = round(float(v.Value), 9)
+            elif isinstance(v, float):
+                v = round(v, 9)
+            out[name] = v
+        return out
+
+    def mark_built(self, obj):
+        """Record the parameters of the design just built; every stage is done."""
+        import json
+        obj.BuiltWith = json.dumps(self.snapshot(obj), sort_keys=True)
+        obj.StageStatus = [f"{s}: done" for s in STAGES]
+
+    def changed(self, obj):
+        """Parameters that differ from those of the last build."""
+        import json
+        if not getattr(obj, "BuiltWith", ""):
+            return []
+        built = json.loads(obj.BuiltWith)
+        now = self.snapshot(obj)
+        return [k for k in now if built.get(k) != now[k]]
+
+    def update_status(self, obj):
+        """StageStatus from the parameters changed since the last build (FIRST_STALE)."""
+        if not getattr(obj, "BuiltWith", ""):
+            return
+        stale = set(stale_stages(self.changed(obj)))
+        new = [f"{s}: stale" if s in stale else f"{s}: done" for s in STAGES]
+        if list(obj.StageStatus) != new:
+            obj.StageStatus = new
+
+    def stale(self, obj):
+        """The stages marked stale."""
+        return [s.split(":")[0] for s in obj.StageStatus if s.endswith("stale")]
+
+
+def _file_digest(path):
+    import hashlib
+    import os
+    if not path or not os.path.isfile(path):
+        return ""
+    h = hashlib.sha1()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 class Segmentation(BaseProxy):

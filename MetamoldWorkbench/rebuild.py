@@ -1,0 +1,148 @@
+"""Build and rebuild the mold document from the engine (FreeCAD layer, headless-safe).
+
+- :func:`build_document`: a new document from the engine's ``build.json`` (mold.FCStd).
+- :func:`rebuild`: after a MoldProject parameter changed (its stages marked stale), run the
+  engine again on the embedded mesh with the project's parameters. The engine's stage cache
+  recomputes exactly the stale stages; the Segmentation, Metamolds and features are then
+  replaced. A failed run changes nothing but ``MoldProject.LastError``.
+
+Rebuilding replaces every feature by the engine's, so edits to vents, keys and dams made
+since the last build are not carried over (the features are regenerated for the new pieces).
+"""
+import json
+import os
+import shutil
+import tempfile
+
+import FreeCAD
+
+from MetamoldWorkbench import make
+
+MOLD_TYPES = ("Segmentation", "Metamold", "Vent", "PourSpout", "SealingDam", "RegistrationKey")
+
+
+def proxy_type(obj):
+    return getattr(getattr(obj, "Proxy", None), "Type", "")
+
+
+def find(doc, kind):
+    return [o for o in doc.Objects if proxy_type(o) == kind]
+
+
+def project_of(doc):
+    projects = find(doc, "MoldProject")
+    if not projects:
+        raise ValueError(f"{doc.Label} has no MoldProject; open a document made by "
+                         "'metamold design' or the Design command")
+    return projects[0]
+
+
+def invalid_metamolds(objs):
+    """Labels of Metamolds whose Shape is not one valid solid."""
+    return [o.Label for o in objs if proxy_type(o) == "Metamold"
+            and (o.Shape.isNull() or not o.Shape.isValid() or len(o.Shape.Solids) != 1)]
+
+
+def build_document(spec_path, out_path):
+    """mold.FCStd from the engine's build.json; every Metamold must be one valid solid."""
+    folder = os.path.dirname(os.path.abspath(spec_path))
+    with open(spec_path) as fh:
+        spec = json.load(fh)
+    doc = FreeCAD.newDocument("Metamold")
+    try:
+        project = make.project_from_params(doc, os.path.join(folder, spec["model_copy"]),
+                                           spec["params"])
+        made = make.populate(doc, spec, folder)
+        doc.recompute()
+        bad = invalid_metamolds(made)
+        if bad:
+            raise RuntimeError(f"metamold shapes are not single valid solids: {', '.join(bad)}")
+        project.Proxy.mark_built(project)
+        project.Result = json.dumps(spec.get("result", {}))
+        doc.recompute()
+        doc.saveAs(out_path)
+    finally:
+        FreeCAD.closeDocument(doc.Name)
+
+
+def engine_args(project, out, work=None):
+    """`metamold design` arguments that reproduce the project's design into ``out``."""
+    src = project.SourceMesh
+    if not src or not os.path.isfile(src):
+        raise ValueError("the project has no embedded model mesh; set its SourceMesh")
+    args = ["design", src, "-o", out, "--document-spec",
+            "--directions", str(project.Directions), "--max-pieces", str(project.MaxPieces),
+            "--faces", str(project.Faces), "--smoothing", repr(float(project.Lambda)),
+            "--clearance", repr(float(project.Clearance)),
+            "--vent-diameter", repr(float(project.VentDiameter)),
+            "--spout-diameter", repr(float(project.SpoutDiameter)),
+            "--grid-cells", str(project.GridCells)]
+    if float(project.Size) > 0:
+        args += ["--size", repr(float(project.Size))]
+    if project.Largest:
+        args.append("--largest")
+    for d in project.FixedDirections:
+        args += ["--fixed-direction", f"{d.x!r},{d.y!r},{d.z!r}"]
+    for cone in project.ForbiddenCones:
+        args += ["--forbid-cone", cone]
+    if float(project.MaxOccludedArea) > 0:
+        args += ["--max-occluded-area", repr(float(project.MaxOccludedArea))]
+    if work:
+        args += ["--work", work]
+    return args
+
+
+def rebuild(doc, work=None, on_progress=None, force=False, engine=None):
+    """Re-run the engine for the project's stale stages and replace the mold objects.
+
+    Returns False when no stage is stale (and not ``force``), True after a rebuild. Raises
+    client.EngineError or ValueError on failure, with the document unchanged except for
+    ``MoldProject.LastError`` (the one-line message).
+    """
+    from MetamoldWorkbench import client
+    project = project_of(doc)
+    if not force and not project.Proxy.stale(project) and find(doc, "Metamold"):
+        return False
+    tmp = tempfile.mkdtemp(prefix="metamold-rebuild-")
+    try:
+        out = os.path.join(tmp, "out")
+        try:
+            (engine or client.run_engine)(engine_args(project, out, work), on_progress)
+            spec_path = os.path.join(out, "document", "build.json")
+            with open(spec_path) as fh:
+                spec = json.load(fh)
+            with open(os.path.join(out, "result.json")) as fh:
+                result = fh.read()
+            _replace(doc, spec, os.path.dirname(spec_path))
+        except Exception as exc:
+            project.LastError = " ".join(str(exc).split())
+            raise
+        project.Proxy.mark_built(project)
+        project.Result = result
+        project.LastError = ""
+        doc.recompute()
+        return True
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _replace(doc, spec, folder):
+    """Populate the new mold objects, check them, then remove the old ones."""
+    old = [o for o in doc.Objects if proxy_type(o) in MOLD_TYPES]
+    made = make.populate(doc, spec, folder)
+    try:
+        doc.recompute(made)
+        bad = invalid_metamolds(made)
+        if bad:
+            raise RuntimeError(f"metamold shapes are not single valid solids: {', '.join(bad)}")
+    except Exception:
+        for o in reversed(made):
+            doc.removeObject(o.Name)
+        raise
+    for o in reversed(old):
+        doc.removeObject(o.Name)
+    for o in made:   # the first build's labels, so exports keep their file names
+        if proxy_type(o) == "Metamold":
+            o.Label = f"Metamold{o.PieceIndex}"
+        elif proxy_type(o) == "Segmentation":
+            o.Label = "Segmentation"

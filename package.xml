@@ -31,4 +31,5 @@
   <depend type="python">libigl</depend>
   <depend type="python">networkx</depend>
   <depend type="python">manifold3d</depend>
+  <depend type="python" optional="true">distributed</depend>
 </package>

@@ -25,10 +25,11 @@ def _feature_python(doc, kind, name, proxy_cls, part=True):
 def make_project(doc, source_mesh, size=0.0, directions=650, max_pieces=3, faces=60000,
                  lam=0.1, clearance=10.0, vent_diameter=3.0, spout_diameter=8.0,
                  grid_cells=110, largest=False, fixed_directions=(), forbidden_cones=(),
-                 max_occluded_area=None):
+                 max_occluded_area=None, shrinkage=0.0, silicone="platinum-1to1", resin=""):
     """The MoldProject: the model file embedded in ``doc`` and the engine's parameters.
 
-    ``forbidden_cones``: ((x, y, z), degrees) pairs, as core.pipeline.DesignParams has them.
+    ``forbidden_cones``: ((x, y, z), degrees) pairs, as core.pipeline.DesignParams has them;
+    ``shrinkage`` in percent; ``silicone`` and ``resin``: Resources/materials.json presets.
     """
     from MetamoldWorkbench.objects.project import MoldProject
     obj = _feature_python(doc, "MoldProject", "MoldProject", MoldProject, part=False)
@@ -40,6 +41,7 @@ def make_project(doc, source_mesh, size=0.0, directions=650, max_pieces=3, faces
     obj.FixedDirections = [V(*map(float, d)) for d in fixed_directions]
     obj.ForbiddenCones = [f"{d[0]:g},{d[1]:g},{d[2]:g}:{deg:g}" for d, deg in forbidden_cones]
     obj.MaxOccludedArea = float(max_occluded_area or 0.0)
+    obj.Shrinkage, obj.Silicone, obj.Resin = float(shrinkage), silicone, resin or ""
     return obj
 
 
@@ -53,7 +55,9 @@ def project_from_params(doc, source_mesh, p):
                         grid_cells=p.get("grid_cells", 110), largest=p.get("largest", False),
                         fixed_directions=p.get("fixed_directions") or (),
                         forbidden_cones=p.get("forbidden_cones") or (),
-                        max_occluded_area=p.get("max_occluded_area"))
+                        max_occluded_area=p.get("max_occluded_area"),
+                        shrinkage=100.0 * float(p.get("shrinkage") or 0.0),
+                        silicone=p.get("silicone") or "platinum-1to1", resin=p.get("resin") or "")
 
 
 def make_segmentation(doc, ply_path, labels, directions):

@@ -87,6 +87,11 @@ def engine_args(project, out, work=None):
         args += ["--forbid-cone", cone]
     if float(project.MaxOccludedArea) > 0:
         args += ["--max-occluded-area", repr(float(project.MaxOccludedArea))]
+    args += ["--shrinkage", repr(float(project.Shrinkage))]
+    if project.Silicone:
+        args += ["--silicone", project.Silicone]
+    if project.Resin:
+        args += ["--resin", project.Resin]
     if work:
         args += ["--work", work]
     return args

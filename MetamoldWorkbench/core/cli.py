@@ -60,6 +60,12 @@ class _Parser(argparse.ArgumentParser):
                   if " " in self.prog else f"metamold: error: {message}; see 'metamold --help'\n")
 
 
+BATCH_DESIGN_OPTIONS = ("--size", "--directions", "--max-pieces", "--faces", "--largest",
+                        "--clearance", "--vent-diameter", "--spout-diameter", "--grid-cells",
+                        "--smoothing", "--shrinkage", "--silicone", "--resin", "--materials",
+                        "--device", "--work", "--no-cache")
+
+
 def build_parser():
     ap = _Parser(prog="metamold", description="Design silicone molds and their 3D-printed "
                  "metamolds for casting a 3D model (Alderighi et al., Metamolds, 2018).")
@@ -87,6 +93,17 @@ def build_parser():
                    help="distance from the model to the mold box wall (default 10)")
     d.add_argument("--vent-diameter", type=_positive(float), default=3.0, metavar="MM")
     d.add_argument("--spout-diameter", type=_positive(float), default=8.0, metavar="MM")
+    d.add_argument("--shrinkage", type=float, default=None, metavar="PCT",
+                   help="the resin's linear shrinkage in percent: the cavity is scaled by "
+                   "1/(1-PCT/100) so the cast comes out at the model's size (default: the "
+                   "--resin preset's, else 0)")
+    d.add_argument("--silicone", metavar="NAME", default=None,
+                   help="mold silicone preset for the masses in result.json (default "
+                   "platinum-1to1; Resources/materials.json lists them)")
+    d.add_argument("--resin", metavar="NAME", default=None,
+                   help="casting resin preset: its density and shrinkage")
+    d.add_argument("--materials", metavar="FILE", default=None,
+                   help="a JSON file of your own presets, shaped like Resources/materials.json")
     d.add_argument("--smoothing", type=_positive(float), default=0.1, metavar="LAMBDA",
                    help="smoothing weight lambda of the segmentation (default 0.1, §4.1)")
     d.add_argument("--document-spec", action="store_true",
@@ -120,6 +137,17 @@ def build_parser():
     x.add_argument("fcstd", help="a mold.FCStd written by 'metamold design'")
     x.add_argument("--format", choices=("step", "stl", "3mf"), default="step")
     x.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder")
+    b = sub.add_parser("batch", help="design many models, N at a time (or on a Dask "
+                       "cluster); resumable, with a summary table")
+    b.add_argument("models", nargs="+", help="STL, OBJ, OFF or PLY files")
+    b.add_argument("-o", "--out", required=True, metavar="OUTDIR",
+                   help="one sub-folder per model, summary.json and summary.md")
+    b.add_argument("-j", "--jobs", type=_positive(int), default=1, metavar="N",
+                   help="engine processes at a time (default 1)")
+    b.add_argument("--dask", metavar="ADDRESS", default=None,
+                   help="run the jobs on this dask.distributed scheduler instead")
+    for a in BATCH_DESIGN_OPTIONS:
+        b._add_action(next(x for x in d._actions if a in x.option_strings))
     r = sub.add_parser("rebuild", help="re-run the engine for a mold.FCStd whose parameters "
                        "changed (only the stale stages are recomputed)")
     r.add_argument("fcstd", help="a mold.FCStd written by 'metamold design'; replaced in place")
@@ -268,6 +296,35 @@ def cmd_export(args):
     return 0
 
 
+def cmd_batch(args):
+    """Each model through `metamold design` in its own process; see core.batch."""
+    from . import batch
+    d = build_parser()._subparsers._group_actions[0].choices["design"]
+    design_args = []
+    for opt in BATCH_DESIGN_OPTIONS:
+        action = next(x for x in d._actions if opt in x.option_strings)
+        value = getattr(args, action.dest)
+        if value == action.default:
+            continue
+        if action.nargs == 0:
+            design_args.append(opt)
+        else:
+            design_args += [opt, str(value)]
+    if args.work:
+        i = design_args.index("--work")
+        design_args[i + 1] = os.path.abspath(args.work)
+    rows = batch.run_batch([os.path.abspath(m) for m in args.models], os.path.abspath(args.out),
+                           design_args, jobs=args.jobs, dask_address=args.dask,
+                           log=lambda m: sys.stderr.write(m + "\n"))
+    print(batch.write_summary(os.path.abspath(args.out), rows))
+    failed = [r for r in rows if r["exit"] != 0]
+    if failed:
+        sys.stderr.write(f"metamold: error: {len(failed)} of {len(rows)} models failed; see "
+                         f"{os.path.join(args.out, 'summary.md')}\n")
+        return 3
+    return 0
+
+
 def cmd_rebuild(args):
     """Run headless/rebuild_document.py under freecadcmd (it runs the engine)."""
     from .progress import Reporter
@@ -290,9 +347,28 @@ def cmd_rebuild(args):
     return 0
 
 
+def _materials(args):
+    """(shrinkage fraction, silicone preset, resin preset) from the design arguments."""
+    from . import materials as mat
+    data = mat.load(getattr(args, "materials", None))
+    silicone = mat.pick(data, "silicones", getattr(args, "silicone", None) or
+                        mat.DEFAULT_SILICONE)
+    resin = mat.pick(data, "resins", getattr(args, "resin", None))
+    pct = getattr(args, "shrinkage", None)
+    if pct is not None:
+        shrink = pct / 100.0
+    else:
+        shrink = float(resin.get("linear_shrinkage", 0.0)) if resin else 0.0
+    from .prepare import shrinkage_factor
+    shrinkage_factor(shrink)    # a bad value fails here, before any work
+    return shrink, silicone, resin, data
+
+
 def _params(args):
     from .pipeline import DesignParams
-    return DesignParams(size=args.size, directions=args.directions, max_pieces=args.max_pieces,
+    shrink, silicone, resin, _ = _materials(args)
+    return DesignParams(shrinkage=shrink, silicone=silicone["name"],
+                        resin=resin["name"] if resin else None,size=args.size, directions=args.directions, max_pieces=args.max_pieces,
                         faces=args.faces, largest=args.largest, device=args.device,
                         lam=getattr(args, "smoothing", 0.1),
                         clearance_mm=args.clearance, vent_diameter_mm=args.vent_diameter,
@@ -353,6 +429,7 @@ def cmd_design(args):
     work = os.path.abspath(args.work or _default_work())
     t0 = time.perf_counter()
     design = Design(args.model, _params(args), work, reporter, use_cache=not args.no_cache)
+    design.materials = _materials(args)[3]
     design.run()
     design.document_spec_only = args.document_spec
     with _staged(out) as staging:
@@ -367,12 +444,29 @@ def cmd_design(args):
     return 0
 
 
+def _remove_stale_staging(out):
+    """Remove ``out.partial-PID`` / ``out.old-PID`` folders of runs that were killed."""
+    import glob
+    for path in glob.glob(glob.escape(out) + ".partial-*") + glob.glob(glob.escape(out) +
+                                                                        ".old-*"):
+        try:
+            pid = int(path.rsplit("-", 1)[1])
+            os.kill(pid, 0)
+            continue            # that run is still going
+        except (ValueError, ProcessLookupError):
+            pass
+        except PermissionError:
+            continue
+        shutil.rmtree(path, ignore_errors=True)
+
+
 @contextlib.contextmanager
 def _staged(out):
     """A folder beside ``out`` that replaces it, by renames only, if the block succeeds.
 
     On any failure the staging folder is removed and ``out`` is left as it was.
     """
+    _remove_stale_staging(out)
     staging = f"{out}.partial-{os.getpid()}"
     os.makedirs(staging)
     try:
@@ -397,7 +491,8 @@ def main(argv=None):
         return 2
     try:
         return {"design": cmd_design, "fields": cmd_fields, "segment": cmd_segment,
-                "export": cmd_export, "rebuild": cmd_rebuild}[args.command](args)
+                "export": cmd_export, "rebuild": cmd_rebuild,
+                "batch": cmd_batch}[args.command](args)
     except MetamoldError as err:
         sys.stderr.write(f"\nmetamold: error: {err}\n")
         return err.exit_code

@@ -7,6 +7,7 @@ import numpy as np
 from . import meshio, step
 from .errors import MetamoldError
 from .pipeline import STAGES
+from .prepare import shrinkage_factor
 
 RESULT_VERSION = 1
 FCSTD_TOLERANCE_MM = 0.05
@@ -206,7 +207,30 @@ def result_dict(design):
                 "gap": float(ilp.get("gap"))},
         "timings_s": {k: round(float(design.timings.get(k, 0.0)), 3)
                       for k in STAGES + ("total",)},
+        "shrinkage": shrinkage_factor(design.params.shrinkage),
+        "opencl_device": (design.r.get("visibility") or ({}, {}))[1].get("device"),
+        "materials": _masses(design, mold),
     }
+
+
+def _masses(design, mold):
+    """result.json's ``materials``: grams of silicone (A and B), resin and plastic."""
+    from . import materials as mat
+    from .mesh import signed_volume
+    if not mold:
+        return None
+    data = getattr(design, "materials", None) or mat.load()
+    p = design.params
+    prep_a = design.r["prepare"][0]
+    out = mat.masses(mold.get("silicone_volumes_mm3", []),
+                     signed_volume(prep_a["V_full"], prep_a["F_full"]),
+                     [signed_volume(V, F) for V, F in mold.get("metamolds", [])],
+                     sum(signed_volume(V, F) for V, F in mold.get("walls", [])),
+                     silicone=mat.pick(data, "silicones", p.silicone or mat.DEFAULT_SILICONE),
+                     resin=mat.pick(data, "resins", p.resin),
+                     plastic_density=float(data["plastic"]["density"]))
+    out["resin_linear_shrinkage"] = p.shrinkage
+    return out
 
 
 def write_result_json(design, folder):

@@ -46,6 +46,9 @@ class DesignParams:
     fixed_directions: list = field(default_factory=list)
     forbidden_cones: list = field(default_factory=list)
     max_occluded_area: float = None
+    shrinkage: float = 0.0          # resin linear shrinkage (0.02 = 2%): cavity scaled up
+    silicone: str = None            # materials.json preset names (result.json's masses)
+    resin: str = None
 
 
 _CODE_DIGEST = []
@@ -173,11 +176,13 @@ class Design:
         p = self.params
         params = {"file": file_digest(self.path), "size": p.size, "faces": p.faces,
                   "largest": p.largest}
+        if p.shrinkage:
+            params["shrinkage"] = p.shrinkage
 
         def compute(progress):
             from .prepare import prepare_model
             P = prepare_model(self.path, size=p.size, faces=p.faces, largest=p.largest,
-                              log=self.report.info)
+                              log=self.report.info, shrinkage=p.shrinkage)
             return ({"V_full": P.V_full, "F_full": P.F_full, "V": P.V, "F": P.F},
                     {"scale": P.scale, "genus": P.genus, "repairs": P.repairs,
                      "input_faces": P.input_faces})

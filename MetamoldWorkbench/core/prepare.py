@@ -317,8 +317,22 @@ def remesh_to_faces(V, F, faces, tries=4, log=None):
     return best[0], best[1]
 
 
-def prepare_model(path, size=None, faces=60000, largest=False, log=None):
+def shrinkage_factor(linear_shrinkage):
+    """The cavity's scale for a resin that shrinks by ``linear_shrinkage`` (0.02 = 2%) as it
+    cures: the cast is the cavity times (1 - s), so the cavity is the model / (1 - s)."""
+    s = float(linear_shrinkage or 0.0)
+    if not -0.05 <= s < 0.5:
+        raise MetamoldError(f"resin shrinkage must be between -5% and 50%, got {100 * s:g}%; "
+                            "give it in percent, e.g. --shrinkage 2")
+    return 1.0 / (1.0 - s)
+
+
+def prepare_model(path, size=None, faces=60000, largest=False, log=None, shrinkage=0.0):
     """Run the whole prepare stage on a file; see the module docstring.
+
+    ``shrinkage`` (the resin's linear shrinkage, 0.02 = 2%) scales the model about its
+    bounding-box centre by :func:`shrinkage_factor`, so every later stage designs the mold
+    around the enlarged cavity and the cured cast comes out at the model's size.
 
     Returns
     -------
@@ -330,6 +344,13 @@ def prepare_model(path, size=None, faces=60000, largest=False, log=None):
     input_faces = len(F)
     V, F, repairs = repair(V, F, largest=largest, log=log, name=name)
     V, scale = scale_to_mm(V, size, name)
+    f = shrinkage_factor(shrinkage)
+    if f != 1.0:
+        c = 0.5 * (V.min(axis=0) + V.max(axis=0))
+        V = c + f * (V - c)
+        if log:
+            log(f"{name}: cavity scaled by {f:.5f} about its centre for "
+                f"{100 * float(shrinkage):g}% resin shrinkage")
     g = M.genus(V, F)
     if faces is None or faces <= 0:
         raise MetamoldError(f"--faces must be a positive number of triangles, got {faces}")

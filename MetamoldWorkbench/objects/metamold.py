@@ -105,7 +105,24 @@ def body_with_dams(base_mesh, dams):
     mesh = parts[0].to_mesh64()
     V = np.asarray(mesh.vert_properties)[:, :3]
     F = np.asarray(mesh.tri_verts, np.int64)
-    return mesh_solid((V, F))
+    return mesh_solid(_decimated((V, F), base_mesh.CountFacets))
+
+
+def _decimated(topology, target, tolerance=0.05):
+    """The dam-fused mesh brought back to the base's triangle budget (B-rep booleans cost
+    grows with the faces), within ``tolerance`` mm; unchanged when that would leave it
+    open, non-manifold or self-intersecting."""
+    import Mesh
+    V, F = topology
+    if len(F) <= target:
+        return topology
+    m = Mesh.Mesh()
+    m.addFacets([[tuple(V[i]) for i in t] for t in F.tolist()])
+    d = m.copy()
+    d.decimate(tolerance, 1.0 - float(target) / len(F))
+    if d.isSolid() and not d.hasNonManifolds() and not d.hasSelfIntersections():
+        return d.Topology
+    return topology
 
 
 def mesh_solid(topology, tolerance=0.01):

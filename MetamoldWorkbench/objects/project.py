@@ -11,7 +11,7 @@ FIRST_STALE = {
     "MaxPieces": "segmentation", "Lambda": "segmentation", "FixedDirections": "segmentation",
     "ForbiddenCones": "segmentation", "MaxOccludedArea": "segmentation",
     "Clearance": "parting", "VentDiameter": "parting", "SpoutDiameter": "parting",
-    "GridCells": "parting",
+    "GridCells": "parting", "Shrinkage": "prepare", "Silicone": "export", "Resin": "export",
 }
 
 
@@ -52,6 +52,11 @@ class MoldProject(BaseProxy):
         ("App::PropertyLength", "SpoutDiameter", "Mold", "Default pour spout diameter", 8.0),
         ("App::PropertyInteger", "GridCells", "Mold",
          "Cells on the box's longest side for the parting surfaces", 110),
+        ("App::PropertyFloat", "Shrinkage", "Materials",
+         "Resin linear shrinkage in percent: the cavity is scaled by 1/(1 - s)", 0.0),
+        ("App::PropertyString", "Silicone", "Materials", "Mold silicone preset",
+         "platinum-1to1"),
+        ("App::PropertyString", "Resin", "Materials", "Casting resin preset (may be empty)", ""),
         ("App::PropertyStringList", "StageStatus", "Engine", "State of each engine stage", None),
         ("App::PropertyString", "Result", "Engine", "The engine's result.json", None),
         ("App::PropertyString", "LastError", "Engine", "The engine's last error, if any", ""),

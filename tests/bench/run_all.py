@@ -107,7 +107,8 @@ def run_stage_bench(script, args):
     return figures
 
 
-def markdown(info, rows, stage_figures=()):
+def markdown(info, rows, stage_figures=(), document=None):
+    document = document or {}
     L = ["# Benchmarks", "",
          f"Written by `make bench` on {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
          "", "## Machine", "",
@@ -155,6 +156,20 @@ def markdown(info, rows, stage_figures=()):
     for stage, target in targets:
         val = arm.get("timings", {}).get(stage)
         L.append(f"| {stage} | ≤ {target} s | {'-' if val is None else f'{val:.1f} s'} |")
+    L += ["", "## Editing mold.FCStd (armadillo, issue 7)", "",
+          "`tests/bench/bench_document.py` under freecadcmd on the armadillo design above: "
+          "recompute after one feature edit on one Metamold, and writing that Metamold's STEP.",
+          "", "| figure | target | here |", "|---|---|---|"]
+    for key, label, target in [
+            ("edit_vent_diameter_s", "Vent Diameter edit, recompute (s)", "≤ 5"),
+            ("edit_key_diameter_s", "RegistrationKey Diameter edit (s)", "-"),
+            ("edit_dam_width_s", "SealingDam Width edit (s; mesh boolean + new B-rep)", "-"),
+            ("edit_vent_after_dam_s", "Vent edit after the dam edit (s)", "≤ 5"),
+            ("step_write_s", "STEP of one metamold (s)", "≤ 60"),
+            ("step_mb", "STEP size (MB)", "≤ 30"),
+            ("base_faces", "faces of the document's base body", "-"),
+            ("open_s", "opening the document (s)", "-")]:
+        L.append(f"| {label} | {target} | {document.get(key, document.get('error', '-'))} |")
     L += ["", "## Stage benchmarks", "",
           "Each stage on its own (`tests/bench/bench_*.py`), on armadillo at 60,000 faces and "
           "k = 650 unless the figures say otherwise; every figure as the script printed it.", ""]
@@ -165,16 +180,38 @@ def markdown(info, rows, stage_figures=()):
     return "\n".join(L)
 
 
+def run_document_bench(fcstd):
+    """tests/bench/bench_document.py under freecadcmd on a design's mold.FCStd."""
+    if not os.path.isfile(fcstd):
+        return {"error": "the design wrote no mold.FCStd"}
+    import shutil
+    fc = shutil.which("freecadcmd") or shutil.which("FreeCADCmd")
+    r = subprocess.run([fc, os.path.join(ROOT, "tests", "bench", "bench_document.py")],
+                       env=dict(os.environ, METAMOLD_FCSTD=fcstd, METAMOLD_ROOT=ROOT),
+                       capture_output=True, text=True, timeout=1800)
+    for line in r.stdout.splitlines():
+        if line.startswith("METAMOLD_BENCH "):
+            return json.loads(line.split(" ", 1)[1])
+        if line.startswith("METAMOLD_BENCH_ERROR"):
+            return {"error": line.split(" ", 1)[1]}
+    return {"error": f"freecadcmd exited with status {r.returncode}"}
+
+
 def main():
     faces = int(os.environ.get("BENCH_FACES", 60000))
     k = int(os.environ.get("BENCH_K", 650))
     info = machine()
     rows = []
+    document = {}
     with tempfile.TemporaryDirectory(prefix="metamold-bench-") as work:
         for name, size, _, _ in CASES:
             print(f"bench: {name} ...", flush=True)
             rows.append(run_case(name, size, faces, k, work))
             print(json.dumps(rows[-1]), flush=True)
+            if name == "armadillo.obj":
+                print("bench: editing armadillo's mold.FCStd ...", flush=True)
+                document = run_document_bench(os.path.join(work, "armadillo", "mold.FCStd"))
+                print(json.dumps(document), flush=True)
     stage_figures = []
     if not os.environ.get("BENCH_SKIP_STAGES"):
         for title, script, args in STAGE_BENCHES:
@@ -182,7 +219,7 @@ def main():
             stage_figures.append((title, run_stage_bench(script, args)))
             print(json.dumps(stage_figures[-1][1])[:400], flush=True)
     path = os.path.join(ROOT, "docs", "benchmarks.md")
-    text = markdown(info, rows, stage_figures)
+    text = markdown(info, rows, stage_figures, document)
     with open(path + ".part", "w") as fh:
         fh.write(text)
     os.replace(path + ".part", path)

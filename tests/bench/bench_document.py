@@ -1,0 +1,73 @@
+"""freecadcmd benchmark: editing mold.FCStd (issue 7's targets).
+
+METAMOLD_FCSTD names a document written by `metamold design` (make bench passes armadillo's
+at 60,000 faces). Times, on one Metamold: the recompute after a Vent's (or the spout's)
+Diameter changes, a RegistrationKey's Diameter, a SealingDam's Width (manifold3d boolean
+and a new B-rep of the base), and writing its STEP (seconds and MB). Prints one JSON line
+"METAMOLD_BENCH {...}".
+"""
+import json
+import os
+import sys
+import tempfile
+import time
+
+sys.path.insert(0, os.environ.get("METAMOLD_ROOT", os.getcwd()))
+from MetamoldWorkbench.headless import preload  # noqa: E402
+
+preload()
+import FreeCAD  # noqa: E402
+
+
+def _type(o):
+    return getattr(getattr(o, "Proxy", None), "Type", "")
+
+
+def timed(fn):
+    t = time.perf_counter()
+    fn()
+    return round(time.perf_counter() - t, 2)
+
+
+def main():
+    out = {}
+    path = os.environ["METAMOLD_FCSTD"]
+    t = time.perf_counter()
+    doc = FreeCAD.openDocument(path)
+    out["open_s"] = round(time.perf_counter() - t, 2)
+    objs = doc.Objects
+    rods = [o for o in objs if _type(o) == "Vent"] + [o for o in objs if _type(o) == "PourSpout"]
+    rod = rods[0]
+    mm = [m for m in objs if _type(m) == "Metamold" and rod in m.Features][0]
+    out["metamold"] = mm.Label
+    out["base_faces"] = len(mm.BaseShape.Faces)
+    out["features"] = len(mm.Features)
+
+    def edit(obj, prop, delta):
+        setattr(obj, prop, float(getattr(obj, prop)) + delta)
+        doc.recompute()
+        assert mm.Shape.isValid() and len(mm.Shape.Solids) == 1, f"{mm.Label} invalid"
+    out["edit_vent_diameter_s"] = timed(lambda: edit(rod, "Diameter", 1.0))
+    keys = [f for f in mm.Features if _type(f) == "RegistrationKey"]
+    if keys:
+        out["edit_key_diameter_s"] = timed(lambda: edit(keys[0], "Diameter", 1.0))
+    dams = [f for f in mm.Features if _type(f) == "SealingDam"]
+    if dams:
+        out["edit_dam_width_s"] = timed(lambda: edit(dams[0], "Width", 0.5))
+        out["edit_vent_after_dam_s"] = timed(lambda: edit(rod, "Diameter", -1.0))
+    with tempfile.TemporaryDirectory() as tmp:
+        step = os.path.join(tmp, "one.step")
+        out["step_write_s"] = timed(lambda: mm.Shape.exportStep(step))
+        out["step_mb"] = round(os.path.getsize(step) / 1e6, 1)
+    FreeCAD.closeDocument(doc.Name)
+    print("METAMOLD_BENCH " + json.dumps(out), flush=True)
+
+
+try:
+    main()
+    code = 0
+except Exception as exc:
+    print(f"METAMOLD_BENCH_ERROR {exc.__class__.__name__}: {exc}", flush=True)
+    code = 1
+sys.stdout.flush()
+os._exit(code)

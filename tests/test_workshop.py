@@ -1,0 +1,180 @@
+"""Issue 10's workshop features: resin shrinkage, material masses, batches.
+
+Known answers: a sphere scaled for 2% linear shrinkage has every bounding-box side
+1/(1 - 0.02) times longer about the same centre and f^3 the volume, and its whole mold passes
+every CONTRACT check against the *scaled* cavity; grams are volume x density split by the
+mix ratio; a batch gives the same result.json as single runs and, killed half-way,
+finishes only the models that were missing.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, assert_mold_contract
+from MetamoldWorkbench.core import materials as mat
+from MetamoldWorkbench.core import meshio, primitives as pr
+from MetamoldWorkbench.core.errors import MetamoldError
+from MetamoldWorkbench.core.mesh import signed_volume
+from MetamoldWorkbench.core.pipeline import Design, DesignParams
+from MetamoldWorkbench.core.prepare import prepare_model, shrinkage_factor
+from MetamoldWorkbench.core.progress import Reporter
+
+SMALL = ["--faces", "2000", "--directions", "40", "--grid-cells", "50"]
+
+
+@pytest.fixture
+def sphere_file(tmp_path):
+    V, F = pr.icosphere(20.0, 4, center=(30.0, -5.0, 2.0))
+    path = str(tmp_path / "sphere.stl")
+    meshio.write_stl(path, V, F)
+    return path, V, F
+
+
+def _bbox(V):
+    return V.min(axis=0), V.max(axis=0)
+
+
+def test_shrinkage_scales_the_cavity_about_its_centre(sphere_file):
+    path, V0, F0 = sphere_file
+    plain = prepare_model(path, faces=2000)
+    zero = prepare_model(path, faces=2000, shrinkage=0.0)
+    assert np.array_equal(plain.V_full, zero.V_full)        # 0% leaves it unchanged
+    P = prepare_model(path, faces=2000, shrinkage=0.02)
+    f = 1.0 / 0.98
+    assert shrinkage_factor(0.02) == pytest.approx(f)
+    lo0, hi0 = _bbox(plain.V_full)
+    lo, hi = _bbox(P.V_full)
+    assert np.allclose(hi - lo, f * (hi0 - lo0), rtol=1e-9)    # every direction
+    assert np.allclose(0.5 * (lo + hi), 0.5 * (lo0 + hi0), atol=1e-9)
+    assert signed_volume(P.V_full, P.F_full) == pytest.approx(
+        f ** 3 * signed_volume(plain.V_full, plain.F_full), rel=1e-9)
+    with pytest.raises(MetamoldError, match="between -5% and 50%"):
+        shrinkage_factor(0.7)
+
+
+def test_whole_mold_is_built_around_the_scaled_cavity(sphere_file, tmp_path):
+    path, V0, F0 = sphere_file
+    params = DesignParams(faces=2000, directions=40, grid_cells=50, shrinkage=0.02)
+    d = Design(path, params, str(tmp_path / "work"), Reporter("quiet"), use_cache=False)
+    d.run()
+    V, F = d.r["prepare"][0]["V_full"], d.r["prepare"][0]["F_full"]
+    assert signed_volume(V, F) == pytest.approx(signed_volume(V0, F0) / 0.98 ** 3, rel=1e-6)
+    assert_mold_contract(V, F, d.mold, regions=d.mold["base_pieces"])
+
+
+def test_masses_from_volumes_densities_and_mix_ratios():
+    data = mat.load()
+    sil = mat.pick(data, "silicones", "platinum-10to1")
+    resin = mat.pick(data, "resins", "polyurethane")
+    m = mat.masses([10000.0, 5000.0], 2000.0, [100000.0], 50000.0, silicone=sil, resin=resin,
+                   plastic_density=1.24)
+    # 10 cm3 x 1.08 g/cm3 = 10.8 g, split 10:1
+    assert m["silicone_g"][0] == {"index": 0, "total_g": 10.8, "A_g": 9.8, "B_g": 1.0}
+    assert m["silicone_g"][1]["total_g"] == 5.4
+    assert m["resin_g"]["total_g"] == pytest.approx(2.1)        # 2 cm3 x 1.05
+    assert m["metamold_plastic_g"] == [124.0] and m["wall_plastic_g"] == 62.0
+    with pytest.raises(MetamoldError, match="platinum-1to1"):
+        mat.pick(data, "silicones", "no-such-silicone")
+
+
+def test_own_materials_file_adds_presets(tmp_path):
+    own = tmp_path / "mine.json"
+    own.write_text(json.dumps({"resins": {"bronze-fill": {"density": 3.5,
+                                                          "linear_shrinkage": 0.01}}}))
+    data = mat.load(str(own))
+    assert mat.pick(data, "resins", "bronze-fill")["density"] == 3.5
+    assert "polyurethane" in data["resins"]
+
+
+def _result_without_timings(folder):
+    with open(os.path.join(folder, "result.json")) as fh:
+        r = json.load(fh)
+    r.pop("timings_s")
+    r["input"].pop("path")
+    return r
+
+
+def _models(tmp_path):
+    paths = []
+    for name, (V, F) in (("ball", pr.icosphere(15.0, 3)), ("brick", pr.box((40, 20, 10), 6)),
+                         ("ring", pr.torus(20.0, 7.0, nu=48, nv=24))):
+        p = str(tmp_path / f"{name}.stl")
+        meshio.write_stl(p, V, F)
+        paths.append(p)
+    return paths
+
+
+def _batch(args, **kw):
+    return subprocess.Popen([os.path.join(ROOT, "metamold"), "batch"] + args,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_batch_matches_single_runs_and_survives_a_bad_model(tmp_path):
+    models = _models(tmp_path)
+    bad = tmp_path / "junk.stl"
+    bad.write_bytes(os.urandom(2000))
+    out = tmp_path / "batch"
+    p = _batch(models + [str(bad), "-o", str(out), "-j", "2", "--work",
+                         str(tmp_path / "w1")] + SMALL)
+    stdout, stderr = p.communicate(timeout=900)
+    assert p.returncode == 3, stderr          # one model failed, the others did not stop
+    rows = json.load(open(out / "summary.json"))
+    assert [r["status"] for r in rows] == ["done", "done", "done", "failed"]
+    assert "junk.stl" in rows[3]["error"] and "| junk.stl | failed |" in stdout
+    assert all(r["pieces"] >= 2 for r in rows[:3])
+    assert not (out / "junk").exists()        # nothing half-written for the bad one
+    # the same result as one `metamold design` run with its own cache (timings aside)
+    single = tmp_path / "single"
+    r = subprocess.run([os.path.join(ROOT, "metamold"), "design", models[2], "-o", str(single),
+                        "--work", str(tmp_path / "w2"), "--progress", "quiet"] + SMALL,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert _result_without_timings(out / "ring") == _result_without_timings(single)
+
+
+def test_killed_batch_resumes_with_only_the_missing_models(tmp_path):
+    models = _models(tmp_path)[:2]
+    out = tmp_path / "batch"
+    args = models + ["-o", str(out), "-j", "1", "--work", str(tmp_path / "w")] + SMALL
+    p = _batch(args, start_new_session=True)
+    deadline = time.time() + 600
+    while not (out / "ball" / "result.json").exists():
+        assert p.poll() is None and time.time() < deadline, "the first model never finished"
+        time.sleep(0.2)
+    os.killpg(p.pid, signal.SIGKILL)           # the second model is half-way
+    p.wait()
+    assert not (out / "brick" / "result.json").exists()
+    before = os.path.getmtime(out / "ball" / "result.json")
+    p = _batch(args)
+    stdout, stderr = p.communicate(timeout=600)
+    assert p.returncode == 0, stderr
+    rows = json.load(open(out / "summary.json"))
+    assert [r["status"] for r in rows] == ["skipped (done)", "done"]
+    assert os.path.getmtime(out / "ball" / "result.json") == before
+    # the killed run's staging folder is gone: nothing left that looks like a result
+    assert sorted(os.listdir(out)) == ["ball", "brick", "summary.json", "summary.md"]
+
+
+def test_batch_on_a_dask_local_cluster(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    from MetamoldWorkbench.core import batch
+    models = _models(tmp_path)[:2]
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+    try:
+        with distributed.Client(cluster) as client:
+            rows = batch.run_batch(models, str(tmp_path / "dask"),
+                                   SMALL + ["--work", str(tmp_path / "w")], dask_address=client)
+    finally:
+        cluster.close()
+    assert [r["status"] for r in rows] == ["done", "done"]
+    local = batch.run_batch(models, str(tmp_path / "local"),
+                            SMALL + ["--work", str(tmp_path / "w3")], jobs=2)
+    for a, b in zip(rows, local):
+        assert _result_without_timings(a["out"]) == _result_without_timings(b["out"])

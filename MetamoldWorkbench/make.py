@@ -115,6 +115,9 @@ def populate(doc, spec, folder):
             made.append(make_feature_from_engine(obj, f))
         if dams:
             obj.BaseShapeKey = dam_key([f for f in obj.Features if _type(f) == "SealingDam"])
+        cuts = mm.get("print_cuts")
+        if cuts:
+            made.append(make_print_split(obj, cuts, mm["print_frame"]))
     return made
 
 
@@ -162,6 +165,21 @@ def make_sealing_dam(metamold, path, width=3.0, operation="Add"):
     obj.Path = [V(*map(float, p)) for p in path]
     obj.Width, obj.Operation = float(width), operation
     return _attach(metamold, obj)
+
+
+def make_print_split(metamold, cuts, frame, dowel_diameter=4.0, dowel_depth=8.0):
+    """A PrintSplit of ``metamold`` from core.printfit's ``cuts`` (normal, offset_mm,
+    dowels); ``frame``: the mold box's three axes."""
+    from MetamoldWorkbench.objects.metamold import PrintSplit
+    obj = _feature_python(metamold.Document, "PrintSplit", f"{metamold.Name}Split", PrintSplit)
+    obj.Source = metamold
+    obj.Frame = [V(*map(float, a)) for a in frame]
+    obj.CutNormals = [V(*map(float, c["normal"])) for c in cuts]
+    obj.CutOffsets = [float(c["offset_mm"]) for c in cuts]
+    obj.Dowels = [V(*map(float, p)) for c in cuts for p in c["dowels"]]
+    obj.DowelsPerCut = [len(c["dowels"]) for c in cuts]
+    obj.DowelDiameter, obj.DowelDepth = float(dowel_diameter), float(dowel_depth)
+    return obj
 
 
 def make_feature_from_engine(metamold, f):

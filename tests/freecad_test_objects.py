@@ -154,3 +154,52 @@ class TestMoldDocument(unittest.TestCase):
                         got += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] -
                                 b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])) / 6.0
                 self.assertAlmostEqual(got / v, 1.0, delta=0.01, msg=f"{label}.{fmt}")
+
+
+class TestPrintSplit(unittest.TestCase):
+    """A 300 mm sphere designed for a 220 x 220 x 250 bed: PrintSplit objects in mold.FCStd."""
+
+    @classmethod
+    def setUpClass(cls):
+        cls.tmp = tempfile.mkdtemp(prefix="metamold-split-")
+        model = os.path.join(cls.tmp, "big.stl")
+        _write_sphere_stl(model, r=150.0)
+        cls.out = os.path.join(cls.tmp, "out")
+        r = subprocess.run([os.path.join(ROOT, "metamold"), "design", model, "-o", cls.out,
+                            "--faces", "2000", "--directions", "40", "--grid-cells", "50",
+                            "--bed", "220,220,250", "--work", os.path.join(cls.tmp, "work"),
+                            "--progress", "quiet"], capture_output=True, text=True, timeout=900)
+        if r.returncode != 0:
+            raise RuntimeError("engine failed: " + r.stderr[-2000:])
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+
+    def test_split_parts_fit_and_follow_an_edited_cut(self):
+        doc = FreeCAD.openDocument(os.path.join(self.out, "mold.FCStd"))
+        try:
+            splits = [o for o in doc.Objects if _type(o) == "PrintSplit"]
+            self.assertTrue(splits, "a 320 mm metamold needs a split on a 220 mm bed")
+            sp = splits[0]
+            solids = sp.Shape.Solids
+            self.assertGreaterEqual(len(solids), 2)
+            self.assertTrue(all(s.isValid() for s in solids))
+            whole = sp.Source.Shape.Volume
+            self.assertAlmostEqual(sum(s.Volume for s in solids) / whole, 1.0, delta=0.001)
+            for s in solids:     # extents in the box frame, the parts' frame on the bed
+                dims = sorted(max(v.Point.dot(a) for v in s.Vertexes) -
+                              min(v.Point.dot(a) for v in s.Vertexes) for a in sp.Frame)
+                self.assertTrue(all(a <= b for a, b in zip(dims, [220, 220, 250])), dims)
+            # move the first cut by 5 mm: the parts change, the total stays
+            before = sorted(s.Volume for s in solids)
+            offs = list(sp.CutOffsets)
+            offs[0] += 5.0
+            sp.CutOffsets = offs
+            doc.recompute()
+            after = sorted(s.Volume for s in sp.Shape.Solids)
+            self.assertEqual(len(after), len(before))
+            self.assertNotAlmostEqual(after[0], before[0], delta=1.0)
+            self.assertAlmostEqual(sum(after), sum(before), delta=1e-3 * whole)
+        finally:
+            FreeCAD.closeDocument(doc.Name)

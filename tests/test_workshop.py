@@ -178,3 +178,63 @@ def test_batch_on_a_dask_local_cluster(tmp_path):
                             SMALL + ["--work", str(tmp_path / "w3")], jobs=2)
     for a, b in zip(rows, local):
         assert _result_without_timings(a["out"]) == _result_without_timings(b["out"])
+
+
+def test_large_mold_is_split_to_fit_the_bed_with_aligned_dowels(tmp_path):
+    """A 300 mm sphere on a 220 x 220 x 250 bed: split metamolds that fit, whose parts
+    add up to the unsplit metamold, with dowel holes on both sides of every cut."""
+    from MetamoldWorkbench.core import output
+    from MetamoldWorkbench.core.metamold import to_manifold
+    import manifold3d as m3
+    V, F = pr.icosphere(150.0, 4)
+    path = str(tmp_path / "big.stl")
+    meshio.write_stl(path, V, F)
+    bed = [220.0, 220.0, 250.0]
+    params = DesignParams(faces=2000, directions=40, grid_cells=50, bed=bed)
+    d = Design(path, params, str(tmp_path / "work"), Reporter("quiet"), use_cache=False)
+    d.run()
+    plan = output.write_print(d, str(tmp_path / "print"))
+    split = [e for e in plan["parts"] if e["part"].startswith("metamold") and not e["turned"]]
+    assert split, "a 320 mm metamold cannot fit a 220 mm bed without a cut"
+    for e in plan["parts"]:
+        for f in e["files"]:
+            from MetamoldWorkbench.core.prepare import weld
+            Vp, Fp = weld(*meshio.read_mesh(str(tmp_path / "print" / f["file"])))[:2]
+            assert np.all(np.ptp(Vp, axis=0) <= np.asarray(bed) + 1e-6), f["file"]
+            assert np.all(Vp.min(axis=0) > -1e-6)          # placed on the bed
+            to_manifold(Vp, Fp)                            # each a closed manifold
+    R = np.asarray(d.mold["box"]["axes"])
+    from MetamoldWorkbench.core import printfit
+    box = d.mold["box"]
+    q = d.r["prepare"][0]["V_full"] @ R.T
+    span = list(zip(q.min(axis=0), q.max(axis=0)))
+    for e in split:
+        i = int(e["part"].split("_")[1])
+        Vm, Fm = d.mold["metamolds"][i]
+        fit = printfit.fit_part(Vm, Fm, R, bed, np.asarray(box["min"]), np.asarray(box["max"]),
+                                span)
+        parts = [to_manifold(*p) for p in fit["parts"]]
+        whole = signed_volume(Vm, Fm)
+        union = m3.Manifold.batch_boolean(parts, m3.OpType.Add).volume()
+        assert sum(p.volume() for p in parts) == pytest.approx(union, rel=1e-6)  # disjoint
+        assert union == pytest.approx(whole, rel=1e-3)      # the unsplit metamold, 0.1%
+        for c in fit["cuts"]:
+            n = np.asarray(c["normal"])
+            assert len(c["dowels"]) == 2
+            for p in map(np.asarray, c["dowels"]):
+                assert abs(n @ p - c["offset_mm"]) < 1e-6
+                side = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
+                side /= np.linalg.norm(side)
+                for s in (1.0, -1.0):                       # both sides of the cut
+                    in_hole = p + s * 4.0 * n
+                    beside = in_hole + 3.5 * side
+                    assert not any(_inside(P, in_hole) for P in fit["parts"])
+                    assert any(_inside(P, beside) for P in fit["parts"])
+
+
+def _inside(mesh, point):
+    import igl
+    V, F = mesh
+    w = igl.winding_number(np.asarray(V, float), np.asarray(F, np.int64),
+                           np.asarray([point], float))
+    return float(w[0]) > 0.5

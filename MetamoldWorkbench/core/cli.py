@@ -31,6 +31,17 @@ def _unit_vector(text):
     return [x / n for x in v]
 
 
+def _bed(text):
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 3 or min(v) <= 10:
+        raise argparse.ArgumentTypeError(f"expected the build volume X,Y,Z in mm (each over "
+                                         f"10), got '{text}'")
+    return v
+
+
 def _cone(text):
     parts = text.split(":")
     if len(parts) != 2:
@@ -63,6 +74,7 @@ class _Parser(argparse.ArgumentParser):
 BATCH_DESIGN_OPTIONS = ("--size", "--directions", "--max-pieces", "--faces", "--largest",
                         "--clearance", "--vent-diameter", "--spout-diameter", "--grid-cells",
                         "--smoothing", "--shrinkage", "--silicone", "--resin", "--materials",
+                        "--bed",
                         "--device", "--work", "--no-cache")
 
 
@@ -104,6 +116,9 @@ def build_parser():
                    help="casting resin preset: its density and shrinkage")
     d.add_argument("--materials", metavar="FILE", default=None,
                    help="a JSON file of your own presets, shaped like Resources/materials.json")
+    d.add_argument("--bed", type=_bed, default=None, metavar="X,Y,Z",
+                   help="printer build volume in mm: metamolds and walls that do not fit are "
+                   "turned, else split with dowel holes, into OUTDIR/print/")
     d.add_argument("--smoothing", type=_positive(float), default=0.1, metavar="LAMBDA",
                    help="smoothing weight lambda of the segmentation (default 0.1, §4.1)")
     d.add_argument("--document-spec", action="store_true",
@@ -309,7 +324,8 @@ def cmd_batch(args):
         if action.nargs == 0:
             design_args.append(opt)
         else:
-            design_args += [opt, str(value)]
+            design_args += [opt, ",".join(map(str, value)) if isinstance(value, list)
+                            else str(value)]
     if args.work:
         i = design_args.index("--work")
         design_args[i + 1] = os.path.abspath(args.work)
@@ -368,6 +384,7 @@ def _params(args):
     from .pipeline import DesignParams
     shrink, silicone, resin, _ = _materials(args)
     return DesignParams(shrinkage=shrink, silicone=silicone["name"],
+                        bed=getattr(args, "bed", None),
                         resin=resin["name"] if resin else None,size=args.size, directions=args.directions, max_pieces=args.max_pieces,
                         faces=args.faces, largest=args.largest, device=args.device,
                         lam=getattr(args, "smoothing", 0.1),

@@ -36,6 +36,8 @@ def write_outdir(design, folder, reporter):
         step.write_step(os.path.join(folder, f"metamold_{i}.step"), V, F)
     for i, (V, F) in enumerate(mold["walls"]):
         meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), V, F)
+    if design.params.bed:
+        design.print_plan = write_print(design, os.path.join(folder, "print"))
     if getattr(design, "document_spec_only", False):
         write_document_spec(design, os.path.join(folder, "document"), labels,
                             os.path.join(folder, "segmentation.ply"))
@@ -81,6 +83,55 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
         up = np.cross(side, D[0])
     img = render_image(Vall, Fall, np.vstack(colors), view_dir=view, up=up, size=size)
     write_png(path, img)
+
+
+def write_print(design, folder):
+    """OUTDIR/print/: every metamold and wall placed on the bed, turned or split to fit
+    (core.printfit), the dowels, and print.json; returns result.json's ``print``."""
+    from . import printfit
+    mold = design.mold
+    seg_a = design.r["segmentation"][0]
+    V_model = design.r["prepare"][0]["V_full"]
+    box = mold["box"]
+    R = np.asarray(box["axes"], float)
+    bmin, bmax = np.asarray(box["min"], float), np.asarray(box["max"], float)
+    q = V_model @ R.T
+    span = list(zip(q.min(axis=0), q.max(axis=0)))
+    os.makedirs(folder, exist_ok=True)
+    entries, dowels = [], 0
+    todo = [(f"metamold_{i}", V, F, seg_a["directions"][i])
+            for i, (V, F) in enumerate(mold["metamolds"])]
+    todo += [(f"wall_{j}", V, F, None) for j, (V, F) in enumerate(mold["walls"])]
+    for name, V, F, d in todo:
+        up, sign = (None, 1.0)
+        if d is not None:
+            c = R @ np.asarray(d, float)
+            up = int(np.argmax(np.abs(c)))
+            sign = float(np.sign(c[up]) or 1.0)
+        fit = printfit.fit_part(V, F, R, design.params.bed, bmin, bmax, span, up=up,
+                                up_sign=sign)
+        files = []
+        for k, (Vp, Fp) in enumerate(fit["placed"]):
+            fname = f"{name}.stl" if len(fit["placed"]) == 1 else f"{name}_part{k}.stl"
+            meshio.write_stl(os.path.join(folder, fname), Vp, Fp)
+            files.append({"file": fname, "size_mm": [round(float(x), 2)
+                                                    for x in np.ptp(Vp, axis=0)],
+                          "volume_mm3": round(float(_volume(Vp, Fp)), 1)})
+        n_dowels = sum(len(c["dowels"]) for c in fit["cuts"])
+        dowels += n_dowels
+        if fit["dowel"] is not None and not os.path.exists(os.path.join(folder, "dowel.stl")):
+            meshio.write_stl(os.path.join(folder, "dowel.stl"), *fit["dowel"])
+        entries.append({"part": name, "turned": fit["turned"], "files": files,
+                        "cuts": fit["cuts"], "dowels": n_dowels})
+    plan = {"bed_mm": list(design.params.bed), "parts": entries, "dowels": dowels}
+    with open(os.path.join(folder, "print.json"), "w") as fh:
+        json.dump(plan, fh, indent=1)
+    return plan
+
+
+def _volume(V, F):
+    from .mesh import signed_volume
+    return signed_volume(V, F)
 
 
 def freecadcmd():
@@ -138,6 +189,12 @@ def write_document_spec(design, build, labels, segmentation_ply):
             Vd, Fd = fcstd_base(*apply_features((V, F), dams))
             meshio.write_stl(os.path.join(build, f"base_with_dams_{i}.stl"), Vd, Fd)
             entry["base_with_dams"] = f"base_with_dams_{i}.stl"
+        plan = getattr(design, "print_plan", None)
+        if plan:
+            split = [e for e in plan["parts"] if e["part"] == f"metamold_{i}" and e["cuts"]]
+            if split:
+                entry["print_cuts"] = split[0]["cuts"]
+                entry["print_frame"] = [list(map(float, a)) for a in mold["box"]["axes"]]
         metamolds.append({**entry, "base": f"base_{i}.stl", "index": i,
                           "direction": [float(x) for x in
                                         design.r["segmentation"][0]["directions"][i]],
@@ -210,6 +267,7 @@ def result_dict(design):
         "shrinkage": shrinkage_factor(design.params.shrinkage),
         "opencl_device": (design.r.get("visibility") or ({}, {}))[1].get("device"),
         "materials": _masses(design, mold),
+        "print": getattr(design, "print_plan", None),
     }
 
 

@@ -47,6 +47,7 @@ class DesignParams:
     forbidden_cones: list = field(default_factory=list)
     max_occluded_area: float = None
     shrinkage: float = 0.0          # resin linear shrinkage (0.02 = 2%): cavity scaled up
+    bed: list = None                # printer build volume (mm): parts turned or split to fit
     silicone: str = None            # materials.json preset names (result.json's masses)
     resin: str = None
 

@@ -225,3 +225,68 @@ def _closed_tube(pts, r):
     """The dam's ring (core.primitives.closed_tube, as in the engine) as one Part solid."""
     from MetamoldWorkbench.core.primitives import closed_tube
     return mesh_solid(closed_tube([tuple(p) for p in pts], 2.0 * r))
+
+
+class PrintSplit(BaseProxy):
+    """A Metamold cut to fit the printer's bed, with dowel holes at each cut (issue 10,
+    core.printfit). Its Shape is the compound of the printable parts; move a cut by editing
+    ``CutOffsets`` (its dowel holes follow the plane) and recompute.
+    """
+
+    Type = "PrintSplit"
+    PROPERTIES = (
+        ("App::PropertyLink", "Source", "Split", "The Metamold that is split", None),
+        ("App::PropertyVectorList", "CutNormals", "Split", "Normal of each cut plane", None),
+        ("App::PropertyFloatList", "CutOffsets", "Split",
+         "Offset (mm) of each cut plane along its normal", None),
+        ("App::PropertyVectorList", "Dowels", "Split",
+         "Dowel hole centres, in cut order", None),
+        ("App::PropertyIntegerList", "DowelsPerCut", "Split", "How many Dowels each cut has",
+         None),
+        ("App::PropertyVectorList", "Frame", "Split",
+         "The mold box's axes: the parts are box-aligned in this frame on the bed", None),
+        ("App::PropertyLength", "DowelDiameter", "Split", "Printed dowel diameter", 4.0),
+        ("App::PropertyLength", "DowelDepth", "Split", "Hole depth on each side of a cut", 8.0),
+        ("App::PropertyLength", "HoleClearance", "Split", "Hole diameter minus dowel's", 0.2),
+    )
+
+    def execute(self, obj):
+        if obj.Source is None or obj.Source.Shape.isNull():
+            raise ValueError(f"{obj.Label}: its Source metamold has no shape")
+        normals, offsets = list(obj.CutNormals), list(obj.CutOffsets)
+        if len(normals) != len(offsets):
+            raise ValueError(f"{obj.Label}: CutNormals and CutOffsets differ in length")
+        parts = [obj.Source.Shape]
+        big = 4.0 * obj.Source.Shape.BoundBox.DiagonalLength + 1.0
+        dowels, counts = list(obj.Dowels), list(obj.DowelsPerCut)
+        if len(counts) != len(offsets) or sum(counts) != len(dowels):
+            raise ValueError(f"{obj.Label}: DowelsPerCut does not match Dowels and the cuts")
+        starts = [sum(counts[:k]) for k in range(len(counts))]
+        r = (float(obj.DowelDiameter) + float(obj.HoleClearance)) / 2.0
+        depth = float(obj.DowelDepth)
+        for k, (n, off) in enumerate(zip(normals, offsets)):
+            n = V(n)
+            n.normalize()
+            half = _half_space(n, float(off), big)
+            holes = []
+            for p in dowels[starts[k]:starts[k] + counts[k]]:
+                p = V(p)
+                p = p + n * (float(off) - p.dot(n))        # onto the (moved) plane
+                holes.append(Part.makeCylinder(r, 2 * depth, p - n * depth, n))
+            nxt = []
+            for s in parts:
+                for side in (s.common(half), s.cut(half)):
+                    for h in holes:
+                        side = side.cut(h)
+                    nxt += [x for x in side.Solids if x.Volume > 1e-6]
+            parts = nxt
+        obj.Shape = Part.makeCompound(parts)
+
+
+def _half_space(n, offset, size):
+    """A box standing for the half-space n.x >= offset, ``size`` across."""
+    import FreeCAD
+    box = Part.makeBox(size, size, size, V(-size / 2.0, -size / 2.0, 0.0))
+    # a Placement, not transformGeometry: that would turn the planes into B-splines
+    box.Placement = FreeCAD.Placement(n * offset, FreeCAD.Rotation(V(0, 0, 1), n))
+    return box

@@ -3,7 +3,7 @@ PY := .venv/bin/python
 OUT ?= out
 FREECADCMD := $(shell command -v freecadcmd || command -v FreeCADCmd || echo freecadcmd)
 
-.PHONY: setup demo test test-core test-freecad test-gui bench clean
+.PHONY: setup demo test test-core test-freecad test-gui bench translations clean
 
 setup:
 	@sh .ci/setup.sh
@@ -28,6 +28,9 @@ test-gui:
 
 bench: setup
 	PYTHONPATH=. $(PY) tests/bench/run_all.py
+
+translations:
+	PYTHONPATH=. $(PY) -m MetamoldWorkbench.gui.translations
 
 clean:
 	rm -rf $(OUT) .pytest_cache

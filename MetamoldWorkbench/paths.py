@@ -5,6 +5,7 @@ PACKAGE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(PACKAGE)
 RESOURCES = os.path.join(ROOT, "Resources")
 ICONS = os.path.join(RESOURCES, "icons")
+TRANSLATIONS = os.path.join(RESOURCES, "translations")
 
 
 def icon(name):

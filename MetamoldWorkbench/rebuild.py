@@ -113,22 +113,69 @@ def rebuild(doc, work=None, on_progress=None, force=False, engine=None):
         out = os.path.join(tmp, "out")
         try:
             (engine or client.run_engine)(engine_args(project, out, work), on_progress)
-            spec_path = os.path.join(out, "document", "build.json")
-            with open(spec_path) as fh:
-                spec = json.load(fh)
-            with open(os.path.join(out, "result.json")) as fh:
-                result = fh.read()
-            _replace(doc, spec, os.path.dirname(spec_path))
         except Exception as exc:
             project.LastError = " ".join(str(exc).split())
             raise
-        project.Proxy.mark_built(project)
-        project.Result = result
-        project.LastError = ""
-        doc.recompute()
+        apply_result(doc, out)
         return True
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def apply_result(doc, out):
+    """Replace the mold objects by those of the engine's ``--document-spec`` folder ``out``
+    (the GUI's rebuild job calls this on its thread once the engine is done)."""
+    project = project_of(doc)
+    try:
+        spec_path = os.path.join(out, "document", "build.json")
+        with open(spec_path) as fh:
+            spec = json.load(fh)
+        with open(os.path.join(out, "result.json")) as fh:
+            result = fh.read()
+        _replace(doc, spec, os.path.dirname(spec_path))
+    except Exception as exc:
+        project.LastError = " ".join(str(exc).split())
+        raise
+    project.Proxy.mark_built(project)
+    project.Result = result
+    project.LastError = ""
+    doc.recompute()
+
+
+def export(doc, folder, fmt):
+    """Every Metamold (after a recompute) as ``<Label>.<fmt>`` in ``folder``, in mm; files
+    are written then renamed. Returns the paths. PrintSplit parts go out one file each."""
+    import Mesh
+    import MeshPart
+    if fmt not in ("step", "stl", "3mf"):
+        raise ValueError(f"unknown format '{fmt}'; use step, stl or 3mf")
+    doc.recompute()
+    mms = find(doc, "Metamold")
+    if not mms:
+        raise ValueError(f"{doc.Label} has no Metamold objects")
+    os.makedirs(folder, exist_ok=True)
+    todo = []
+    for o in mms:
+        shape = o.Shape
+        if shape.isNull() or not shape.isValid() or len(shape.Solids) != 1:
+            raise ValueError(f"{o.Label} is not one valid solid; fix its features first")
+        todo.append((o.Label, shape))
+    for sp in find(doc, "PrintSplit"):
+        for k, solid in enumerate(sp.Shape.Solids):
+            todo.append((f"{sp.Source.Label}_part{k}", solid))
+    written = []
+    for label, shape in todo:
+        path = os.path.join(folder, f"{label}.{fmt}")
+        tmp = os.path.join(folder, f".{label}.part.{fmt}")
+        if fmt == "step":
+            shape.exportStep(tmp)
+        else:   # stl, 3mf: FreeCAD's Mesh writer picks the format by extension
+            mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=0.01,
+                                          AngularDeflection=0.2618, Relative=False)
+            Mesh.Mesh(mesh).write(tmp)
+        os.replace(tmp, path)
+        written.append(path)
+    return written
 
 
 def _replace(doc, spec, folder):

@@ -93,3 +93,131 @@ class TestDesignFromTheGui(unittest.TestCase):
         self.assertEqual(job.error, "cancelled")
         self.assertEqual(set(FreeCAD.listDocuments()), before)
         self.assertFalse([f for f in os.listdir(tmp) if f.startswith("out")])
+
+
+def _count_hues(path):
+    """Pixels of the screenshot that are clearly red-ish and clearly blue-ish (the first two
+    piece colours, shaded)."""
+    from PySide import QtGui
+    img = QtGui.QImage(path)
+    red = blue = 0
+    for y in range(0, img.height(), 2):
+        for x in range(0, img.width(), 2):
+            c = QtGui.QColor(img.pixel(x, y))
+            r, g, b = c.red(), c.green(), c.blue()
+            if r > 90 and r > 1.6 * b and r > 1.4 * g:
+                red += 1
+            elif b > 90 and b > 1.4 * r and b > 1.1 * g:
+                blue += 1
+    return red, blue
+
+
+class TestCommandsOnAMold(unittest.TestCase):
+    """Every command of the toolbar on a designed mold, through its panel or function."""
+
+    @classmethod
+    def setUpClass(cls):
+        import tempfile
+        cls.tmp = tempfile.mkdtemp()
+        FreeCADGui.activateWorkbench("MetamoldWorkbench")
+
+    def _model(self):
+        import Mesh
+        import Part
+        path = os.path.join(self.tmp, "sphere.stl")
+        Mesh.Mesh(Part.makeSphere(25.0).tessellate(0.4)).write(path)
+        return path
+
+    def _wait(self, job, limit=600):
+        import time
+        from PySide import QtGui
+        t0 = time.time()
+        while job.timer.isActive() and time.time() - t0 < limit:
+            QtGui.QApplication.processEvents()
+            time.sleep(0.02)
+
+    def _shot(self, name):
+        from PySide import QtGui
+        QtGui.QApplication.processEvents()
+        FreeCADGui.SendMsgToActiveView("ViewFit")
+        os.makedirs(ARTIFACTS, exist_ok=True)
+        path = os.path.join(ARTIFACTS, name)
+        FreeCADGui.activeDocument().activeView().saveImage(path, 640, 480, "White")
+        return path
+
+    def test_toolbar_has_every_command(self):
+        cmds = FreeCADGui.listCommands()
+        for name in ("Metamold_Design", "Metamold_ShowSegmentation", "Metamold_Rebuild",
+                     "Metamold_Export", "Metamold_CastingSheet"):
+            self.assertIn(name, cmds)
+
+    def test_panel_design_segmentation_export_sheet_and_vent_edit(self):
+        from MetamoldWorkbench.gui import commands
+        from MetamoldWorkbench import rebuild
+        panel = commands.DesignPanel(self._model())
+        panel.faces.setValue(3000)
+        panel.directions.setValue(40)
+        FreeCADGui.Control.showDialog(panel)
+        os.makedirs(ARTIFACTS, exist_ok=True)
+        panel.form.grab().save(os.path.join(ARTIFACTS, "design_panel.png"))
+        panel.accept(extra=["--grid-cells", "50", "--work", os.path.join(self.tmp, "w")])
+        self._wait(panel.job)
+        self.assertIsNone(panel.job.error)
+        self.assertEqual(panel.bar.value(), 1000)
+        doc = panel.job.document
+        try:
+            self.assertFalse(FreeCADGui.Control.activeDialog())   # the panel closed
+            view, arrows = commands.show_segmentation(doc)
+            self.assertEqual(view.Mesh.CountFacets,
+                             len(rebuild.find(doc, "Segmentation")[0].Labels))
+            self.assertEqual(len(arrows.Shape.Solids), 2)
+            red, blue = _count_hues(self._shot("segmentation.png"))
+            self.assertGreater(red, 200, "piece 0's colour is not on screen")
+            self.assertGreater(blue, 200, "piece 1's colour is not on screen")
+            files = rebuild.export(doc, os.path.join(self.tmp, "export"), "3mf")
+            self.assertEqual(len(files), 2)
+            sheet = commands.write_casting_sheet(doc, self.tmp)
+            with open(sheet) as fh:
+                text = fh.read()
+            self.assertIn("Pour order", text)
+            self.assertIn("Piece 1", text)
+            # a vent edited as in the property editor: only its metamold changes
+            rod = (rebuild.find(doc, "Vent") + rebuild.find(doc, "PourSpout"))[0]
+            mm = [m for m in rebuild.find(doc, "Metamold") if rod in m.Features][0]
+            v0 = mm.Shape.Volume
+            rod.Diameter = float(rod.Diameter) + 1.0
+            doc.recompute()
+            self.assertTrue(mm.Shape.isValid())
+            self.assertGreater(mm.Shape.Volume, v0)
+            for o in doc.Objects:
+                if o.ViewObject and o.TypeId != "Mesh::Feature":
+                    o.ViewObject.Visibility = rebuild.proxy_type(o) == "Metamold"
+            self._shot("metamolds.png")
+        finally:
+            FreeCAD.closeDocument(doc.Name)
+
+    def test_panel_cancel_leaves_no_document_and_freecad_responds(self):
+        import time
+        from PySide import QtGui
+        from MetamoldWorkbench.gui import commands
+        before = set(FreeCAD.listDocuments())
+        panel = commands.DesignPanel(self._model())
+        panel.faces.setValue(30000)
+        FreeCADGui.Control.showDialog(panel)
+        panel.accept(extra=["--work", os.path.join(self.tmp, "w2")])
+        t0 = time.time()
+        while time.time() - t0 < 2.0:
+            QtGui.QApplication.processEvents()
+            time.sleep(0.02)
+        self.assertFalse(panel.reject())        # first Cancel ends the engine, panel stays
+        self._wait(panel.job, 60)
+        self.assertEqual(panel.job.error, "cancelled")
+        self.assertEqual(panel.error.text(), "")
+        self.assertEqual(set(FreeCAD.listDocuments()), before)
+        doc = FreeCAD.newDocument("StillResponds")     # FreeCAD still works
+        doc.addObject("Part::Box", "Box")
+        doc.recompute()
+        self.assertAlmostEqual(doc.Box.Shape.Volume, 1000.0)
+        FreeCAD.closeDocument(doc.Name)
+        self.assertTrue(panel.reject())        # second Cancel closes the panel
+        self.assertFalse(FreeCADGui.Control.activeDialog())

@@ -238,3 +238,26 @@ def _inside(mesh, point):
     w = igl.winding_number(np.asarray(V, float), np.asarray(F, np.int64),
                            np.asarray([point], float))
     return float(w[0]) > 0.5
+
+
+def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
+    from MetamoldWorkbench.core.sheet import casting_sheet_html, pour_order
+    data = mat.load()
+    m = mat.masses([10000.0, 20000.0], 5000.0, [1e5, 2e5], 3e4,
+                   silicone=mat.pick(data, "silicones", "platinum-10to1"),
+                   resin=mat.pick(data, "resins", "epoxy"))
+    result = {"input": {"path": "/x/bunny.off", "genus": 0}, "membranes": 0,
+              "shrinkage": 1.0101,
+              "pieces": [{"index": 0, "direction": [0, 0, 1], "silicone_volume_mm3": 10000.0},
+                         {"index": 1, "direction": [0, 0, -1], "silicone_volume_mm3": 20000.0}],
+              "resin_pour_direction": [0, 0, 1], "vents": [{}, {}],
+              "spout": {"diameter_mm": 8.0}, "materials": m}
+    steps = pour_order(result)
+    assert len(steps) == 2 + 3 + 1                 # print, 2 pieces, close, pour, open
+    assert "9.8 g of part A + 1.0 g of part B" in steps[1]      # 10.8 g at 10:1
+    assert "19.6 g of part A + 2.0 g of part B" in steps[2]
+    assert "5.8 g of resin" in steps[4] and "2 vents" in steps[4]   # 5 cm3 x 1.15
+    (tmp_path / "preview.png").write_bytes(b"png")
+    page = casting_sheet_html(result, str(tmp_path))
+    assert "preview.png" in page and "exploded.png" not in page    # only pictures there
+    assert page.count("<li>") == len(steps) and "bunny.off" in page

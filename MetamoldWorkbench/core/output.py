@@ -292,9 +292,13 @@ def _masses(design, mold):
 
 
 def write_result_json(design, folder):
+    """result.json, then casting_sheet.html made from it (core.sheet)."""
+    from .sheet import write_casting_sheet
     path = os.path.join(folder, "result.json")
     tmp = path + ".part"
+    result = result_dict(design)
     with open(tmp, "w") as fh:
-        json.dump(result_dict(design), fh, indent=2, sort_keys=False)
+        json.dump(result, fh, indent=2, sort_keys=False)
         fh.write("\n")
     os.replace(tmp, path)
+    write_casting_sheet(folder, result)

@@ -31,6 +31,7 @@ class DesignJob(QtCore.QObject):
         self.run = client.EngineRun(["design", model, "-o", out] + list(extra_args),
                                     on_progress=lambda s, f, m: self.events.append((s, f, m)))
         self.dialog = None
+        self.progress = None
         if show_dialog:
             self.dialog = QtGui.QProgressDialog(translate("Metamold", "Designing the mold..."),
                                                 translate("Metamold", "Cancel"), 0, 1000,
@@ -58,6 +59,8 @@ class DesignJob(QtCore.QObject):
             if self.dialog is not None:
                 self.dialog.setLabelText(f"{stage}: {msg}")
                 self.dialog.setValue(int(frac * 1000))
+            if self.progress is not None:
+                self.progress(stage, frac, msg)
         if self.run.running():
             return
         self.timer.stop()
@@ -73,8 +76,129 @@ class DesignJob(QtCore.QObject):
         self.finished.emit(self)
 
 
+PIECE_COLORS = [(0.90, 0.30, 0.25), (0.25, 0.55, 0.90), (0.35, 0.75, 0.35),
+                (0.95, 0.75, 0.20), (0.65, 0.40, 0.80), (0.30, 0.80, 0.80)]
+
+
+def _doc_with(kind):
+    """The active document when it holds an object of this Type, else None."""
+    doc = FreeCAD.ActiveDocument
+    if doc is None:
+        return None
+    from MetamoldWorkbench.rebuild import find
+    return doc if find(doc, kind) else None
+
+
+class DesignPanel:
+    """Task panel of the Design command: the model, the main parameters, a progress bar fed
+    by the engine's progress stream, Cancel, and the engine's one-line error."""
+
+    def __init__(self, model=""):
+        self.job = None
+        self.form = QtGui.QWidget()
+        self.form.setWindowTitle(translate("Metamold", "Design mold"))
+        lay = QtGui.QFormLayout(self.form)
+        self.model = QtGui.QLineEdit(model)
+        browse = QtGui.QPushButton(translate("Metamold", "Browse..."))
+        browse.clicked.connect(self._browse)
+        row = QtGui.QHBoxLayout()
+        row.addWidget(self.model)
+        row.addWidget(browse)
+        lay.addRow(translate("Metamold", "Model"), row)
+        self.size = self._spin(lay, translate("Metamold", "Longest side (mm, 0: file units)"),
+                               0, 5000, 0, double=True)
+        self.directions = self._spin(lay, translate("Metamold", "Candidate directions"), 6,
+                                     10000, 650)
+        self.pieces = self._spin(lay, translate("Metamold", "Max pieces"), 2, 8, 3)
+        self.faces = self._spin(lay, translate("Metamold", "Resolution (faces)"), 500, 500000,
+                                60000)
+        self.clearance = self._spin(lay, translate("Metamold", "Clearance (mm)"), 1, 200, 10,
+                                    double=True)
+        self.fixed = QtGui.QLineEdit()
+        self.fixed.setPlaceholderText("x,y,z")
+        lay.addRow(translate("Metamold", "Fixed direction"), self.fixed)
+        self.forbid = QtGui.QLineEdit()
+        self.forbid.setPlaceholderText("x,y,z:degrees")
+        lay.addRow(translate("Metamold", "Forbidden cone"), self.forbid)
+        self.stage = QtGui.QLabel(translate("Metamold", "Ready"))
+        self.bar = QtGui.QProgressBar()
+        self.bar.setRange(0, 1000)
+        self.error = QtGui.QLabel("")
+        self.error.setWordWrap(True)
+        self.error.setStyleSheet("color: #b00")
+        lay.addRow(self.stage)
+        lay.addRow(self.bar)
+        lay.addRow(self.error)
+
+    def _spin(self, lay, label, lo, hi, value, double=False):
+        w = QtGui.QDoubleSpinBox() if double else QtGui.QSpinBox()
+        w.setRange(lo, hi)
+        w.setValue(value)
+        lay.addRow(label, w)
+        return w
+
+    def _browse(self):
+        path, _ = QtGui.QFileDialog.getOpenFileName(self.form, translate("Metamold",
+                                                                         "Model to mold"),
+                                                    "", MESH_FILTER)
+        if path:
+            self.model.setText(path)
+
+    def arguments(self):
+        args = ["--directions", str(self.directions.value()), "--max-pieces",
+                str(self.pieces.value()), "--faces", str(self.faces.value()), "--clearance",
+                repr(float(self.clearance.value()))]
+        if self.size.value() > 0:
+            args += ["--size", repr(float(self.size.value()))]
+        if self.fixed.text().strip():
+            args += ["--fixed-direction", self.fixed.text().strip()]
+        if self.forbid.text().strip():
+            args += ["--forbid-cone", self.forbid.text().strip()]
+        return args
+
+    def getStandardButtons(self):
+        return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
+
+    def accept(self, extra=()):
+        """Start the engine (the panel stays open and shows its progress)."""
+        if self.job is not None and self.job.run.running():
+            return False
+        model = self.model.text().strip()
+        if not os.path.isfile(model):
+            self.error.setText(translate("Metamold", "Choose a mesh file first."))
+            return False
+        self.error.setText("")
+        out = os.path.join(tempfile.mkdtemp(prefix="metamold-"), "mold")
+        self.job = DesignJob(model, out, self.arguments() + list(extra), show_dialog=False)
+        self.job.progress = self._progress
+        self.job.finished.connect(self._finished)
+        self.job.start()
+        return False
+
+    def _progress(self, stage, fraction, message):
+        self.stage.setText(f"{stage}: {message}")
+        self.bar.setValue(int(fraction * 1000))
+
+    def _finished(self, job):
+        if job.error:
+            self.stage.setText(translate("Metamold", "Stopped"))
+            if job.error != "cancelled":
+                self.error.setText(job.error)
+            return
+        self.stage.setText(translate("Metamold", "Done"))
+        self.bar.setValue(1000)
+        FreeCADGui.Control.closeDialog()
+
+    def reject(self):
+        if self.job is not None and self.job.run.running():
+            self.job.cancel()
+            return False
+        FreeCADGui.Control.closeDialog()
+        return True
+
+
 class CommandDesignMold:
-    """Pick a mesh file and design its mold with the paper's default parameters."""
+    """Design the mold of a mesh through the Design task panel."""
 
     def GetResources(self):
         return {"Pixmap": paths.icon("Metamold.svg"),
@@ -84,18 +208,236 @@ class CommandDesignMold:
                     "silicone pieces and 3D-printed metamolds")}
 
     def IsActive(self):
-        return True
+        return not FreeCADGui.Control.activeDialog()
 
     def Activated(self):
-        path, _ = QtGui.QFileDialog.getOpenFileName(FreeCADGui.getMainWindow(),
-                                                    translate("Metamold", "Model to mold"),
-                                                    "", MESH_FILTER)
-        if not path:
+        self.panel = DesignPanel()
+        FreeCADGui.Control.showDialog(self.panel)
+
+
+def show_segmentation(doc):
+    """A mesh of the segmentation coloured by piece and an arrow per extraction direction
+    (the paper's Fig. 14); returns (mesh object, arrows object)."""
+    import Mesh
+    import Part
+    from MetamoldWorkbench.rebuild import find
+    seg = find(doc, "Segmentation")[0]
+    mesh = Mesh.Mesh(seg.SegmentationMesh)
+    labels = list(seg.Labels)
+    if mesh.CountFacets != len(labels):
+        raise ValueError(f"{seg.Label}: {len(labels)} labels for {mesh.CountFacets} faces")
+    for obj in [o for o in doc.Objects if o.Name.startswith(("SegmentationView",
+                                                             "DirectionArrows"))]:
+        doc.removeObject(obj.Name)
+    for i in range(seg.Pieces):
+        mesh.addSegment([f for f, lab in enumerate(labels) if lab == i])
+    view = doc.addObject("Mesh::Feature", "SegmentationView")
+    view.Mesh = mesh
+    bb = mesh.BoundBox
+    c, r = bb.Center, 0.75 * bb.DiagonalLength
+    arrows = []
+    for d in seg.Directions:
+        d = FreeCAD.Vector(d)
+        d.normalize()
+        shaft = Part.makeCylinder(0.01 * r, 0.8 * r, c, d)
+        head = Part.makeCone(0.04 * r, 0.0, 0.2 * r, c + d * (0.8 * r), d)
+        arrows.append(shaft.fuse(head))
+    arrow_obj = doc.addObject("Part::Feature", "DirectionArrows")
+    arrow_obj.Shape = Part.makeCompound(arrows)
+    doc.recompute()
+    if FreeCAD.GuiUp:
+        colors = [PIECE_COLORS[i % len(PIECE_COLORS)] for i in range(seg.Pieces)]
+        vo = view.ViewObject
+        if hasattr(vo, "highlightSegments"):
+            vo.highlightSegments(colors)
+        face_colors = []
+        for i, a in enumerate(arrows):
+            face_colors += [colors[i]] * len(a.Faces)
+        arrow_obj.ViewObject.DiffuseColor = face_colors
+        for o in doc.Objects:
+            if o not in (view, arrow_obj) and hasattr(o, "ViewObject") and o.ViewObject:
+                o.ViewObject.Visibility = False
+    return view, arrow_obj
+
+
+class CommandShowSegmentation:
+    """Show the segmentation coloured by piece, with its extraction directions (Fig. 14)."""
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_ShowSegmentation",
+                                                     "Show segmentation"),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_ShowSegmentation", "Colour the model by mold piece and draw "
+                    "each piece's extraction direction")}
+
+    def IsActive(self):
+        return _doc_with("Segmentation") is not None
+
+    def Activated(self):
+        doc = _doc_with("Segmentation")
+        FreeCAD.Console.PrintMessage("from MetamoldWorkbench.gui import commands; "
+                                     "commands.show_segmentation(App.ActiveDocument)\n")
+        try:
+            show_segmentation(doc)
+            FreeCADGui.SendMsgToActiveView("ViewFit")
+        except Exception as exc:
+            FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
+
+
+class RebuildJob(QtCore.QObject):
+    """`rebuild` without blocking the GUI: the engine runs in its process, polled by a
+    QTimer; the objects are replaced on the GUI thread once it is done."""
+
+    finished = QtCore.Signal(object)
+
+    def __init__(self, doc, work=None):
+        super().__init__()
+        from MetamoldWorkbench import rebuild
+        self.doc = doc
+        self.error = None
+        self.tmp = tempfile.mkdtemp(prefix="metamold-rebuild-")
+        self.out = os.path.join(self.tmp, "out")
+        self.events = []
+        self.project = rebuild.project_of(doc)
+        self.run = client.EngineRun(rebuild.engine_args(self.project, self.out, work),
+                                    on_progress=lambda s, f, m: self.events.append((s, f, m)))
+        self.progress = None
+        self.timer = QtCore.QTimer()
+        self.timer.setInterval(100)
+        self.timer.timeout.connect(self._poll)
+
+    def start(self):
+        self.run.start()
+        self.timer.start()
+        return self
+
+    def cancel(self):
+        self.run.cancel()
+
+    def _poll(self):
+        import shutil
+        from MetamoldWorkbench import rebuild
+        while self.events:
+            ev = self.events.pop(0)
+            if self.progress:
+                self.progress(*ev)
+        if self.run.running():
             return
-        out = os.path.join(tempfile.mkdtemp(prefix="metamold-"), "mold")
-        self.job = DesignJob(path, out).start()
+        self.timer.stop()
+        try:
+            self.run.wait(timeout=5)
+            rebuild.apply_result(self.doc, self.out)
+        except (client.EngineError, Exception) as err:
+            self.error = str(err)
+            if self.error != "cancelled":
+                self.project.LastError = self.error
+                FreeCAD.Console.PrintError(f"Metamold: {err}\n")
+        shutil.rmtree(self.tmp, ignore_errors=True)
+        self.finished.emit(self)
+
+
+class CommandRebuild:
+    """Re-run the engine's stale stages after a MoldProject parameter changed."""
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_Rebuild", "Re-solve"),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_Rebuild", "Run the engine again for the stages that a changed "
+                    "parameter made stale, and replace the mold")}
+
+    def IsActive(self):
+        return _doc_with("MoldProject") is not None
+
+    def Activated(self):
+        doc = _doc_with("MoldProject")
+        bar = QtGui.QProgressDialog(translate("Metamold", "Re-solving..."),
+                                    translate("Metamold", "Cancel"), 0, 1000,
+                                    FreeCADGui.getMainWindow())
+        bar.setMinimumDuration(0)
+        self.job = RebuildJob(doc)
+        bar.canceled.connect(self.job.cancel)
+        self.job.progress = lambda s, f, m: (bar.setLabelText(f"{s}: {m}"),
+                                             bar.setValue(int(f * 1000)))
+        self.job.finished.connect(lambda job: bar.reset())
+        self.job.start()
+
+
+class CommandExport:
+    """Export every Metamold (and split part) as STEP, STL or 3MF into a folder."""
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_Export", "Export..."),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_Export", "One STEP, STL or 3MF file per printable part, in mm")}
+
+    def IsActive(self):
+        return _doc_with("Metamold") is not None
+
+    def Activated(self):
+        from MetamoldWorkbench import rebuild
+        doc = _doc_with("Metamold")
+        win = FreeCADGui.getMainWindow()
+        fmt, ok = QtGui.QInputDialog.getItem(win, translate("Metamold", "Export"),
+                                             translate("Metamold", "Format"),
+                                             ["step", "stl", "3mf"], 0, False)
+        if not ok:
+            return
+        folder = QtGui.QFileDialog.getExistingDirectory(win, translate("Metamold",
+                                                                       "Export folder"))
+        if not folder:
+            return
+        try:
+            for path in rebuild.export(doc, folder, fmt):
+                FreeCAD.Console.PrintMessage(f"Metamold: wrote {path}\n")
+        except Exception as exc:
+            FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
+
+
+def write_casting_sheet(doc, folder):
+    """casting_sheet.html (core.sheet) from the project's Result into ``folder``."""
+    import json
+    from MetamoldWorkbench.core.sheet import write_casting_sheet as write
+    from MetamoldWorkbench.rebuild import project_of
+    project = project_of(doc)
+    if not project.Result:
+        raise ValueError("the project has no result yet; design or re-solve it first")
+    return write(folder, json.loads(project.Result))
+
+
+class CommandCastingSheet:
+    """The casting sheet of the active mold: volumes, grams, pour order, print list."""
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_CastingSheet",
+                                                     "Casting sheet"),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_CastingSheet", "A page with the silicone and resin to weigh "
+                    "out, the pour order and the print list")}
+
+    def IsActive(self):
+        return _doc_with("MoldProject") is not None
+
+    def Activated(self):
+        doc = _doc_with("MoldProject")
+        folder = os.path.dirname(doc.FileName) if doc.FileName else tempfile.mkdtemp()
+        try:
+            path = write_casting_sheet(doc, folder)
+            QtGui.QDesktopServices.openUrl(QtCore.QUrl.fromLocalFile(path))
+            FreeCAD.Console.PrintMessage(f"Metamold: wrote {path}\n")
+        except Exception as exc:
+            FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
 
 
 def register():
-    FreeCADGui.addCommand("Metamold_Design", CommandDesignMold())
-    return ["Metamold_Design"]
+    cmds = [("Metamold_Design", CommandDesignMold()),
+            ("Metamold_ShowSegmentation", CommandShowSegmentation()),
+            ("Metamold_Rebuild", CommandRebuild()),
+            ("Metamold_Export", CommandExport()),
+            ("Metamold_CastingSheet", CommandCastingSheet())]
+    for name, cmd in cmds:
+        FreeCADGui.addCommand(name, cmd)
+    return [name for name, _ in cmds]

@@ -19,7 +19,9 @@ COMMANDS = []
 def initialize(workbench):
     """Register the commands and build the toolbar and menu of ``workbench``."""
     import FreeCAD
+    import FreeCADGui
     from MetamoldWorkbench.gui import commands
+    FreeCADGui.addLanguagePath(paths.TRANSLATIONS)
     if not COMMANDS:
         COMMANDS.extend(commands.register())
     if COMMANDS:

@@ -109,20 +109,25 @@ def body_with_dams(base_mesh, dams):
 
 
 def _decimated(topology, target, tolerance=0.05):
-    """The dam-fused mesh brought back to the base's triangle budget (B-rep booleans cost
-    grows with the faces), within ``tolerance`` mm; unchanged when that would leave it
-    open, non-manifold or self-intersecting."""
+    """The dam-fused mesh brought towards the base's triangle budget (B-rep booleans cost
+    grows with the faces), within ``tolerance`` mm, by passes that each keep it closed,
+    manifold and free of self-intersections (in practice one or two: about 15% fewer)."""
     import Mesh
+    V3 = FreeCAD.Vector
     V, F = topology
     if len(F) <= target:
         return topology
-    m = Mesh.Mesh()
-    m.addFacets([[tuple(V[i]) for i in t] for t in F.tolist()])
-    d = m.copy()
-    d.decimate(tolerance, 1.0 - float(target) / len(F))
-    if d.isSolid() and not d.hasNonManifolds() and not d.hasSelfIntersections():
-        return d.Topology
-    return topology
+    d = Mesh.Mesh(([V3(*p) for p in V.tolist()], [tuple(t) for t in F.tolist()]))
+    # FreeCAD's decimation tears the mesh at large reductions: 15% steps, each checked
+    for _ in range(4):
+        e = d.copy()
+        e.decimate(tolerance, min(0.15, 1.0 - float(target) / d.CountFacets))
+        if not (e.isSolid() and not e.hasNonManifolds() and not e.hasSelfIntersections()):
+            break
+        d = e
+        if d.CountFacets <= target:
+            break
+    return d.Topology
 
 
 def mesh_solid(topology, tolerance=0.01):

@@ -51,14 +51,18 @@ def main():
     keys = [f for f in mm.Features if _type(f) == "RegistrationKey"]
     if keys:
         out["edit_key_diameter_s"] = timed(lambda: edit(keys[0], "Diameter", 1.0))
+    def step(key):
+        with tempfile.TemporaryDirectory() as tmp:
+            path = os.path.join(tmp, "one.step")
+            out[key + "_s"] = timed(lambda: mm.Shape.exportStep(path))
+            out[key + "_mb"] = round(os.path.getsize(path) / 1e6, 1)
+    step("step_write")
     dams = [f for f in mm.Features if _type(f) == "SealingDam"]
     if dams:
         out["edit_dam_width_s"] = timed(lambda: edit(dams[0], "Width", 0.5))
+        out["faces_after_dam_edit"] = len(mm.BaseShape.Faces)
         out["edit_vent_after_dam_s"] = timed(lambda: edit(rod, "Diameter", -1.0))
-    with tempfile.TemporaryDirectory() as tmp:
-        step = os.path.join(tmp, "one.step")
-        out["step_write_s"] = timed(lambda: mm.Shape.exportStep(step))
-        out["step_mb"] = round(os.path.getsize(step) / 1e6, 1)
+        step("step_after_dam_edit")
     FreeCAD.closeDocument(doc.Name)
     print("METAMOLD_BENCH " + json.dumps(out), flush=True)
 

@@ -1,0 +1,122 @@
+"""The casting sheet: one HTML page per mold for the workshop bench (issue 8).
+
+Made from result.json alone (so the GUI can make it from a document's ``Result`` too): the
+pictures of OUTDIR, the print list, silicone per piece (parts A and B) and resin in grams,
+and the pour order of the paper's fabrication process (§5.3, Fig. 2): each silicone piece is
+poured into its metamold around the model, the pieces are then closed around the model and
+the resin goes in through the spout with the vents up.
+"""
+import html
+import os
+
+PICTURES = (("preview.png", "Segmentation and extraction directions (Fig. 14)"),
+            ("exploded.png", "Metamolds, silicone pieces and model, exploded (Fig. 2)"))
+
+
+def _fmt(x, unit=""):
+    if x is None:
+        return "-"
+    return f"{x:,.1f}{unit}" if isinstance(x, float) else f"{x}{unit}"
+
+
+def pour_order(result):
+    """The fabrication steps, in order, as plain sentences."""
+    pieces = result["pieces"]
+    mats = result.get("materials") or {}
+    sil = {p["index"]: p for p in mats.get("silicone_g", [])}
+    steps = ["Print every metamold and wall of the print list; glue the walls to their "
+             "metamold (Fig. 13)."]
+    for p in pieces:
+        i = p["index"]
+        grams = sil.get(i)
+        amount = (f"{grams['A_g']:.1f} g of part A + {grams['B_g']:.1f} g of part B"
+                  if grams else f"{p['silicone_volume_mm3'] / 1000.0:.1f} cm3 of silicone")
+        steps.append(f"Piece {i}: set the model on metamold_{i} (walls on), mix {amount}, "
+                     "degas, pour until the metamold is full, let it cure, and take the "
+                     "metamold off.")
+    spout = result.get("spout") or {}
+    resin = mats.get("resin_g")
+    rvol = mats.get("resin_volume_cm3")
+    amount = (f"{resin['total_g']:.1f} g of resin" if resin else
+              f"{rvol:.1f} cm3 of resin" if rvol is not None else "the resin")
+    steps.append("Take the model out, close the silicone pieces (registration keys and "
+                 "sealing dams engage) and strap them together, pour direction "
+                 f"{_vec(result.get('resin_pour_direction'))} up.")
+    steps.append(f"Pour {amount} through the spout ({_fmt(spout.get('diameter_mm'), ' mm')})"
+                 f"; the {len(result.get('vents', []))} vents let the air out.")
+    steps.append("After the resin has cured, open the pieces along their extraction "
+                 "directions and take the cast out.")
+    return steps
+
+
+def _vec(v):
+    return "(" + ", ".join(f"{x:.2f}" for x in v) + ")" if v else "-"
+
+
+def casting_sheet_html(result, folder=None, title=None):
+    """The page as a string; pictures are linked when they exist in ``folder``."""
+    e = html.escape
+    name = title or os.path.basename(result.get("input", {}).get("path", "model"))
+    mats = result.get("materials") or {}
+    sil = {p["index"]: p for p in mats.get("silicone_g", [])}
+    L = ["<!DOCTYPE html>", "<html><head><meta charset='utf-8'>",
+         f"<title>Casting sheet: {e(name)}</title>",
+         "<style>body{font-family:sans-serif;max-width:60em;margin:2em auto}"
+         "table{border-collapse:collapse}td,th{border:1px solid #999;padding:.2em .6em;"
+         "text-align:right}th{background:#eee}img{max-width:100%}</style></head><body>",
+         f"<h1>Casting sheet: {e(name)}</h1>",
+         f"<p>{len(result['pieces'])} silicone pieces, genus {result['input']['genus']}, "
+         f"{result.get('membranes', 0)} membranes; cavity scale for resin shrinkage "
+         f"{result.get('shrinkage', 1.0):.4f}.</p>"]
+    for fname, caption in PICTURES:
+        if folder is None or os.path.isfile(os.path.join(folder, fname)):
+            L.append(f"<figure><img src='{e(fname)}' alt='{e(caption)}'>"
+                     f"<figcaption>{e(caption)}</figcaption></figure>")
+    s = mats.get("silicone") or {}
+    L += ["<h2>Silicone</h2>",
+          f"<p>{e(s.get('name', 'silicone'))}: {e(s.get('description', ''))}, density "
+          f"{_fmt(s.get('density'))} g/cm3, mix {e(':'.join(str(x) for x in s.get('mix_ratio_by_weight', [])))}"
+          f" by weight, pot life {_fmt(s.get('pot_life_min'), ' min')}.</p>",
+          "<table><tr><th>piece</th><th>direction</th><th>volume (cm3)</th><th>A (g)</th>"
+          "<th>B (g)</th><th>total (g)</th></tr>"]
+    for p in result["pieces"]:
+        g = sil.get(p["index"], {})
+        L.append(f"<tr><td>{p['index']}</td><td>{_vec(p['direction'])}</td>"
+                 f"<td>{_fmt((p['silicone_volume_mm3'] or 0) / 1000.0)}</td>"
+                 f"<td>{_fmt(g.get('A_g'))}</td><td>{_fmt(g.get('B_g'))}</td>"
+                 f"<td>{_fmt(g.get('total_g'))}</td></tr>")
+    L.append("</table>")
+    r = mats.get("resin") or {}
+    rg = mats.get("resin_g") or {}
+    L += ["<h2>Resin</h2>",
+          f"<p>{e(r.get('name', 'resin (no preset chosen)'))}: volume "
+          f"{_fmt(mats.get('resin_volume_cm3'), ' cm3')}, {_fmt(rg.get('total_g'), ' g')} "
+          f"(A {_fmt(rg.get('A_g'), ' g')}, B {_fmt(rg.get('B_g'), ' g')}).</p>",
+          "<h2>Print list</h2>", "<table><tr><th>file</th><th>size (mm)</th>"
+          "<th>plastic (g)</th></tr>"]
+    plastic = mats.get("metamold_plastic_g", [])
+    plan = result.get("print")
+    if plan:
+        for part in plan["parts"]:
+            for f in part["files"]:
+                L.append(f"<tr><td>print/{e(f['file'])}</td><td>"
+                         f"{' x '.join(f'{x:.0f}' for x in f['size_mm'])}</td><td>-</td></tr>")
+        if plan.get("dowels"):
+            L.append(f"<tr><td>print/dowel.stl x {plan['dowels']}</td><td>-</td><td>-</td></tr>")
+    else:
+        for i, g in enumerate(plastic):
+            L.append(f"<tr><td>metamold_{i}.stl</td><td>-</td><td>{_fmt(g)}</td></tr>")
+        L.append(f"<tr><td>wall_*.stl</td><td>-</td><td>{_fmt(mats.get('wall_plastic_g'))}"
+                 "</td></tr>")
+    L += ["</table>", "<h2>Pour order</h2>", "<ol>"]
+    L += [f"<li>{e(step)}</li>" for step in pour_order(result)]
+    L += ["</ol>", "</body></html>", ""]
+    return "\n".join(L)
+
+
+def write_casting_sheet(folder, result):
+    path = os.path.join(folder, "casting_sheet.html")
+    with open(path + ".part", "w") as fh:
+        fh.write(casting_sheet_html(result, folder))
+    os.replace(path + ".part", path)
+    return path

@@ -1,0 +1,368 @@
+<?xml version="1.0" encoding="utf-8"?>
+<!DOCTYPE TS>
+<TS version="2.1">
+<context>
+    <name>App::Property</name>
+    <message>
+        <source>Index of the silicone piece</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Extraction direction of the piece</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Vents, spout, dams and keys</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The engine's metamold body before features</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Cache: the base body with its sealing dams, as a solid</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Cache key: the sealing dams BaseShape was built with</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Add to or subtract from the metamold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Where the channel starts on the model</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Channel direction (the resin pour direction)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Channel diameter</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Length from Position to the channel end</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>How far the rod reaches back into the metamold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Centre on the parting surface</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Sphere diameter</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Closed centre line on the parting surface</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Tube diameter of the dam</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The Metamold that is split</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Normal of each cut plane</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Offset (mm) of each cut plane along its normal</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Dowel hole centres, in cut order</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>How many Dowels each cut has</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The mold box's axes: the parts are box-aligned in this frame on the bed</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Printed dowel diameter</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Hole depth on each side of a cut</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Hole diameter minus dowel's</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The model mesh, embedded</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Longest side in mm (0: file units are mm)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Keep only the largest body of the file</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Candidate directions k</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Upper bound T on pieces</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Segmentation resolution</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Smoothing weight lambda</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Directions that must be among the pieces'</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Forbidden direction cones, each 'x,y,z:degrees'</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Largest area (mm2) of a piece not visible from its direction; 0: no bound</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Model to box wall distance</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Default air vent diameter</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Default pour spout diameter</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Cells on the box's longest side for the parting surfaces</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Resin linear shrinkage in percent: the cavity is scaled by 1/(1 - s)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Mold silicone preset</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Casting resin preset (may be empty)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>State of each engine stage</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The engine's result.json</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The engine's last error, if any</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>SHA-1 of the embedded mesh</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Parameters of the last build (JSON)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>segmentation.ply: the segmented surface with a label per face</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Piece index of each face</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Extraction direction of each piece</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Number of pieces</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Metamold</name>
+    <message>
+        <source>Design mold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Browse...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Model</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Longest side (mm, 0: file units)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Candidate directions</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Max pieces</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Resolution (faces)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Clearance (mm)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Fixed direction</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Forbidden cone</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Ready</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Model to mold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Done</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Re-solving...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Cancel</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Export</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Format</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Export folder</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Designing the mold...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Metamold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Choose a mesh file first.</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Stopped</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Metamold_CastingSheet</name>
+    <message>
+        <source>Casting sheet</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>A page with the silicone and resin to weigh out, the pour order and the print list</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Metamold_Design</name>
+    <message>
+        <source>Design mold...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Segment a mesh into moldable pieces and build the silicone pieces and 3D-printed metamolds</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Metamold_Export</name>
+    <message>
+        <source>Export...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>One STEP, STL or 3MF file per printable part, in mm</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Metamold_Rebuild</name>
+    <message>
+        <source>Re-solve</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Run the engine again for the stages that a changed parameter made stale, and replace the mold</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Metamold_ShowSegmentation</name>
+    <message>
+        <source>Show segmentation</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Colour the model by mold piece and draw each piece's extraction direction</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Workbench</name>
+    <message>
+        <source>Metamold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Design silicone molds and 3D-printed metamolds for casting a model</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+</TS>

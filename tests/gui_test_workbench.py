@@ -147,11 +147,13 @@ class TestCommandsOnAMold(unittest.TestCase):
 
     def test_toolbar_has_every_command(self):
         cmds = FreeCADGui.listCommands()
-        for name in ("Metamold_Design", "Metamold_ShowSegmentation", "Metamold_Rebuild",
+        for name in ("Metamold_Design", "Metamold_ShowSegmentation", "Metamold_ShowMoldability",
+                     "Metamold_Rebuild",
                      "Metamold_Export", "Metamold_CastingSheet"):
             self.assertIn(name, cmds)
 
     def test_panel_design_segmentation_export_sheet_and_vent_edit(self):
+        from PySide import QtGui
         from MetamoldWorkbench.gui import commands
         from MetamoldWorkbench import rebuild
         panel = commands.DesignPanel(self._model())
@@ -176,6 +178,22 @@ class TestCommandsOnAMold(unittest.TestCase):
             self.assertGreater(blue, 200, "piece 1's colour is not on screen")
             files = rebuild.export(doc, os.path.join(self.tmp, "export"), "3mf")
             self.assertEqual(len(files), 2)
+            project = rebuild.project_of(doc)
+            seg = rebuild.find(doc, "Segmentation")[0]
+            n_views = len(FreeCADGui.getMainWindow().findChildren(QtGui.QMdiSubWindow))
+            job = commands.FieldsJob(project, tuple(seg.Directions[0]),
+                                     work=os.path.join(self.tmp, "w")).start()
+            self._wait(job)
+            self.assertIsNone(job.error)
+            img = QtGui.QImage(job.pictures["moldability"])
+            self.assertGreater(img.width(), 100)
+            cols = {img.pixel(img.width() - 22, y) for y in range(0, img.height(), 4)}
+            self.assertGreater(len(cols), 10, "the colour bar at the right edge is missing")
+            self.assertGreater(
+                len(FreeCADGui.getMainWindow().findChildren(QtGui.QMdiSubWindow)), n_views)
+            import shutil
+            shutil.copyfile(job.pictures["moldability"], os.path.join(ARTIFACTS,
+                                                                       "moldability.png"))
             sheet = commands.write_casting_sheet(doc, self.tmp)
             with open(sheet) as fh:
                 text = fh.read()

@@ -152,3 +152,33 @@ def test_segment_writes_labels_and_preview(tmp_path):
     d0, d1 = np.array(info["directions"])
     assert d0 @ d1 < -0.95 and info["ilp"]["gap"] <= 0.01
     assert (tmp_path / "seg" / "preview.png").stat().st_size > 5000
+
+
+def test_engine_killed_mid_stage_resumes_from_the_cache(tmp_path):
+    """SIGKILL while the engine is past visibility: the rerun takes the finished stages from
+    the cache, recomputes the rest and writes a complete OUTDIR; nothing of the killed run
+    is left beside it."""
+    import signal
+    V, F = primitives.icosphere(20.0, 3)
+    p = str(tmp_path / "s.stl")
+    meshio.write_stl(p, V, F)
+    out, work = tmp_path / "out", tmp_path / "w"
+    args = [os.path.join(ROOT, "metamold"), "design", p, "-o", str(out), "--faces", "2000",
+            "--directions", "40", "--grid-cells", "50", "--work", str(work), "--progress",
+            "json"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    for line in proc.stderr:
+        if line.startswith("{") and json.loads(line)["stage"] in ("moldability",
+                                                                 "segmentation"):
+            break
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not out.exists()
+    r = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-1000:]
+    done = [json.loads(ln) for ln in r.stderr.splitlines() if ln.startswith("{")]
+    cached = {e["stage"] for e in done if e["message"] == "cached"}
+    assert {"prepare", "visibility"} <= cached
+    assert (out / "result.json").exists() and (out / "mold.FCStd").exists()
+    assert sorted(n for n in os.listdir(tmp_path) if n.startswith("out")) == ["out"]

@@ -364,6 +364,84 @@ class CommandRebuild:
         self.job.start()
 
 
+class FieldsJob(QtCore.QObject):
+    """`metamold fields` for one direction, without blocking the GUI; on success
+    ``pictures`` holds moldability.png (Fig. 4, with its colour bar), visibility.png and
+    tubeness.png, and moldability.png opens in an image view."""
+
+    finished = QtCore.Signal(object)
+
+    def __init__(self, project, direction, work=None, open_view=True):
+        super().__init__()
+        self.tmp = tempfile.mkdtemp(prefix="metamold-fields-")
+        d = ",".join(repr(float(c)) for c in direction)
+        args = ["fields", project.SourceMesh, "-o", self.tmp, "--direction", d,
+                "--faces", str(project.Faces), "--directions", str(project.Directions)]
+        if float(project.Size) > 0:
+            args += ["--size", repr(float(project.Size))]
+        if work:
+            args += ["--work", work]
+        self.error, self.pictures, self.open_view = None, {}, open_view
+        self.run = client.EngineRun(args)
+        self.timer = QtCore.QTimer()
+        self.timer.setInterval(100)
+        self.timer.timeout.connect(self._poll)
+
+    def start(self):
+        self.run.start()
+        self.timer.start()
+        return self
+
+    def _poll(self):
+        if self.run.running():
+            return
+        self.timer.stop()
+        try:
+            self.run.wait(timeout=5)
+            self.pictures = {n: os.path.join(self.tmp, f"{n}.png")
+                             for n in ("moldability", "visibility", "tubeness")}
+            if self.open_view:
+                import ImageGui
+                ImageGui.open(self.pictures["moldability"])
+        except Exception as err:
+            self.error = str(err)
+            FreeCAD.Console.PrintError(f"Metamold: {err}\n")
+        self.finished.emit(self)
+
+
+class CommandShowMoldability:
+    """The moldability field of a chosen direction as a colour map with its legend (Fig. 4)."""
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_ShowMoldability",
+                                                     "Show moldability..."),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_ShowMoldability", "Colour the model by how moldable each part "
+                    "is from a direction you choose (default: the first piece's)")}
+
+    def IsActive(self):
+        return _doc_with("MoldProject") is not None
+
+    def Activated(self):
+        from MetamoldWorkbench.rebuild import find, project_of
+        doc = _doc_with("MoldProject")
+        segs = find(doc, "Segmentation")
+        d0 = segs[0].Directions[0] if segs and segs[0].Directions else FreeCAD.Vector(0, 0, 1)
+        text, ok = QtGui.QInputDialog.getText(
+            FreeCADGui.getMainWindow(), translate("Metamold", "Show moldability"),
+            translate("Metamold", "Direction x,y,z"), text=f"{d0.x:.3f},{d0.y:.3f},{d0.z:.3f}")
+        if not ok:
+            return
+        try:
+            d = [float(c) for c in text.split(",")]
+            assert len(d) == 3
+        except (ValueError, AssertionError):
+            FreeCAD.Console.PrintError("Metamold: give the direction as x,y,z\n")
+            return
+        self.job = FieldsJob(project_of(doc), d).start()
+
+
 class CommandExport:
     """Export every Metamold (and split part) as STEP, STL or 3MF into a folder."""
 
@@ -435,6 +513,7 @@ class CommandCastingSheet:
 def register():
     cmds = [("Metamold_Design", CommandDesignMold()),
             ("Metamold_ShowSegmentation", CommandShowSegmentation()),
+            ("Metamold_ShowMoldability", CommandShowMoldability()),
             ("Metamold_Rebuild", CommandRebuild()),
             ("Metamold_Export", CommandExport()),
             ("Metamold_CastingSheet", CommandCastingSheet())]

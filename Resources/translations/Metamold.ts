@@ -271,6 +271,14 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Show moldability</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Direction x,y,z</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Export</source>
         <translation type="unfinished"></translation>
     </message>
@@ -340,6 +348,17 @@
     </message>
     <message>
         <source>Run the engine again for the stages that a changed parameter made stale, and replace the mold</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Metamold_ShowMoldability</name>
+    <message>
+        <source>Show moldability...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Colour the model by how moldable each part is from a direction you choose (default: the first piece's)</source>
         <translation type="unfinished"></translation>
     </message>
 </context>

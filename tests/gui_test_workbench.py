@@ -148,7 +148,7 @@ class TestCommandsOnAMold(unittest.TestCase):
     def test_toolbar_has_every_command(self):
         cmds = FreeCADGui.listCommands()
         for name in ("Metamold_Design", "Metamold_ShowSegmentation", "Metamold_ShowMoldability",
-                     "Metamold_Rebuild",
+                     "Metamold_Rebuild", "Metamold_AddVent", "Metamold_AddKey",
                      "Metamold_Export", "Metamold_CastingSheet"):
             self.assertIn(name, cmds)
 
@@ -207,6 +207,18 @@ class TestCommandsOnAMold(unittest.TestCase):
             doc.recompute()
             self.assertTrue(mm.Shape.isValid())
             self.assertGreater(mm.Shape.Volume, v0)
+            # a vent added at a picked point, through the command
+            top = max(mm.Shape.Faces, key=lambda f: f.CenterOfMass.z)
+            c = top.CenterOfMass
+            FreeCADGui.Selection.clearSelection()
+            FreeCADGui.Selection.addSelection(doc.Name, mm.Name, "Face1", c.x, c.y, c.z)
+            n_feat, v1 = len(mm.Features), mm.Shape.Volume
+            FreeCADGui.runCommand("Metamold_AddVent")
+            FreeCADGui.Selection.clearSelection()
+            self.assertEqual(len(mm.Features), n_feat + 1)
+            self.assertEqual(rebuild.proxy_type(mm.Features[-1]), "Vent")
+            self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
+            self.assertNotAlmostEqual(mm.Shape.Volume, v1, delta=1.0)
             for o in doc.Objects:
                 if o.ViewObject and o.TypeId != "Mesh::Feature":
                     o.ViewObject.Visibility = rebuild.proxy_type(o) == "Metamold"

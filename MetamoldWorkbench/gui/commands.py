@@ -442,6 +442,81 @@ class CommandShowMoldability:
         self.job = FieldsJob(project_of(doc), d).start()
 
 
+def _picked_point_on_metamold():
+    """(Metamold, FreeCAD.Vector) of the point picked on a Metamold, or (None, None)."""
+    from MetamoldWorkbench.rebuild import proxy_type
+    for sel in FreeCADGui.Selection.getSelectionEx():
+        if proxy_type(sel.Object) == "Metamold" and sel.PickedPoints:
+            return sel.Object, sel.PickedPoints[0]
+    return None, None
+
+
+def add_feature_at(metamold, point, kind):
+    """A Vent (along the resin pour direction, out past the metamold) or a RegistrationKey
+    peg at ``point``, with the project's default sizes; returns the new feature."""
+    import json
+    from MetamoldWorkbench import make
+    from MetamoldWorkbench.rebuild import find
+    doc = metamold.Document
+    project = find(doc, "MoldProject")
+    result = json.loads(project[0].Result) if project and project[0].Result else {}
+    if kind == "Vent":
+        axis = FreeCAD.Vector(*result.get("resin_pour_direction", (0.0, 0.0, 1.0)))
+        axis.normalize()
+        bb = metamold.Shape.BoundBox
+        length = max(abs((FreeCAD.Vector(x, y, z) - point).dot(axis))
+                     for x in (bb.XMin, bb.XMax) for y in (bb.YMin, bb.YMax)
+                     for z in (bb.ZMin, bb.ZMax)) + 5.0
+        d = float(project[0].VentDiameter) if project else 3.0
+        obj = make.make_vent(metamold, point, axis, d, length, 1.0)
+    else:
+        obj = make.make_registration_key(metamold, point, 6.0, "Add")
+    doc.recompute()
+    return obj
+
+
+class _CommandAddAtPoint:
+    KIND = None
+
+    def IsActive(self):
+        return _picked_point_on_metamold()[0] is not None
+
+    def Activated(self):
+        mm, p = _picked_point_on_metamold()
+        if mm is None:
+            FreeCAD.Console.PrintError("Metamold: pick a point on a Metamold first\n")
+            return
+        FreeCAD.Console.PrintMessage(
+            f"commands.add_feature_at(App.ActiveDocument.{mm.Name}, "
+            f"App.Vector({p.x:.3f}, {p.y:.3f}, {p.z:.3f}), '{self.KIND}')\n")
+        add_feature_at(mm, p, self.KIND)
+
+
+class CommandAddVent(_CommandAddAtPoint):
+    """An air vent at the point picked on a metamold, along the resin pour direction."""
+
+    KIND = "Vent"
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_AddVent", "Add vent"),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_AddVent", "Add an air vent at the point picked on a metamold")}
+
+
+class CommandAddKey(_CommandAddAtPoint):
+    """A registration peg at the point picked on a metamold's parting surface."""
+
+    KIND = "RegistrationKey"
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_AddKey", "Add key"),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_AddKey", "Add a registration key at the point picked on a "
+                    "metamold's parting surface")}
+
+
 class CommandExport:
     """Export every Metamold (and split part) as STEP, STL or 3MF into a folder."""
 
@@ -515,6 +590,8 @@ def register():
             ("Metamold_ShowSegmentation", CommandShowSegmentation()),
             ("Metamold_ShowMoldability", CommandShowMoldability()),
             ("Metamold_Rebuild", CommandRebuild()),
+            ("Metamold_AddVent", CommandAddVent()),
+            ("Metamold_AddKey", CommandAddKey()),
             ("Metamold_Export", CommandExport()),
             ("Metamold_CastingSheet", CommandCastingSheet())]
     for name, cmd in cmds:

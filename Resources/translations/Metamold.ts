@@ -308,6 +308,28 @@
     </message>
 </context>
 <context>
+    <name>Metamold_AddKey</name>
+    <message>
+        <source>Add key</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Add a registration key at the point picked on a metamold's parting surface</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Metamold_AddVent</name>
+    <message>
+        <source>Add vent</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Add an air vent at the point picked on a metamold</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
     <name>Metamold_CastingSheet</name>
     <message>
         <source>Casting sheet</source>

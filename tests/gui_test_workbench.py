@@ -145,6 +145,17 @@ class TestCommandsOnAMold(unittest.TestCase):
         FreeCADGui.activeDocument().activeView().saveImage(path, 640, 480, "White")
         return path
 
+    def test_every_command_has_its_own_icon(self):
+        from MetamoldWorkbench.gui import commands
+        icons = [os.path.basename(c.GetResources()["Pixmap"]) for c in (
+            commands.CommandDesignMold(), commands.CommandShowSegmentation(),
+            commands.CommandShowMoldability(), commands.CommandRebuild(),
+            commands.CommandAddVent(), commands.CommandAddKey(), commands.CommandExport(),
+            commands.CommandCastingSheet())]
+        self.assertEqual(len(set(icons)), len(icons))
+        for name in icons:
+            self.assertTrue(os.path.isfile(os.path.join(ROOT, "Resources", "icons", name)))
+
     def test_toolbar_has_every_command(self):
         cmds = FreeCADGui.listCommands()
         for name in ("Metamold_Design", "Metamold_ShowSegmentation", "Metamold_ShowMoldability",

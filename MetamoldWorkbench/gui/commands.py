@@ -201,7 +201,7 @@ class CommandDesignMold:
     """Design the mold of a mesh through the Design task panel."""
 
     def GetResources(self):
-        return {"Pixmap": paths.icon("Metamold.svg"),
+        return {"Pixmap": paths.icon("Metamold_Design.svg"),
                 "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_Design", "Design mold..."),
                 "ToolTip": QtCore.QT_TRANSLATE_NOOP(
                     "Metamold_Design", "Segment a mesh into moldable pieces and build the "
@@ -264,7 +264,7 @@ class CommandShowSegmentation:
     """Show the segmentation coloured by piece, with its extraction directions (Fig. 14)."""
 
     def GetResources(self):
-        return {"Pixmap": paths.icon("Metamold.svg"),
+        return {"Pixmap": paths.icon("Metamold_ShowSegmentation.svg"),
                 "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_ShowSegmentation",
                                                      "Show segmentation"),
                 "ToolTip": QtCore.QT_TRANSLATE_NOOP(
@@ -341,7 +341,7 @@ class CommandRebuild:
     """Re-run the engine's stale stages after a MoldProject parameter changed."""
 
     def GetResources(self):
-        return {"Pixmap": paths.icon("Metamold.svg"),
+        return {"Pixmap": paths.icon("Metamold_Rebuild.svg"),
                 "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_Rebuild", "Re-solve"),
                 "ToolTip": QtCore.QT_TRANSLATE_NOOP(
                     "Metamold_Rebuild", "Run the engine again for the stages that a changed "
@@ -413,7 +413,7 @@ class CommandShowMoldability:
     """The moldability field of a chosen direction as a colour map with its legend (Fig. 4)."""
 
     def GetResources(self):
-        return {"Pixmap": paths.icon("Metamold.svg"),
+        return {"Pixmap": paths.icon("Metamold_ShowMoldability.svg"),
                 "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_ShowMoldability",
                                                      "Show moldability..."),
                 "ToolTip": QtCore.QT_TRANSLATE_NOOP(
@@ -498,7 +498,7 @@ class CommandAddVent(_CommandAddAtPoint):
     KIND = "Vent"
 
     def GetResources(self):
-        return {"Pixmap": paths.icon("Metamold.svg"),
+        return {"Pixmap": paths.icon("Metamold_AddVent.svg"),
                 "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_AddVent", "Add vent"),
                 "ToolTip": QtCore.QT_TRANSLATE_NOOP(
                     "Metamold_AddVent", "Add an air vent at the point picked on a metamold")}
@@ -510,7 +510,7 @@ class CommandAddKey(_CommandAddAtPoint):
     KIND = "RegistrationKey"
 
     def GetResources(self):
-        return {"Pixmap": paths.icon("Metamold.svg"),
+        return {"Pixmap": paths.icon("Metamold_AddKey.svg"),
                 "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_AddKey", "Add key"),
                 "ToolTip": QtCore.QT_TRANSLATE_NOOP(
                     "Metamold_AddKey", "Add a registration key at the point picked on a "
@@ -521,7 +521,7 @@ class CommandExport:
     """Export every Metamold (and split part) as STEP, STL or 3MF into a folder."""
 
     def GetResources(self):
-        return {"Pixmap": paths.icon("Metamold.svg"),
+        return {"Pixmap": paths.icon("Metamold_Export.svg"),
                 "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_Export", "Export..."),
                 "ToolTip": QtCore.QT_TRANSLATE_NOOP(
                     "Metamold_Export", "One STEP, STL or 3MF file per printable part, in mm")}
@@ -564,7 +564,7 @@ class CommandCastingSheet:
     """The casting sheet of the active mold: volumes, grams, pour order, print list."""
 
     def GetResources(self):
-        return {"Pixmap": paths.icon("Metamold.svg"),
+        return {"Pixmap": paths.icon("Metamold_CastingSheet.svg"),
                 "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_CastingSheet",
                                                      "Casting sheet"),
                 "ToolTip": QtCore.QT_TRANSLATE_NOOP(

@@ -13,10 +13,19 @@ def icon(name):
 
 
 def engine_python():
-    """The engine's interpreter: METAMOLD_PYTHON, else the repository's .venv."""
+    """The engine's interpreter: METAMOLD_PYTHON, else the preference page's (inside
+    FreeCAD), else the repository's .venv."""
     env = os.environ.get("METAMOLD_PYTHON")
     if env:
         return env
+    try:
+        import FreeCAD
+        pref = FreeCAD.ParamGet("User parameter:BaseApp/Preferences/Mod/Metamold").GetString(
+            "EnginePython", "")
+        if pref:
+            return pref
+    except ImportError:
+        pass
     return os.path.join(ROOT, ".venv", "bin", "python")
 
 

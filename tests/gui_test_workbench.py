@@ -156,6 +156,28 @@ class TestCommandsOnAMold(unittest.TestCase):
         for name in icons:
             self.assertTrue(os.path.isfile(os.path.join(ROOT, "Resources", "icons", name)))
 
+    def test_preferences_are_saved_and_used_by_the_design_panel(self):
+        from MetamoldWorkbench.gui import commands, preferences
+        page = preferences.PreferencePage()
+        page.loadSettings()
+        self.assertEqual(page.status.text(), "found")          # this checkout's .venv
+        old = {n: preferences.get(n) for n in ("Faces", "BedX", "BedY", "BedZ")}
+        try:
+            page.ints["Faces"].setValue(12345)
+            for n, v in (("BedX", 220.0), ("BedY", 220.0), ("BedZ", 250.0)):
+                page.floats[n].setValue(v)
+            page.saveSettings()
+            self.assertEqual(preferences.get("Faces"), 12345)
+            panel = commands.DesignPanel("x.stl")
+            self.assertEqual(panel.faces.value(), 12345)
+            args = panel.arguments()
+            self.assertEqual(args[args.index("--bed") + 1], "220,220,250")
+            os.makedirs(ARTIFACTS, exist_ok=True)
+            page.form.grab().save(os.path.join(ARTIFACTS, "preferences.png"))
+        finally:
+            for n, v in old.items():
+                preferences.put(n, v)
+
     def test_toolbar_has_every_command(self):
         cmds = FreeCADGui.listCommands()
         for name in ("Metamold_Design", "Metamold_ShowSegmentation", "Metamold_ShowMoldability",

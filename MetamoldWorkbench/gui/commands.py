@@ -107,13 +107,16 @@ class DesignPanel:
         lay.addRow(translate("Metamold", "Model"), row)
         self.size = self._spin(lay, translate("Metamold", "Longest side (mm, 0: file units)"),
                                0, 5000, 0, double=True)
+        from MetamoldWorkbench.gui import preferences as pref
         self.directions = self._spin(lay, translate("Metamold", "Candidate directions"), 6,
-                                     10000, 650)
-        self.pieces = self._spin(lay, translate("Metamold", "Max pieces"), 2, 8, 3)
+                                     10000, pref.get("Directions"))
+        self.pieces = self._spin(lay, translate("Metamold", "Max pieces"), 2, 8,
+                                 pref.get("MaxPieces"))
         self.faces = self._spin(lay, translate("Metamold", "Resolution (faces)"), 500, 500000,
-                                60000)
-        self.clearance = self._spin(lay, translate("Metamold", "Clearance (mm)"), 1, 200, 10,
-                                    double=True)
+                                pref.get("Faces"))
+        self.clearance = self._spin(lay, translate("Metamold", "Clearance (mm)"), 1, 200,
+                                    pref.get("Clearance"), double=True)
+        self.bed, self.device = pref.bed(), pref.get("Device")
         self.fixed = QtGui.QLineEdit()
         self.fixed.setPlaceholderText("x,y,z")
         lay.addRow(translate("Metamold", "Fixed direction"), self.fixed)
@@ -154,6 +157,10 @@ class DesignPanel:
             args += ["--fixed-direction", self.fixed.text().strip()]
         if self.forbid.text().strip():
             args += ["--forbid-cone", self.forbid.text().strip()]
+        if self.bed:
+            args += ["--bed", ",".join(f"{v:g}" for v in self.bed)]
+        if self.device:
+            args += ["--device", self.device]
         return args
 
     def getStandardButtons(self):
@@ -187,6 +194,7 @@ class DesignPanel:
             return
         self.stage.setText(translate("Metamold", "Done"))
         self.bar.setValue(1000)
+        _report_print_fit(job.document)
         FreeCADGui.Control.closeDialog()
 
     def reject(self):
@@ -195,6 +203,21 @@ class DesignPanel:
             return False
         FreeCADGui.Control.closeDialog()
         return True
+
+
+def _report_print_fit(doc):
+    """Say in the report view which printed parts had to be turned or split for the bed."""
+    import json
+    from MetamoldWorkbench.rebuild import find
+    projects = find(doc, "MoldProject") if doc else []
+    if not projects or not projects[0].Result:
+        return
+    plan = json.loads(projects[0].Result).get("print")
+    for part in (plan or {}).get("parts", []):
+        if part["cuts"]:
+            FreeCAD.Console.PrintWarning(
+                f"Metamold: {part['part']} does not fit the printer's bed: split into "
+                f"{len(part['files'])} parts with {part['dowels']} dowels (print/)\n")
 
 
 class CommandDesignMold:

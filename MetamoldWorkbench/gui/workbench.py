@@ -22,6 +22,8 @@ def initialize(workbench):
     import FreeCADGui
     from MetamoldWorkbench.gui import commands
     FreeCADGui.addLanguagePath(paths.TRANSLATIONS)
+    from MetamoldWorkbench.gui import preferences
+    preferences.register()
     if not COMMANDS:
         COMMANDS.extend(commands.register())
     if COMMANDS:

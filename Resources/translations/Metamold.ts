@@ -306,6 +306,50 @@
         <source>Stopped</source>
         <translation type="unfinished"></translation>
     </message>
+    <message>
+        <source>Engine Python</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Create the engine's environment</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>first GPU, else CPU</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>OpenCL device</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>installing...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Directions</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Printer bed X (mm, 0: none)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Printer bed Y (mm)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Printer bed Z (mm)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>found</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>missing</source>
+        <translation type="unfinished"></translation>
+    </message>
 </context>
 <context>
     <name>Metamold_AddKey</name>

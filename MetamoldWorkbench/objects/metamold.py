@@ -4,6 +4,8 @@ A Metamold's Shape is its engine-built base body (stored once in ``BaseShape``) 
 feature in ``Features`` fused (Operation "Add") or cut ("Subtract"). Features are separate
 objects, so editing one recomputes only the Metamold that lists it.
 """
+import os
+
 import FreeCAD
 import Part
 
@@ -108,15 +110,45 @@ def body_with_dams(base_mesh, dams):
     return mesh_solid(_decimated((V, F), base_mesh.CountFacets))
 
 
+def _engine_decimated(topology, target):
+    """The engine's decimation (core.decimate: pymeshlab, topology kept, checked) in its own
+    process; None when the engine is not there or fails."""
+    import subprocess
+    import tempfile
+    import Mesh
+    from MetamoldWorkbench import paths
+    py = paths.engine_python()
+    if not os.access(py, os.X_OK):
+        return None
+    V, F = topology
+    with tempfile.TemporaryDirectory(prefix="metamold-dam-") as tmp:
+        src, dst = os.path.join(tmp, "in.stl"), os.path.join(tmp, "out.stl")
+        Mesh.Mesh(([FreeCAD.Vector(*p) for p in V.tolist()],
+                   [tuple(t) for t in F.tolist()])).write(src)
+        env = dict(os.environ, PYTHONPATH=paths.ROOT)
+        try:
+            r = subprocess.run([py, "-m", "MetamoldWorkbench.core.decimate", src, dst,
+                                str(int(target))], env=env, capture_output=True, timeout=120)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        if r.returncode != 0 or not os.path.isfile(dst):
+            return None
+        return Mesh.Mesh(dst).Topology
+
+
 def _decimated(topology, target, tolerance=0.05):
-    """The dam-fused mesh brought towards the base's triangle budget (B-rep booleans cost
-    grows with the faces), within ``tolerance`` mm, by passes that each keep it closed,
-    manifold and free of self-intersections (in practice one or two: about 15% fewer)."""
+    """The dam-fused mesh brought back to the base's triangle budget (B-rep booleans cost
+    grows with the faces): by the engine's decimation when the engine is there, else by
+    FreeCAD's in passes that each keep it closed, manifold and free of self-intersections
+    (that tears beyond about 15%, so it stops there)."""
     import Mesh
     V3 = FreeCAD.Vector
     V, F = topology
     if len(F) <= target:
         return topology
+    done = _engine_decimated(topology, target)
+    if done is not None:
+        return done
     d = Mesh.Mesh(([V3(*p) for p in V.tolist()], [tuple(t) for t in F.tolist()]))
     # FreeCAD's decimation tears the mesh at large reductions: 15% steps, each checked
     for _ in range(4):

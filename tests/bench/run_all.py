@@ -184,6 +184,68 @@ def markdown(info, rows, stage_figures=(), document=None):
     return "\n".join(L)
 
 
+SCALING_FACES = (15000, 30000, 60000, 120000)
+SCALING_K = (162, 650, 2562)
+
+
+def run_scaling():
+    """bench_fields.py (tubeness, visibility, moldability on armadillo) over the grid of
+    face counts and direction counts (issue 9); one process per point, so each peak RSS is
+    that point's."""
+    rows = []
+    for faces in SCALING_FACES:
+        for k in SCALING_K:
+            print(f"bench: scaling {faces} faces, k = {k} ...", flush=True)
+            f = run_stage_bench("bench_fields.py", ["--faces", str(faces), "--k", str(k)])
+            rows.append({"faces": f.get("faces", faces), "k": k,
+                         **{key: f.get(key) for key in ("tubeness_s", "visibility_s",
+                                                        "moldability_s", "peak_rss_MB",
+                                                        "visibility", "error")}})
+    return rows
+
+
+def fit_power(xs, ys):
+    """Exponent b and factor a of y = a x^b (least squares in log-log)."""
+    import math
+    pts = [(math.log(x), math.log(y)) for x, y in zip(xs, ys) if x and y and y > 0]
+    if len(pts) < 2:
+        return None, None
+    n = len(pts)
+    mx = sum(p[0] for p in pts) / n
+    my = sum(p[1] for p in pts) / n
+    sxx = sum((p[0] - mx) ** 2 for p in pts)
+    if sxx == 0:
+        return None, None
+    b = sum((p[0] - mx) * (p[1] - my) for p in pts) / sxx
+    return b, math.exp(my - b * mx)
+
+
+def scaling_markdown(rows):
+    if not rows:
+        return []
+    L = ["## Scaling (issue 9)", "",
+         "`tests/bench/bench_fields.py` on armadillo for each face count and k, one process "
+         "each (peak RSS is that process's). Fits are least squares in log-log.", "",
+         "| faces | k | tubeness (s) | visibility (s) | moldability (s) | peak MB |",
+         "|---|---|---|---|---|---|"]
+    for r in rows:
+        L.append(f"| {r['faces']} | {r['k']} | {r.get('tubeness_s')} | {r.get('visibility_s')}"
+                 f" | {r.get('moldability_s')} | {r.get('peak_rss_MB')} |"
+                 + (f" {r['error']}" if r.get("error") else ""))
+    ok = [r for r in rows if not r.get("error")]
+    fk = [r["faces"] * r["k"] for r in ok]
+    L += ["", "| stage | grows as | exponent | seconds per unit |", "|---|---|---|---|"]
+    for stage, xs in (("visibility", fk), ("moldability", fk),
+                      ("tubeness", [r["faces"] for r in ok])):
+        b, a = fit_power(xs, [r.get(f"{stage}_s") for r in ok])
+        unit = "faces" if stage == "tubeness" else "faces x k"
+        L.append(f"| {stage} | ({unit})^b | {'-' if b is None else f'{b:.2f}'} | "
+                 f"{'-' if a is None else f'{a:.3g}'} |")
+    L += ["", "Near-linear in faces x k means an exponent close to 1; tubeness does not "
+          "depend on k (its rows repeat per k).", ""]
+    return L
+
+
 def run_document_bench(fcstd):
     """tests/bench/bench_document.py under freecadcmd on a design's mold.FCStd."""
     if not os.path.isfile(fcstd):
@@ -222,8 +284,9 @@ def main():
             print(f"bench: {script} ...", flush=True)
             stage_figures.append((title, run_stage_bench(script, args)))
             print(json.dumps(stage_figures[-1][1])[:400], flush=True)
+    scaling = [] if os.environ.get("BENCH_SKIP_SCALING") else run_scaling()
     path = os.path.join(ROOT, "docs", "benchmarks.md")
-    text = markdown(info, rows, stage_figures, document)
+    text = markdown(info, rows, stage_figures, document) + "\n".join(scaling_markdown(scaling))
     with open(path + ".part", "w") as fh:
         fh.write(text)
     os.replace(path + ".part", path)

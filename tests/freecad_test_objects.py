@@ -157,7 +157,8 @@ class TestMoldDocument(unittest.TestCase):
 
 
 class TestPrintSplit(unittest.TestCase):
-    """A 300 mm sphere designed for a 220 x 220 x 250 bed: PrintSplit objects in mold.FCStd."""
+    """A 300 mm sphere designed for a 220 x 400 x 400 bed (one cut; the 220 x 220 x 250 case
+    is tests/test_workshop.py's): a PrintSplit in mold.FCStd whose cut can be moved."""
 
     @classmethod
     def setUpClass(cls):
@@ -167,7 +168,7 @@ class TestPrintSplit(unittest.TestCase):
         cls.out = os.path.join(cls.tmp, "out")
         r = subprocess.run([os.path.join(ROOT, "metamold"), "design", model, "-o", cls.out,
                             "--faces", "2000", "--directions", "40", "--grid-cells", "50",
-                            "--bed", "220,220,250", "--work", os.path.join(cls.tmp, "work"),
+                            "--bed", "220,400,400", "--work", os.path.join(cls.tmp, "work"),
                             "--progress", "quiet"], capture_output=True, text=True, timeout=900)
         if r.returncode != 0:
             raise RuntimeError("engine failed: " + r.stderr[-2000:])
@@ -190,7 +191,7 @@ class TestPrintSplit(unittest.TestCase):
             for s in solids:     # extents in the box frame, the parts' frame on the bed
                 dims = sorted(max(v.Point.dot(a) for v in s.Vertexes) -
                               min(v.Point.dot(a) for v in s.Vertexes) for a in sp.Frame)
-                self.assertTrue(all(a <= b for a, b in zip(dims, [220, 220, 250])), dims)
+                self.assertTrue(all(a <= b for a, b in zip(dims, [220, 400, 400])), dims)
             # move the first cut by 5 mm: the parts change, the total stays
             before = sorted(s.Volume for s in solids)
             offs = list(sp.CutOffsets)

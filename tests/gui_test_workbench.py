@@ -198,7 +198,7 @@ class TestCommandsOnAMold(unittest.TestCase):
         panel.accept(extra=["--grid-cells", "50", "--work", os.path.join(self.tmp, "w")])
         self._wait(panel.job)
         self.assertIsNone(panel.job.error)
-        self.assertEqual(panel.bar.value(), 1000)
+        self.assertEqual(panel.last_progress, ("done", 1.0))    # the bar reached the end
         doc = panel.job.document
         try:
             self.assertFalse(FreeCADGui.Control.activeDialog())   # the panel closed

@@ -95,6 +95,7 @@ class DesignPanel:
 
     def __init__(self, model=""):
         self.job = None
+        self.last_progress = None
         self.form = QtGui.QWidget()
         self.form.setWindowTitle(translate("Metamold", "Design mold"))
         lay = QtGui.QFormLayout(self.form)
@@ -183,6 +184,7 @@ class DesignPanel:
         return False
 
     def _progress(self, stage, fraction, message):
+        self.last_progress = (stage, fraction)
         self.stage.setText(f"{stage}: {message}")
         self.bar.setValue(int(fraction * 1000))
 
@@ -194,6 +196,7 @@ class DesignPanel:
             return
         self.stage.setText(translate("Metamold", "Done"))
         self.bar.setValue(1000)
+        self.last_progress = ("done", 1.0)
         _report_print_fit(job.document)
         FreeCADGui.Control.closeDialog()
 

@@ -148,7 +148,7 @@ class TestCommandsOnAMold(unittest.TestCase):
     def test_every_command_has_its_own_icon(self):
         from MetamoldWorkbench.gui import commands
         icons = [os.path.basename(c.GetResources()["Pixmap"]) for c in (
-            commands.CommandDesignMold(), commands.CommandShowSegmentation(),
+            commands.CommandImportModel(), commands.CommandDesignMold(), commands.CommandShowSegmentation(),
             commands.CommandShowMoldability(), commands.CommandRebuild(),
             commands.CommandAddVent(), commands.CommandAddKey(), commands.CommandExport(),
             commands.CommandCastingSheet())]
@@ -180,7 +180,7 @@ class TestCommandsOnAMold(unittest.TestCase):
 
     def test_toolbar_has_every_command(self):
         cmds = FreeCADGui.listCommands()
-        for name in ("Metamold_Design", "Metamold_ShowSegmentation", "Metamold_ShowMoldability",
+        for name in ("Metamold_Import", "Metamold_Design", "Metamold_ShowSegmentation", "Metamold_ShowMoldability",
                      "Metamold_Rebuild", "Metamold_AddVent", "Metamold_AddKey",
                      "Metamold_Export", "Metamold_CastingSheet"):
             self.assertIn(name, cmds)
@@ -189,10 +189,18 @@ class TestCommandsOnAMold(unittest.TestCase):
         from PySide import QtGui
         from MetamoldWorkbench.gui import commands
         from MetamoldWorkbench import rebuild
-        panel = commands.DesignPanel(self._model())
+        # Import model, select it, Design mold: the panel starts with the selected object
+        src = commands.import_model(self._model())
+        self.assertGreater(src.Mesh.CountFacets, 1000)
+        FreeCADGui.Selection.clearSelection()
+        FreeCADGui.Selection.addSelection(src)
+        FreeCADGui.runCommand("Metamold_Design")
+        panel = FreeCADGui.Control.activeDialog() and commands._LAST_PANEL[0]
+        self.assertTrue(panel.model.text().endswith(".stl"))
+        FreeCADGui.Selection.clearSelection()
+        src_doc = src.Document
         panel.faces.setValue(3000)
         panel.directions.setValue(40)
-        FreeCADGui.Control.showDialog(panel)
         os.makedirs(ARTIFACTS, exist_ok=True)
         panel.form.grab().save(os.path.join(ARTIFACTS, "design_panel.png"))
         panel.accept(extra=["--grid-cells", "50", "--work", os.path.join(self.tmp, "w")])
@@ -258,6 +266,7 @@ class TestCommandsOnAMold(unittest.TestCase):
             self._shot("metamolds.png")
         finally:
             FreeCAD.closeDocument(doc.Name)
+            FreeCAD.closeDocument(src_doc.Name)
 
     def test_panel_cancel_leaves_no_document_and_freecad_responds(self):
         import time

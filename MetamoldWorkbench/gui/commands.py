@@ -223,6 +223,59 @@ def _report_print_fit(doc):
                 f"{len(part['files'])} parts with {part['dowels']} dowels (print/)\n")
 
 
+def model_from_object(obj, folder):
+    """A Mesh or Part object of the document written as an STL for the engine (Part shapes
+    are tessellated within 0.05 mm); returns the path."""
+    import Mesh
+    path = os.path.join(folder, f"{obj.Name}.stl")
+    if hasattr(obj, "Mesh"):
+        mesh = obj.Mesh.copy()
+    elif hasattr(obj, "Shape") and not obj.Shape.isNull():
+        import MeshPart
+        mesh = MeshPart.meshFromShape(Shape=obj.Shape, LinearDeflection=0.05,
+                                      AngularDeflection=0.2618, Relative=False)
+    else:
+        raise ValueError(f"{obj.Label} is neither a mesh nor a solid")
+    mesh.write(path)
+    return path
+
+
+def import_model(path, doc=None):
+    """A mesh file into the document as a Mesh feature (the Import model command)."""
+    import Mesh
+    doc = doc or FreeCAD.ActiveDocument or FreeCAD.newDocument("Model")
+    obj = doc.addObject("Mesh::Feature", os.path.splitext(os.path.basename(path))[0]
+                        .replace("-", "_").replace(" ", "_") or "Model")
+    obj.Mesh = Mesh.Mesh(path)
+    doc.recompute()
+    return obj
+
+
+_LAST_PANEL = []   # the Design command's open panel (for scripts and tests)
+
+
+class CommandImportModel:
+    """Bring a mesh file into the document, to look at it before designing its mold."""
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold_Import.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_Import", "Import model..."),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_Import", "Load an STL, OBJ, OFF or PLY mesh into the document; "
+                    "select it and Design mold uses it")}
+
+    def IsActive(self):
+        return True
+
+    def Activated(self):
+        path, _ = QtGui.QFileDialog.getOpenFileName(FreeCADGui.getMainWindow(),
+                                                    translate("Metamold", "Model to mold"),
+                                                    "", MESH_FILTER)
+        if path:
+            import_model(path)
+            FreeCADGui.SendMsgToActiveView("ViewFit")
+
+
 class CommandDesignMold:
     """Design the mold of a mesh through the Design task panel."""
 
@@ -237,7 +290,15 @@ class CommandDesignMold:
         return not FreeCADGui.Control.activeDialog()
 
     def Activated(self):
-        self.panel = DesignPanel()
+        model = ""
+        sel = FreeCADGui.Selection.getSelection()
+        if sel and (hasattr(sel[0], "Mesh") or hasattr(sel[0], "Shape")):
+            try:
+                model = model_from_object(sel[0], tempfile.mkdtemp(prefix="metamold-model-"))
+            except Exception as exc:
+                FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
+        self.panel = DesignPanel(model)
+        _LAST_PANEL[:] = [self.panel]
         FreeCADGui.Control.showDialog(self.panel)
 
 
@@ -612,7 +673,8 @@ class CommandCastingSheet:
 
 
 def register():
-    cmds = [("Metamold_Design", CommandDesignMold()),
+    cmds = [("Metamold_Import", CommandImportModel()),
+            ("Metamold_Design", CommandDesignMold()),
             ("Metamold_ShowSegmentation", CommandShowSegmentation()),
             ("Metamold_ShowMoldability", CommandShowMoldability()),
             ("Metamold_Rebuild", CommandRebuild()),

@@ -407,6 +407,17 @@
     </message>
 </context>
 <context>
+    <name>Metamold_Import</name>
+    <message>
+        <source>Import model...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Load an STL, OBJ, OFF or PLY mesh into the document; select it and Design mold uses it</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
     <name>Metamold_Rebuild</name>
     <message>
         <source>Re-solve</source>

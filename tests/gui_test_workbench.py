@@ -260,6 +260,15 @@ class TestCommandsOnAMold(unittest.TestCase):
             self.assertEqual(rebuild.proxy_type(mm.Features[-1]), "Vent")
             self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
             self.assertNotAlmostEqual(mm.Shape.Volume, v1, delta=1.0)
+            # Re-solve after a clearance change, through the GUI's job
+            project.Clearance = float(project.Clearance) + 2.0
+            self.assertIn("parting: stale", project.StageStatus)
+            job = commands.RebuildJob(doc, work=os.path.join(self.tmp, "w")).start()
+            self._wait(job)
+            self.assertIsNone(job.error)
+            self.assertTrue(all(x.endswith(": done") for x in project.StageStatus))
+            mm = rebuild.find(doc, "Metamold")[0]
+            self.assertTrue(mm.Shape.isValid())
             for o in doc.Objects:
                 if o.ViewObject and o.TypeId != "Mesh::Feature":
                     o.ViewObject.Visibility = rebuild.proxy_type(o) == "Metamold"

@@ -61,6 +61,21 @@ def test_tiny_model_asks_for_size(tmp_path):
     assert r.returncode == 2 and "--size" in last_line(r.stderr)
 
 
+def test_fifty_metre_model_asks_for_size_and_writes_nothing(tmp_path):
+    V, F = primitives.box((50000.0, 20000.0, 30000.0), 4)    # 50 m long in "mm"
+    p = str(tmp_path / "long.stl")
+    meshio.write_stl(p, V, F)
+    r = run(["design", p, "-o", str(tmp_path / "out"), "--work", str(tmp_path / "w")])
+    assert r.returncode == 2
+    assert "5e+04 mm" in last_line(r.stderr)
+    assert "--size" in last_line(r.stderr) and leftovers(tmp_path) == []
+    # with --size the same file is a 200 mm model and gets designed
+    r = run(["design", p, "-o", str(tmp_path / "out"), "--size", "200", "--faces", "2000",
+             "--directions", "40", "--grid-cells", "50", "--work", str(tmp_path / "w"),
+             "--progress", "quiet"])
+    assert r.returncode == 0, r.stderr[-800:]
+
+
 def test_missing_file_and_bad_options(tmp_path):
     r = run(["design", str(tmp_path / "nope.stl"), "-o", str(tmp_path / "out")])
     assert r.returncode == 2 and "not found" in last_line(r.stderr)

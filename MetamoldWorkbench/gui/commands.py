@@ -13,29 +13,28 @@ translate = FreeCAD.Qt.translate if hasattr(FreeCAD, "Qt") else (lambda ctx, txt
 MESH_FILTER = "Meshes (*.stl *.obj *.off *.ply)"
 
 
-class DesignJob(QtCore.QObject):
-    """Runs `metamold design` in the engine process without blocking the GUI.
+class EngineJob(QtCore.QObject):
+    """One engine process run without blocking the GUI.
 
-    Progress comes from the client's reader thread into a queue that a QTimer drains on the
-    GUI thread; Cancel ends the engine process. On success the result's mold.FCStd opens.
+    Progress comes from the client's reader thread into a list that a QTimer drains on the
+    GUI thread (into ``progress(stage, fraction, message)`` and the optional dialog); Cancel
+    ends the engine process. When it ends, ``done()`` runs on the GUI thread; any error
+    (the engine's one-line message, or "cancelled") lands in ``error``; ``finished`` fires.
     """
 
     finished = QtCore.Signal(object)
 
-    def __init__(self, model, out, extra_args=(), show_dialog=True):
+    def __init__(self, args, dialog_text=None):
         super().__init__()
-        self.model, self.out = model, out
         self.events = []
         self.error = None
-        self.document = None
-        self.run = client.EngineRun(["design", model, "-o", out] + list(extra_args),
-                                    on_progress=lambda s, f, m: self.events.append((s, f, m)))
-        self.dialog = None
         self.progress = None
-        if show_dialog:
-            self.dialog = QtGui.QProgressDialog(translate("Metamold", "Designing the mold..."),
-                                                translate("Metamold", "Cancel"), 0, 1000,
-                                                FreeCADGui.getMainWindow())
+        self.run = client.EngineRun(args, on_progress=lambda s, f, m: self.events.append(
+            (s, f, m)))
+        self.dialog = None
+        if dialog_text:
+            self.dialog = QtGui.QProgressDialog(dialog_text, translate("Metamold", "Cancel"),
+                                                0, 1000, FreeCADGui.getMainWindow())
             self.dialog.setWindowTitle(translate("Metamold", "Metamold"))
             self.dialog.setMinimumDuration(0)
             self.dialog.canceled.connect(self.cancel)
@@ -44,14 +43,16 @@ class DesignJob(QtCore.QObject):
         self.timer.timeout.connect(self._poll)
 
     def start(self):
-        FreeCAD.Console.PrintMessage(
-            f"metamold design {self.model} -o {self.out}\n")
+        FreeCAD.Console.PrintMessage("metamold " + " ".join(self.run.args) + "\n")
         self.run.start()
         self.timer.start()
         return self
 
     def cancel(self):
         self.run.cancel()
+
+    def done(self):
+        """Subclasses: use the engine's output (GUI thread)."""
 
     def _poll(self):
         while self.events:
@@ -66,14 +67,28 @@ class DesignJob(QtCore.QObject):
         self.timer.stop()
         try:
             self.run.wait(timeout=5)
-            self.document = FreeCAD.openDocument(os.path.join(self.out, "mold.FCStd"))
-        except client.EngineError as err:
+            self.done()
+        except Exception as err:
             self.error = str(err)
-            if str(err) != "cancelled":
+            if self.error != "cancelled":
                 FreeCAD.Console.PrintError(f"Metamold: {err}\n")
         if self.dialog is not None:
             self.dialog.reset()
         self.finished.emit(self)
+
+
+class DesignJob(EngineJob):
+    """`metamold design`; on success the result's mold.FCStd opens (``document``)."""
+
+    def __init__(self, model, out, extra_args=(), show_dialog=True):
+        super().__init__(["design", model, "-o", out] + list(extra_args),
+                         translate("Metamold", "Designing the mold...") if show_dialog
+                         else None)
+        self.model, self.out = model, out
+        self.document = None
+
+    def done(self):
+        self.document = FreeCAD.openDocument(os.path.join(self.out, "mold.FCStd"))
 
 
 PIECE_COLORS = [(0.90, 0.30, 0.25), (0.25, 0.55, 0.90), (0.35, 0.75, 0.35),
@@ -372,56 +387,28 @@ class CommandShowSegmentation:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
 
 
-class RebuildJob(QtCore.QObject):
-    """`rebuild` without blocking the GUI: the engine runs in its process, polled by a
-    QTimer; the objects are replaced on the GUI thread once it is done."""
+class RebuildJob(EngineJob):
+    """`rebuild` without blocking the GUI: the engine for the stale stages, then the objects
+    replaced on the GUI thread (rebuild.apply_result); a failure sets LastError."""
 
-    finished = QtCore.Signal(object)
-
-    def __init__(self, doc, work=None):
-        super().__init__()
+    def __init__(self, doc, work=None, dialog_text=None):
         from MetamoldWorkbench import rebuild
         self.doc = doc
-        self.error = None
         self.tmp = tempfile.mkdtemp(prefix="metamold-rebuild-")
         self.out = os.path.join(self.tmp, "out")
-        self.events = []
         self.project = rebuild.project_of(doc)
-        self.run = client.EngineRun(rebuild.engine_args(self.project, self.out, work),
-                                    on_progress=lambda s, f, m: self.events.append((s, f, m)))
-        self.progress = None
-        self.timer = QtCore.QTimer()
-        self.timer.setInterval(100)
-        self.timer.timeout.connect(self._poll)
+        super().__init__(rebuild.engine_args(self.project, self.out, work), dialog_text)
+        self.finished.connect(self._cleanup)
 
-    def start(self):
-        self.run.start()
-        self.timer.start()
-        return self
-
-    def cancel(self):
-        self.run.cancel()
-
-    def _poll(self):
-        import shutil
+    def done(self):
         from MetamoldWorkbench import rebuild
-        while self.events:
-            ev = self.events.pop(0)
-            if self.progress:
-                self.progress(*ev)
-        if self.run.running():
-            return
-        self.timer.stop()
-        try:
-            self.run.wait(timeout=5)
-            rebuild.apply_result(self.doc, self.out)
-        except (client.EngineError, Exception) as err:
-            self.error = str(err)
-            if self.error != "cancelled":
-                self.project.LastError = self.error
-                FreeCAD.Console.PrintError(f"Metamold: {err}\n")
+        rebuild.apply_result(self.doc, self.out)
+
+    def _cleanup(self, job):
+        import shutil
+        if self.error and self.error != "cancelled":
+            self.project.LastError = self.error
         shutil.rmtree(self.tmp, ignore_errors=True)
-        self.finished.emit(self)
 
 
 class CommandRebuild:
@@ -438,28 +425,16 @@ class CommandRebuild:
         return _doc_with("MoldProject") is not None
 
     def Activated(self):
-        doc = _doc_with("MoldProject")
-        bar = QtGui.QProgressDialog(translate("Metamold", "Re-solving..."),
-                                    translate("Metamold", "Cancel"), 0, 1000,
-                                    FreeCADGui.getMainWindow())
-        bar.setMinimumDuration(0)
-        self.job = RebuildJob(doc)
-        bar.canceled.connect(self.job.cancel)
-        self.job.progress = lambda s, f, m: (bar.setLabelText(f"{s}: {m}"),
-                                             bar.setValue(int(f * 1000)))
-        self.job.finished.connect(lambda job: bar.reset())
-        self.job.start()
+        self.job = RebuildJob(_doc_with("MoldProject"),
+                              dialog_text=translate("Metamold", "Re-solving...")).start()
 
 
-class FieldsJob(QtCore.QObject):
-    """`metamold fields` for one direction, without blocking the GUI; on success
-    ``pictures`` holds moldability.png (Fig. 4, with its colour bar), visibility.png and
-    tubeness.png, and moldability.png opens in an image view."""
-
-    finished = QtCore.Signal(object)
+class FieldsJob(EngineJob):
+    """`metamold fields` for one direction; on success ``pictures`` holds moldability.png
+    (Fig. 4, with its colour bar), visibility.png and tubeness.png, and moldability.png
+    opens in an image view."""
 
     def __init__(self, project, direction, work=None, open_view=True):
-        super().__init__()
         self.tmp = tempfile.mkdtemp(prefix="metamold-fields-")
         d = ",".join(repr(float(c)) for c in direction)
         args = ["fields", project.SourceMesh, "-o", self.tmp, "--direction", d,
@@ -468,32 +443,15 @@ class FieldsJob(QtCore.QObject):
             args += ["--size", repr(float(project.Size))]
         if work:
             args += ["--work", work]
-        self.error, self.pictures, self.open_view = None, {}, open_view
-        self.run = client.EngineRun(args)
-        self.timer = QtCore.QTimer()
-        self.timer.setInterval(100)
-        self.timer.timeout.connect(self._poll)
+        super().__init__(args)
+        self.pictures, self.open_view = {}, open_view
 
-    def start(self):
-        self.run.start()
-        self.timer.start()
-        return self
-
-    def _poll(self):
-        if self.run.running():
-            return
-        self.timer.stop()
-        try:
-            self.run.wait(timeout=5)
-            self.pictures = {n: os.path.join(self.tmp, f"{n}.png")
-                             for n in ("moldability", "visibility", "tubeness")}
-            if self.open_view:
-                import ImageGui
-                ImageGui.open(self.pictures["moldability"])
-        except Exception as err:
-            self.error = str(err)
-            FreeCAD.Console.PrintError(f"Metamold: {err}\n")
-        self.finished.emit(self)
+    def done(self):
+        self.pictures = {n: os.path.join(self.tmp, f"{n}.png")
+                         for n in ("moldability", "visibility", "tubeness")}
+        if self.open_view:
+            import ImageGui
+            ImageGui.open(self.pictures["moldability"])
 
 
 class CommandShowMoldability:

@@ -7,6 +7,8 @@ import FreeCADGui
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 ARTIFACTS = os.path.join(ROOT, "test-artifacts")
+TEST_WORK = os.path.join(ROOT, ".test-work")      # tests/test_models.py's stage cache
+BUNNY = os.path.join(os.path.dirname(ROOT), "shared", "models", "bunny.off")
 
 
 class TestWorkbenchGui(unittest.TestCase):
@@ -185,7 +187,9 @@ class TestCommandsOnAMold(unittest.TestCase):
                      "Metamold_Export", "Metamold_CastingSheet"):
             self.assertIn(name, cmds)
 
-    def test_panel_design_segmentation_export_sheet_and_vent_edit(self):
+    def test_bunny_through_every_command(self):
+        """Import, Design (panel), Show segmentation, Show moldability, Export, Casting
+        sheet, a vent edit in the property editor, Add vent, Re-solve: on bunny."""
         from PySide import QtGui
         from MetamoldWorkbench.gui import commands
         from MetamoldWorkbench import rebuild
@@ -199,11 +203,15 @@ class TestCommandsOnAMold(unittest.TestCase):
         self.assertTrue(panel.model.text().endswith(".stl"))
         FreeCADGui.Selection.clearSelection()
         src_doc = src.Document
-        panel.faces.setValue(3000)
-        panel.directions.setValue(40)
+        # then bunny, with test_models' settings and stage cache (after make test-core only
+        # the export runs)
+        panel.model.setText(BUNNY)
+        panel.size.setValue(100.0)
+        panel.faces.setValue(8000)
+        panel.directions.setValue(120)
         os.makedirs(ARTIFACTS, exist_ok=True)
         panel.form.grab().save(os.path.join(ARTIFACTS, "design_panel.png"))
-        panel.accept(extra=["--grid-cells", "50", "--work", os.path.join(self.tmp, "w")])
+        panel.accept(extra=["--grid-cells", "80", "--work", TEST_WORK])
         self._wait(panel.job)
         self.assertIsNone(panel.job.error)
         self.assertEqual(panel.last_progress, ("done", 1.0))    # the bar reached the end
@@ -223,7 +231,7 @@ class TestCommandsOnAMold(unittest.TestCase):
             seg = rebuild.find(doc, "Segmentation")[0]
             n_views = len(FreeCADGui.getMainWindow().findChildren(QtGui.QMdiSubWindow))
             job = commands.FieldsJob(project, tuple(seg.Directions[0]),
-                                     work=os.path.join(self.tmp, "w")).start()
+                                     work=TEST_WORK).start()
             self._wait(job)
             self.assertIsNone(job.error)
             img = QtGui.QImage(job.pictures["moldability"])
@@ -263,7 +271,7 @@ class TestCommandsOnAMold(unittest.TestCase):
             # Re-solve after a clearance change, through the GUI's job
             project.Clearance = float(project.Clearance) + 2.0
             self.assertIn("parting: stale", project.StageStatus)
-            job = commands.RebuildJob(doc, work=os.path.join(self.tmp, "w")).start()
+            job = commands.RebuildJob(doc, work=TEST_WORK).start()
             self._wait(job)
             self.assertIsNone(job.error)
             self.assertTrue(all(x.endswith(": done") for x in project.StageStatus))

@@ -263,14 +263,6 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Re-solving...</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Cancel</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
         <source>Show moldability</source>
         <translation type="unfinished"></translation>
     </message>
@@ -291,11 +283,15 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Designing the mold...</source>
+        <source>Cancel</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
         <source>Metamold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Designing the mold...</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -304,6 +300,10 @@
     </message>
     <message>
         <source>Stopped</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Re-solving...</source>
         <translation type="unfinished"></translation>
     </message>
     <message>

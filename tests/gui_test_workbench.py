@@ -123,6 +123,10 @@ class TestCommandsOnAMold(unittest.TestCase):
         cls.tmp = tempfile.mkdtemp()
         FreeCADGui.activateWorkbench("MetamoldWorkbench")
 
+    def tearDown(self):
+        if FreeCADGui.Control.activeDialog():    # a failed test must not block the next
+            FreeCADGui.Control.closeDialog()
+
     def _model(self):
         import Mesh
         import Part

@@ -81,13 +81,13 @@ def engine_args(project, out, work=None):
         args += ["--size", repr(float(project.Size))]
     if project.Largest:
         args.append("--largest")
-    for d in project.FixedDirections:
-        args += ["--fixed-direction", f"{d.x!r},{d.y!r},{d.z!r}"]
+    for d in project.FixedDirections:   # NAME=VALUE: "-0.5,..." would read as an option
+        args.append(f"--fixed-direction={d.x!r},{d.y!r},{d.z!r}")
     for cone in project.ForbiddenCones:
-        args += ["--forbid-cone", cone]
+        args.append(f"--forbid-cone={cone}")
     if float(project.MaxOccludedArea) > 0:
         args += ["--max-occluded-area", repr(float(project.MaxOccludedArea))]
-    args += ["--shrinkage", repr(float(project.Shrinkage))]
+    args.append(f"--shrinkage={float(project.Shrinkage)!r}")
     if project.Silicone:
         args += ["--silicone", project.Silicone]
     if project.Resin:

@@ -324,11 +324,11 @@ def cmd_batch(args):
         if action.nargs == 0:
             design_args.append(opt)
         else:
-            design_args += [opt, ",".join(map(str, value)) if isinstance(value, list)
-                            else str(value)]
+            text = ",".join(map(str, value)) if isinstance(value, list) else str(value)
+            design_args.append(f"{opt}={text}")   # "-0.2" must not read as an option
     if args.work:
-        i = design_args.index("--work")
-        design_args[i + 1] = os.path.abspath(args.work)
+        design_args = [a for a in design_args if not a.startswith("--work=")]
+        design_args.append(f"--work={os.path.abspath(args.work)}")
     rows = batch.run_batch([os.path.abspath(m) for m in args.models], os.path.abspath(args.out),
                            design_args, jobs=args.jobs, dask_address=args.dask,
                            log=lambda m: sys.stderr.write(m + "\n"))

@@ -169,10 +169,11 @@ class DesignPanel:
                 repr(float(self.clearance.value()))]
         if self.size.value() > 0:
             args += ["--size", repr(float(self.size.value()))]
+        # NAME=VALUE: a value starting with "-" would read as an option
         if self.fixed.text().strip():
-            args += ["--fixed-direction", self.fixed.text().strip()]
+            args.append(f"--fixed-direction={self.fixed.text().strip()}")
         if self.forbid.text().strip():
-            args += ["--forbid-cone", self.forbid.text().strip()]
+            args.append(f"--forbid-cone={self.forbid.text().strip()}")
         if self.bed:
             args += ["--bed", ",".join(f"{v:g}" for v in self.bed)]
         if self.device:
@@ -437,7 +438,7 @@ class FieldsJob(EngineJob):
     def __init__(self, project, direction, work=None, open_view=True):
         self.tmp = tempfile.mkdtemp(prefix="metamold-fields-")
         d = ",".join(repr(float(c)) for c in direction)
-        args = ["fields", project.SourceMesh, "-o", self.tmp, "--direction", d,
+        args = ["fields", project.SourceMesh, "-o", self.tmp, f"--direction={d}",
                 "--faces", str(project.Faces), "--directions", str(project.Directions)]
         if float(project.Size) > 0:
             args += ["--size", repr(float(project.Size))]

@@ -18,7 +18,8 @@ import FreeCAD
 
 from MetamoldWorkbench import make
 
-MOLD_TYPES = ("Segmentation", "Metamold", "Vent", "PourSpout", "SealingDam", "RegistrationKey")
+MOLD_TYPES = ("Segmentation", "Metamold", "Vent", "PourSpout", "SealingDam", "RegistrationKey",
+              "PrintSplit")
 
 
 def proxy_type(obj):

@@ -25,12 +25,15 @@ def _feature_python(doc, kind, name, proxy_cls, part=True):
 def make_project(doc, source_mesh, size=0.0, directions=650, max_pieces=3, faces=60000,
                  lam=0.1, clearance=10.0, vent_diameter=3.0, spout_diameter=8.0,
                  grid_cells=110, largest=False, fixed_directions=(), forbidden_cones=(),
-                 max_occluded_area=None, shrinkage=0.0, silicone="platinum-1to1", resin=""):
+                 max_occluded_area=None, shrinkage=0.0, silicone="platinum-1to1", resin="",
+                 painted=None):
     """The MoldProject: the model file embedded in ``doc`` and the engine's parameters.
 
     ``forbidden_cones``: ((x, y, z), degrees) pairs, as core.pipeline.DesignParams has them;
-    ``shrinkage`` in percent; ``silicone`` and ``resin``: Resources/materials.json presets.
+    ``shrinkage`` in percent; ``silicone`` and ``resin``: Resources/materials.json presets;
+    ``painted``: strokes as ``metamold design --paint`` reads them (a list of dicts).
     """
+    import json
     from MetamoldWorkbench.objects.project import MoldProject
     obj = _feature_python(doc, "MoldProject", "MoldProject", MoldProject, part=False)
     obj.SourceMesh = source_mesh
@@ -42,6 +45,7 @@ def make_project(doc, source_mesh, size=0.0, directions=650, max_pieces=3, faces
     obj.ForbiddenCones = [f"{d[0]:g},{d[1]:g},{d[2]:g}:{deg:g}" for d, deg in forbidden_cones]
     obj.MaxOccludedArea = float(max_occluded_area or 0.0)
     obj.Shrinkage, obj.Silicone, obj.Resin = float(shrinkage), silicone, resin or ""
+    obj.Painted = json.dumps(painted) if painted else ""
     return obj
 
 
@@ -57,7 +61,8 @@ def project_from_params(doc, source_mesh, p):
                         forbidden_cones=p.get("forbidden_cones") or (),
                         max_occluded_area=p.get("max_occluded_area"),
                         shrinkage=100.0 * float(p.get("shrinkage") or 0.0),
-                        silicone=p.get("silicone") or "platinum-1to1", resin=p.get("resin") or "")
+                        silicone=p.get("silicone") or "platinum-1to1", resin=p.get("resin") or "",
+                        painted=p.get("painted"))
 
 
 def make_segmentation(doc, ply_path, labels, directions):

@@ -93,6 +93,11 @@ def engine_args(project, out, work=None):
         args += ["--silicone", project.Silicone]
     if project.Resin:
         args += ["--resin", project.Resin]
+    if getattr(project, "Painted", ""):
+        paint = os.path.join(os.path.dirname(os.path.abspath(out)), "paint.json")
+        with open(paint, "w") as fh:
+            fh.write(project.Painted)
+        args += ["--paint", paint]
     if work:
         args += ["--work", work]
     return args

@@ -156,6 +156,7 @@ class TestCommandsOnAMold(unittest.TestCase):
         icons = [os.path.basename(c.GetResources()["Pixmap"]) for c in (
             commands.CommandImportModel(), commands.CommandDesignMold(), commands.CommandShowSegmentation(),
             commands.CommandShowMoldability(), commands.CommandRebuild(),
+            commands.CommandPaintPiece(),
             commands.CommandAddVent(), commands.CommandAddKey(), commands.CommandExport(),
             commands.CommandCastingSheet())]
         self.assertEqual(len(set(icons)), len(icons))
@@ -187,13 +188,15 @@ class TestCommandsOnAMold(unittest.TestCase):
     def test_toolbar_has_every_command(self):
         cmds = FreeCADGui.listCommands()
         for name in ("Metamold_Import", "Metamold_Design", "Metamold_ShowSegmentation", "Metamold_ShowMoldability",
-                     "Metamold_Rebuild", "Metamold_AddVent", "Metamold_AddKey",
+                     "Metamold_Rebuild", "Metamold_PaintPiece", "Metamold_AddVent",
+                     "Metamold_AddKey",
                      "Metamold_Export", "Metamold_CastingSheet"):
             self.assertIn(name, cmds)
 
     def test_bunny_through_every_command(self):
         """Import, Design (panel), Show segmentation, Show moldability, Export, Casting
-        sheet, a vent edit in the property editor, Add vent, Re-solve: on bunny."""
+        sheet, a vent edit in the property editor, Add vent, Paint piece, Re-solve: on
+        bunny."""
         from PySide import QtGui
         from MetamoldWorkbench.gui import commands
         from MetamoldWorkbench import rebuild
@@ -272,13 +275,43 @@ class TestCommandsOnAMold(unittest.TestCase):
             self.assertEqual(rebuild.proxy_type(mm.Features[-1]), "Vent")
             self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
             self.assertNotAlmostEqual(mm.Shape.Volume, v1, delta=1.0)
-            # Re-solve after a clearance change, through the GUI's job
+            # Paint piece: a brush stroke on piece 0 next to piece 1, given to piece 1
+            import numpy as np
+            view, _ = commands.show_segmentation(doc)
+            C, pairs = commands.face_graph(view.Mesh)
+            labels = np.array(seg.Labels)
+            e = pairs[labels[pairs[:, 0]] != labels[pairs[:, 1]]][len(pairs) % 7]
+            f = int(e[0] if labels[e[0]] == 0 else e[1])
+            q = [float(c) for c in C[f]]
+            FreeCADGui.Selection.clearSelection()
+            FreeCADGui.Selection.addSelection(doc.Name, view.Name, f"Facet{f}", *q)
+            dialogs = QtGui.QInputDialog.getItem, QtGui.QInputDialog.getDouble
+            QtGui.QInputDialog.getItem = staticmethod(lambda *a, **k: (a[3][1], True))
+            QtGui.QInputDialog.getDouble = staticmethod(lambda *a, **k: (4.0, True))
+            try:
+                FreeCADGui.runCommand("Metamold_PaintPiece")
+            finally:
+                QtGui.QInputDialog.getItem, QtGui.QInputDialog.getDouble = dialogs
+                FreeCADGui.Selection.clearSelection()
+            brush = commands.brush_faces(C, pairs, q, 4.0)
+            self.assertGreater(len(brush), 3)
+            self.assertIn("segmentation: stale", project.StageStatus)
+            shown, _ = commands.painted_labels(seg, project)
+            self.assertTrue(all(shown[i] == 1 for i in brush))       # the preview
+            self._shot("painted.png")
+            d1 = FreeCAD.Vector(seg.Directions[1])
+            # Re-solve after the painting and a clearance change, through the GUI's job
             project.Clearance = float(project.Clearance) + 2.0
-            self.assertIn("parting: stale", project.StageStatus)
             job = commands.RebuildJob(doc, work=TEST_WORK).start()
             self._wait(job)
             self.assertIsNone(job.error)
             self.assertTrue(all(x.endswith(": done") for x in project.StageStatus))
+            seg = rebuild.find(doc, "Segmentation")[0]
+            piece = max(range(seg.Pieces), key=lambda i: FreeCAD.Vector(
+                seg.Directions[i]).dot(d1))
+            self.assertGreater(FreeCAD.Vector(seg.Directions[piece]).getAngle(d1), -1e-9)
+            self.assertLess(FreeCAD.Vector(seg.Directions[piece]).getAngle(d1), 1e-3)
+            self.assertEqual({seg.Labels[i] for i in brush}, {piece})   # kept by the solve
             mm = rebuild.find(doc, "Metamold")[0]
             self.assertTrue(mm.Shape.isValid())
             for o in doc.Objects:

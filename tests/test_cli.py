@@ -169,6 +169,38 @@ def test_segment_writes_labels_and_preview(tmp_path):
     assert (tmp_path / "seg" / "preview.png").stat().st_size > 5000
 
 
+def test_paint_forces_faces_to_a_piece(tmp_path):
+    """`--paint`: the faces nearest the painted points take the painted direction's piece;
+    a malformed paint file is a one-line error before any work."""
+    V, F = primitives.icosphere(20.0, 4)
+    p = str(tmp_path / "s.stl")
+    meshio.write_stl(p, V, F)
+    common = ["--faces", "2000", "--directions", "40", "--work", str(tmp_path / "w"),
+              "--progress", "quiet"]
+    r = run(["segment", p, "-o", str(tmp_path / "seg")] + common)
+    assert r.returncode == 0, r.stderr
+    V2, F2, labels = meshio.read_ply_labels(str(tmp_path / "seg" / "segmentation.ply"))
+    d = np.array(json.load(open(tmp_path / "seg" / "segmentation.json"))["directions"])
+    C = V2[F2].mean(axis=1)
+    cap = np.flatnonzero(C @ d[0] > 0.9 * 20.0)
+    assert len(cap) > 20 and np.all(labels[cap] == 0)
+    paint = tmp_path / "paint.json"
+    paint.write_text(json.dumps([{"direction": list(3 * d[1]), "points": C[cap].tolist()}]))
+    r = run(["segment", p, "-o", str(tmp_path / "seg2"), "--paint", str(paint)] + common)
+    assert r.returncode == 0, r.stderr
+    _, _, lab2 = meshio.read_ply_labels(str(tmp_path / "seg2" / "segmentation.ply"))
+    d2 = np.array(json.load(open(tmp_path / "seg2" / "segmentation.json"))["directions"])
+    piece = int(np.argmax(d2 @ d[1]))
+    assert d2[piece] @ d[1] > 0.999 and np.all(lab2[cap] == piece)
+    for bad in ("[{\"direction\": [0, 0, 0], \"points\": []}]", "{not json",
+                "[{\"points\": [[1, 2]]}]"):
+        paint.write_text(bad)
+        r = run(["segment", p, "-o", str(tmp_path / "seg3"), "--paint", str(paint)] + common)
+        assert r.returncode == 2 and "paint" in last_line(r.stderr), r.stderr
+        assert len([ln for ln in r.stderr.splitlines() if ln.strip()]) == 1
+        assert not leftovers(tmp_path, "seg3")
+
+
 def test_engine_killed_mid_stage_resumes_from_the_cache(tmp_path):
     """SIGKILL while the engine is past visibility: the rerun takes the finished stages from
     the cache, recomputes the rest and writes a complete OUTDIR; nothing of the killed run

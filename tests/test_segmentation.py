@@ -313,6 +313,39 @@ def test_fixed_direction_is_used():
     assert np.count_nonzero(r["labels"] == p) > 100
 
 
+def test_painted_faces_are_hard_constraints():
+    """Repainting: faces a user assigns to a piece keep its direction, even where another
+    direction is far more moldable; a painted new direction becomes a piece."""
+    V, F, D, m, _ = _case("sphere")
+    free = segment(V, F, m, D, clusters=150)
+    d0, d1 = free["directions"]
+    C = M.face_centroids(V, F)
+    C = C / np.linalg.norm(C, axis=1, keepdims=True)
+    cap = np.flatnonzero(C @ d0 > 0.9)                  # the pole of piece 0
+    assert np.all(free["direction_index"][free["labels"][cap]] ==
+                  free["direction_index"][0])
+    r = segment(V, F, m, D, clusters=150, painted=[(d1, cap)])
+    j1 = int(np.argmax(D @ d1))
+    assert np.all(r["direction_index"][r["labels"][cap]] == j1)
+    assert r["ilp"]["stage2"]["pins"] >= len(cap)
+    assert r["energy"] > free["energy"]                  # the constraint costs something
+    # elsewhere the two halves stay: faces far from the cap keep their free labels
+    far = np.flatnonzero(C @ d0 < 0.5)
+    same = (r["direction_index"][r["labels"][far]] ==
+            free["direction_index"][free["labels"][far]])
+    assert same.mean() > 0.95
+    side = np.array([0.0, 0.0, 1.0]) - d0 * d0[2]
+    side /= np.linalg.norm(side)
+    patch = np.flatnonzero(C @ side > 0.95)
+    r3 = segment(V, F, m, D, clusters=150, max_pieces=3, painted=[(side, patch)])
+    js = int(np.argmax(D @ side))
+    assert js in r3["direction_index"].tolist()
+    assert np.all(r3["direction_index"][r3["labels"][patch]] == js)
+    with pytest.raises(MetamoldError):                   # three painted pieces, T = 2
+        segment(V, F, m, D, clusters=150, max_pieces=2,
+                painted=[(d0, cap[:1]), (d1, far[:1]), (side, patch)])
+
+
 def test_forbidden_cone_is_avoided():
     V, F, D, m, _ = _case("mushroom40")
     free = segment(V, F, m, D, clusters=100)
@@ -495,3 +528,21 @@ def test_stage2_bound_three_labels_by_brute_force():
     b, src = _stage2_bound(unary, pairs, W, best * 1.1, 10.0, 0, lp_max=0)
     assert b <= best * (1 + 1e-9)
     assert b > unary.min(axis=1).sum() and src == "lagrangian decomposition"
+
+
+def test_painted_brush_grows_over_the_surface_only():
+    """A brush stroke takes the faces within its radius that are connected to the picked
+    face through faces within the radius: not the facing side of a thin gap."""
+    from MetamoldWorkbench.core.pipeline import painted_faces
+    a = P.box((10.0, 10.0, 1.0), n=10, center=(0, 0, 0))
+    b = P.box((10.0, 10.0, 1.0), n=10, center=(0, 0, 1.6))     # 0.6 mm gap above a
+    V, F = P.union(a, b)
+    C = M.face_centroids(V, F)
+    (d, seeds), = painted_faces(V, F, [{"direction": [0, 0, 1], "points": [[0.2, 0.3, 0.5]]}])
+    assert len(seeds) == 1 and C[seeds[0], 2] == pytest.approx(0.5)
+    (d, faces), = painted_faces(V, F, [{"direction": [0, 0, 1], "points": [[0.2, 0.3, 0.5]],
+                                        "radius": 3.0}])
+    near = np.linalg.norm(C - [0.2, 0.3, 0.5], axis=1) <= 3.0
+    top_of_a = np.abs(C[:, 2] - 0.5) < 1e-5
+    assert set(faces) == set(np.flatnonzero(near & top_of_a))   # b's underside is within 3 mm
+    assert np.any(near & (np.abs(C[:, 2] - 1.1) < 1e-5))          # ... but not reached

@@ -6,6 +6,7 @@ under a temporary name beside it and renamed only when every file is written.
 import argparse
 import contextlib
 import json
+import math
 import os
 import shutil
 import sys
@@ -119,6 +120,10 @@ def build_parser():
     d.add_argument("--bed", type=_bed, default=None, metavar="X,Y,Z",
                    help="printer build volume in mm: metamolds and walls that do not fit are "
                    "turned, else split with dowel holes, into OUTDIR/print/")
+    d.add_argument("--paint", metavar="FILE", default=None,
+                   help="JSON of faces you assigned to pieces: [{\"direction\": [x,y,z], "
+                   "\"points\": [[x,y,z], ...]}, ...] in mm; each point's face is forced "
+                   "to that direction's piece (the GUI's Paint piece command writes it)")
     d.add_argument("--smoothing", type=_positive(float), default=0.1, metavar="LAMBDA",
                    help="smoothing weight lambda of the segmentation (default 0.1, §4.1)")
     d.add_argument("--document-spec", action="store_true",
@@ -144,7 +149,8 @@ def build_parser():
     g.add_argument("model", help="STL, OBJ, OFF or PLY file")
     g.add_argument("-o", "--out", required=True, metavar="DIR", help="result folder")
     for a in ("--size", "--faces", "--directions", "--max-pieces", "--largest", "--smoothing",
-              "--fixed-direction", "--forbid-cone", "--max-occluded-area", "--device", "--work",
+              "--fixed-direction", "--forbid-cone", "--max-occluded-area", "--paint", "--device",
+              "--work",
               "--no-cache", "--progress"):
         g._add_action(next(x for x in d._actions if a in x.option_strings))
     x = sub.add_parser("export", help="export the Metamolds of a mold.FCStd (after edits) as "
@@ -380,10 +386,45 @@ def _materials(args):
     return shrink, silicone, resin, data
 
 
+def load_painted(path):
+    """The --paint file: a list of {"direction": [x, y, z], "points": [[x, y, z], ...],
+    "radius": mm (optional brush radius, pipeline.painted_faces)}."""
+    if path is None:
+        return None
+    try:
+        with open(path) as fh:
+            data = json.load(fh)
+    except OSError as exc:
+        raise MetamoldError(f"cannot read the paint file {path} ({exc.strerror}); check "
+                            "--paint") from None
+    except ValueError as exc:
+        raise MetamoldError(f"the paint file {path} is not JSON ({exc}); fix or remove "
+                            "--paint") from None
+    out = []
+    for i, entry in enumerate(data if isinstance(data, list) else [None]):
+        try:
+            d = [float(c) for c in entry["direction"]]
+            pts = [[float(c) for c in q] for q in entry["points"]]
+            radius = float(entry.get("radius", 0.0))
+            ok = (len(d) == 3 and all(len(q) == 3 for q in pts) and radius >= 0
+                  and all(map(math.isfinite, d + sum(pts, []) + [radius]))
+                  and math.hypot(*d) > 0)
+        except (TypeError, KeyError, ValueError, AttributeError):
+            ok = False
+        if not ok:
+            raise MetamoldError(f"{path}: entry {i} must be {{\"direction\": [x, y, z], "
+                                "\"points\": [[x, y, z], ...], \"radius\": mm}} with finite "
+                                "numbers, a non-zero direction and a radius >= 0")
+        n = math.hypot(*d)
+        out.append({"direction": [c / n for c in d], "points": pts, "radius": radius})
+    return out
+
+
 def _params(args):
     from .pipeline import DesignParams
     shrink, silicone, resin, _ = _materials(args)
     return DesignParams(shrinkage=shrink, silicone=silicone["name"],
+                        painted=load_painted(getattr(args, "paint", None)),
                         bed=getattr(args, "bed", None),
                         resin=resin["name"] if resin else None,size=args.size, directions=args.directions, max_pieces=args.max_pieces,
                         faces=args.faces, largest=args.largest, device=args.device,

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import mesh as M
 from .errors import MetamoldError, StageMissing
 
 STAGES = ("prepare", "visibility", "tubeness", "moldability", "segmentation", "topology",
@@ -48,6 +49,7 @@ class DesignParams:
     max_occluded_area: float = None
     shrinkage: float = 0.0          # resin linear shrinkage (0.02 = 2%): cavity scaled up
     bed: list = None                # printer build volume (mm): parts turned or split to fit
+    painted: list = None            # [{"direction": [x,y,z], "points": [[x,y,z], ...]}] (mm)
     silicone: str = None            # materials.json preset names (result.json's masses)
     resin: str = None
 
@@ -276,11 +278,13 @@ class Design:
         prep = self.r["prepare"][0]
 
         def compute(progress):
+            painted = painted_faces(prep["V"], prep["F"], p.painted)
             res = seg.segment(arrays["V"], arrays["F"], m, self.D, max_pieces=p.max_pieces,
                               lam=p.lam, fixed_directions=p.fixed_directions or None,
                               forbidden_cones=p.forbidden_cones or None,
                               max_occluded_area=p.max_occluded_area, visible=self.visible,
-                              time_limit=p.time_limit_s, progress=progress)
+                              time_limit=p.time_limit_s, progress=progress,
+                              painted=painted or None)
             labels = np.asarray(res["labels"], np.int64)
             nmodel = len(prep["F"])
             labels_full = seg.transfer_labels(prep["V"], prep["F"], labels[:nmodel],
@@ -293,7 +297,8 @@ class Design:
         self._run("segmentation", "segmentation",
                   {"T": p.max_pieces, "lam": p.lam, "fixed": p.fixed_directions,
                    "forbidden": p.forbidden_cones, "occl": p.max_occluded_area,
-                   "tl": p.time_limit_s}, ["moldability"], compute)
+                   "tl": p.time_limit_s, "painted": p.painted or []}, ["moldability"],
+                  compute)
 
     def stage_mold(self):
         """Parting surfaces, box, silicone pieces, metamolds and features (§5)."""
@@ -372,6 +377,46 @@ class Design:
             mold[key] = [(arrays[f"{key}_{i}_V"], arrays[f"{key}_{i}_F"])
                          for i in range(meta[f"n_{key}"])]
         self.mold = mold
+
+
+def painted_faces(V, F, painted):
+    """Painted strokes (mm, the prepared model's frame) to faces of the model mesh.
+
+    Each point takes the face whose centroid is nearest; with a ``radius`` (mm) the stroke
+    grows from that face over edge-adjacent faces whose centroids lie within the radius of
+    the point (a brush that does not jump across a thin gap). The GUI's preview
+    (gui.commands.brush_faces) grows the same way. Returns [(direction, faces), ...].
+    """
+    if not painted:
+        return []
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import breadth_first_order
+    from scipy.spatial import cKDTree
+    C = V[F].mean(axis=1)
+    tree = cKDTree(C)
+    pairs = None
+    out = []
+    for entry in painted:
+        pts = np.asarray(entry["points"], np.float64).reshape(-1, 3)
+        radius = float(entry.get("radius", 0.0) or 0.0)
+        seeds = tree.query(pts)[1] if len(pts) else np.zeros(0, np.int64)
+        faces = [np.asarray(seeds, np.int64)]
+        if radius > 0:
+            if pairs is None:
+                pairs, _ = M.face_adjacency(F)
+            for q, s in zip(pts, seeds):
+                inside = np.zeros(len(F), bool)
+                inside[tree.query_ball_point(q, radius)] = True
+                inside[s] = True
+                keep = inside[pairs[:, 0]] & inside[pairs[:, 1]]
+                e = pairs[keep]
+                g = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])),
+                                  shape=(len(F), len(F))).tocsr()
+                faces.append(breadth_first_order(g, int(s), directed=False,
+                                                 return_predecessors=False))
+        out.append((np.asarray(entry["direction"], np.float64),
+                    np.unique(np.concatenate(faces)).astype(np.int64)))
+    return out
 
 
 def _refuse_linked_pieces(res, V, F):

@@ -995,8 +995,9 @@ def _stage2_lp_bound(unary, pairs, W, time_limit, seed):
     return res["bound"] if res["optimal"] else -np.inf
 
 
-def _stage2_exact_mip(unary, pairs, W, occ, amax, need, time_limit, mip_gap, seed):
-    """HiGHS MIP of the stage-2 program with the occluded-area rows and required labels."""
+def _stage2_exact_mip(unary, pairs, W, occ, amax, need, time_limit, mip_gap, seed, pins=None):
+    """HiGHS MIP of the stage-2 program with the occluded-area rows, required labels and
+    pinned faces ({face: label}, as column bounds)."""
     n, P = unary.shape
     p = len(pairs)
     nb, ny = n * P, p * P
@@ -1029,7 +1030,10 @@ def _stage2_exact_mip(unary, pairs, W, occ, amax, need, time_limit, mip_gap, see
         base += 1
     A = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(base, nb + ny))
-    res = _highs_solve(cost, A, np.concatenate(lo), np.concatenate(hi), np.zeros(nb + ny),
+    col_lo = np.zeros(nb + ny)
+    for f, l in (pins or {}).items():
+        col_lo[bi[f, l]] = 1.0
+    res = _highs_solve(cost, A, np.concatenate(lo), np.concatenate(hi), col_lo,
                        np.concatenate([np.ones(nb), np.full(ny, np.inf)]), np.arange(nb),
                        time_limit, mip_gap, seed)
     if not res["has_solution"]:
@@ -1081,11 +1085,13 @@ def _stage2_bound(unary, pairs, W, UB, time_limit, seed, iters=6, lp_max=30000):
     return best, src
 
 
-def _stage2(unary, pairs, W, init, need, occ, amax, time_limit, mip_gap, seed):
-    """Solve stage 2; returns (labels (n,) into 0..P-1, report with scaled numbers)."""
+def _stage2(unary, pairs, W, init, need, occ, amax, time_limit, mip_gap, seed, pins=None):
+    """Solve stage 2; returns (labels (n,) into 0..P-1, report with scaled numbers).
+    ``pins`` {face: label}: hard constraints (painted faces)."""
     t0 = time.perf_counter()
     n, P = unary.shape
-    pins = {}
+    painted = dict(pins or {})
+    pins = dict(painted)
     penal = np.zeros(P)
     method = "min-cut" if P == 2 else "alpha-expansion"
     lab = e = None
@@ -1125,7 +1131,8 @@ def _stage2(unary, pairs, W, init, need, occ, amax, time_limit, mip_gap, seed):
     rep = {"method": method, "labels": int(P), "pins": len(pins)}
     if not feasible:
         remaining = max(time_limit - (time.perf_counter() - t0), 1.0)
-        lab2, res = _stage2_exact_mip(unary, pairs, W, occ, amax, need, remaining, mip_gap, seed)
+        lab2, res = _stage2_exact_mip(unary, pairs, W, occ, amax, need, remaining, mip_gap, seed,
+                                      pins=painted)
         if lab2 is None:
             raise MetamoldError("segmentation: no labeling satisfies the maximum occluded area "
                                 "per piece with the chosen directions; raise the limit", 2)
@@ -1241,7 +1248,7 @@ def _snap(D, u, allowed):
 def segment(V, F, m, D, max_pieces=3, lam=0.1, clusters=1000, fixed_directions=None,
             forbidden_cones=None, max_occluded_area=None, visible=None, time_limit=60.0,
             mip_gap=0.01, seed=0, progress=None, mu=None, method="two_stage",
-            cluster_labels=None):
+            cluster_labels=None, painted=None):
     """Segment the surface into mold pieces, one extraction direction each (§4.1, §4.3, §4.4).
 
     Parameters
@@ -1282,6 +1289,11 @@ def segment(V, F, m, D, max_pieces=3, lam=0.1, clusters=1000, fixed_directions=N
         (small k only; raises MetamoldError beyond 20000 sets).
     cluster_labels : (n_faces,) int64, optional
         Precomputed stage-1 clusters (else ``clustering.cluster_faces(V, F, clusters)``).
+    painted : list of (direction (3,), faces (m,) int), optional
+        Faces a user assigned to a piece ("repainting" before a re-solve; not in the paper).
+        Each direction is fixed (snapped like ``fixed_directions``) and its faces are hard
+        constraints of stage 2. Stage 1 chooses the other directions without them, so the
+        label set is optimal for the unpainted problem only. two_stage only.
 
     Returns
     -------
@@ -1332,6 +1344,15 @@ def segment(V, F, m, D, max_pieces=3, lam=0.1, clusters=1000, fixed_directions=N
             fixed.append(j)
     if len(fixed) > T:
         raise MetamoldError(f"{len(fixed)} fixed directions exceed max pieces {T}", 2)
+    paint_dir = []
+    for u, faces in (painted or []):
+        j, _ = _snap(D, u, allowed)
+        if j not in fixed:
+            fixed.append(j)
+        paint_dir.append((j, np.asarray(faces, np.int64)))
+    if len(fixed) > T:
+        raise MetamoldError(f"{len(fixed)} fixed and painted directions exceed max pieces {T}; "
+                            "raise --max-pieces or paint fewer pieces", 2)
     fixed = np.array(fixed, dtype=np.int64)
     occ_face = None
     amax_s = None
@@ -1345,6 +1366,8 @@ def segment(V, F, m, D, max_pieces=3, lam=0.1, clusters=1000, fixed_directions=N
            "fixed_index": [int(f) for f in fixed], "scale": scale}
 
     if method == "exact":
+        if painted:
+            raise ValueError("painted faces need method='two_stage'")
         report(0.05, "segmentation: exact search over direction sets")
         cand = np.flatnonzero(allowed)
         cost = wface[:, None] * m.astype(np.float64)
@@ -1386,11 +1409,16 @@ def segment(V, F, m, D, max_pieces=3, lam=0.1, clusters=1000, fixed_directions=N
     unary = wface[:, None] * m[:, H].astype(np.float64)
     W = lam * scale * _pair_areas_and_moldability(V, F, m, pairs, H)
     need = [int(np.flatnonzero(H == f)[0]) for f in fixed]
-    init = cl_lab[cl]
+    init = cl_lab[cl].copy()
+    pins = {}
+    for j, faces in paint_dir:
+        h = int(np.flatnonzero(H == j)[0])
+        init[faces] = h
+        pins.update((int(f), h) for f in faces)
     remaining = max(budget - (time.perf_counter() - t0), 1.0)
     lab, rep2 = _stage2(unary, pairs, W, init, need,
                         occ_face[:, H] if occ_face is not None else None, amax_s, remaining,
-                        mip_gap, seed)
+                        mip_gap, seed, pins=pins)
     rep2["objective"] = rep2.pop("objective_scaled") / scale
     rep2["bound"] = rep2.pop("bound_scaled") / scale
     used = np.unique(lab)

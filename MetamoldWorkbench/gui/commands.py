@@ -318,28 +318,90 @@ class CommandDesignMold:
         FreeCADGui.Control.showDialog(self.panel)
 
 
+def face_graph(mesh):
+    """(centroids (n, 3), edge-adjacent face pairs (p, 2)) of a FreeCAD mesh."""
+    import numpy as np
+    pts, facets = mesh.Topology
+    P = np.array([(p.x, p.y, p.z) for p in pts], np.float64)
+    F = np.array(facets, np.int64).reshape(-1, 3)
+    e = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    key = e[:, 0] * len(P) + e[:, 1]
+    o = np.argsort(key, kind="stable")
+    same = np.flatnonzero(key[o][1:] == key[o][:-1])
+    face = np.repeat(np.arange(len(F)), 3)[o]
+    return P[F].mean(axis=1), np.stack([face[same], face[same + 1]], axis=1)
+
+
+def brush_faces(centroids, pairs, point, radius):
+    """Faces of one brush stroke: the face nearest ``point`` and, within ``radius`` mm of
+    it, the faces connected to it through faces within the radius. The engine grows a
+    stroke the same way (core.pipeline.painted_faces); this is the preview."""
+    import numpy as np
+    d = np.linalg.norm(centroids - np.asarray(point, np.float64), axis=1)
+    seed = int(np.argmin(d))
+    if radius <= 0:
+        return [seed]
+    inside = d <= radius
+    inside[seed] = True
+    adj = {}
+    for a, b in pairs[inside[pairs[:, 0]] & inside[pairs[:, 1]]].tolist():
+        adj.setdefault(a, []).append(b)
+        adj.setdefault(b, []).append(a)
+    seen, stack = {seed}, [seed]
+    while stack:
+        for g in adj.get(stack.pop(), ()):
+            if g not in seen:
+                seen.add(g)
+                stack.append(g)
+    return sorted(seen)
+
+
+def painted_labels(seg, project):
+    """Labels per face of the segmentation mesh with the project's painting applied, and
+    the directions: the pieces' then any painted new ones (they get new labels)."""
+    import json
+    import Mesh
+    labels = list(seg.Labels)
+    dirs = [FreeCAD.Vector(d) for d in seg.Directions]
+    strokes = json.loads(project.Painted) if project is not None and project.Painted else []
+    if strokes:
+        C, pairs = face_graph(Mesh.Mesh(seg.SegmentationMesh))
+        for st in strokes:
+            u = FreeCAD.Vector(*st["direction"])
+            u.normalize()
+            lab = next((i for i, d in enumerate(dirs) if d.getAngle(u) < 0.02), None)
+            if lab is None:
+                dirs.append(u)
+                lab = len(dirs) - 1
+            for q in st["points"]:
+                for f in brush_faces(C, pairs, q, float(st.get("radius", 0.0))):
+                    labels[f] = lab
+    return labels, dirs
+
+
 def show_segmentation(doc):
     """A mesh of the segmentation coloured by piece and an arrow per extraction direction
-    (the paper's Fig. 14); returns (mesh object, arrows object)."""
+    (the paper's Fig. 14), painting (Paint piece) included; returns (mesh, arrows)."""
     import Mesh
     import Part
     from MetamoldWorkbench.rebuild import find
     seg = find(doc, "Segmentation")[0]
+    projects = find(doc, "MoldProject")
     mesh = Mesh.Mesh(seg.SegmentationMesh)
-    labels = list(seg.Labels)
+    labels, directions = painted_labels(seg, projects[0] if projects else None)
     if mesh.CountFacets != len(labels):
         raise ValueError(f"{seg.Label}: {len(labels)} labels for {mesh.CountFacets} faces")
     for obj in [o for o in doc.Objects if o.Name.startswith(("SegmentationView",
                                                              "DirectionArrows"))]:
         doc.removeObject(obj.Name)
-    for i in range(seg.Pieces):
+    for i in range(len(directions)):
         mesh.addSegment([f for f, lab in enumerate(labels) if lab == i])
     view = doc.addObject("Mesh::Feature", "SegmentationView")
     view.Mesh = mesh
     bb = mesh.BoundBox
     c, r = bb.Center, 0.75 * bb.DiagonalLength
     arrows = []
-    for d in seg.Directions:
+    for d in directions:
         d = FreeCAD.Vector(d)
         d.normalize()
         shaft = Part.makeCylinder(0.01 * r, 0.8 * r, c, d)
@@ -349,7 +411,7 @@ def show_segmentation(doc):
     arrow_obj.Shape = Part.makeCompound(arrows)
     doc.recompute()
     if FreeCAD.GuiUp:
-        colors = [PIECE_COLORS[i % len(PIECE_COLORS)] for i in range(seg.Pieces)]
+        colors = [PIECE_COLORS[i % len(PIECE_COLORS)] for i in range(len(directions))]
         vo = view.ViewObject
         if hasattr(vo, "highlightSegments"):
             vo.highlightSegments(colors)
@@ -361,6 +423,26 @@ def show_segmentation(doc):
             if o not in (view, arrow_obj) and hasattr(o, "ViewObject") and o.ViewObject:
                 o.ViewObject.Visibility = False
     return view, arrow_obj
+
+
+def paint_piece(doc, points, direction, radius):
+    """Assign the faces under brush strokes at ``points`` (radius mm) to the piece pulled
+    along ``direction`` (one of the pieces' or a new one); Re-solve then keeps them there.
+    ``direction`` None clears all painting. The segmentation view shows the result."""
+    import json
+    from MetamoldWorkbench.rebuild import project_of
+    project = project_of(doc)
+    strokes = json.loads(project.Painted) if project.Painted else []
+    if direction is None:
+        strokes = []
+    else:
+        u = FreeCAD.Vector(*direction)
+        u.normalize()
+        strokes.append({"direction": [u.x, u.y, u.z], "radius": float(radius),
+                        "points": [[float(p[0]), float(p[1]), float(p[2])] for p in points]})
+    project.Painted = json.dumps(strokes) if strokes else ""
+    doc.recompute()
+    return show_segmentation(doc)
 
 
 class CommandShowSegmentation:
@@ -384,6 +466,93 @@ class CommandShowSegmentation:
         try:
             show_segmentation(doc)
             FreeCADGui.SendMsgToActiveView("ViewFit")
+        except Exception as exc:
+            FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
+
+
+def _picked_points_on(names):
+    """Points picked (Ctrl+click for several) on objects whose Name starts with ``names``;
+    a facet selected without a point gives its centroid."""
+    pts = []
+    for sel in FreeCADGui.Selection.getSelectionEx():
+        if not sel.Object.Name.startswith(names):
+            continue
+        picked = list(sel.PickedPoints)
+        if picked:
+            pts += [FreeCAD.Vector(p) for p in picked]
+            continue
+        for sub in sel.SubElementNames:
+            if sub.startswith("Facet") and sub[5:].isdigit() and hasattr(sel.Object, "Mesh"):
+                f = sel.Object.Mesh.Facets[int(sub[5:])]
+                pts.append(sum((FreeCAD.Vector(*q) for q in f.Points), FreeCAD.Vector()) / 3)
+    return pts
+
+
+def _toward_viewer():
+    """The unit direction from the model toward the viewer of the active 3D view."""
+    try:
+        d = FreeCADGui.ActiveDocument.ActiveView.getViewDirection()
+    except Exception:
+        return None
+    d = FreeCAD.Vector(-d.x, -d.y, -d.z)
+    if d.Length == 0:
+        return None
+    d.normalize()
+    return d
+
+
+class CommandPaintPiece:
+    """Assign the faces under picked points to a piece before a Re-solve."""
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold_PaintPiece.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_PaintPiece", "Paint piece..."),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_PaintPiece", "Assign the faces around the points picked on the "
+                    "segmentation view (Ctrl+click for several) to a piece, or to a new piece "
+                    "pulled toward you; Re-solve keeps them there")}
+
+    def IsActive(self):
+        return _doc_with("Segmentation") is not None
+
+    def Activated(self):
+        from MetamoldWorkbench.rebuild import find
+        doc = _doc_with("Segmentation")
+        seg = find(doc, "Segmentation")[0]
+        points = _picked_points_on(("SegmentationView",))
+        win = FreeCADGui.getMainWindow()
+        items = [translate("Metamold", "Piece {0} (pulled along {1:.2f}, {2:.2f}, {3:.2f})")
+                 .format(i + 1, d.x, d.y, d.z) for i, d in enumerate(seg.Directions)]
+        new_piece = translate("Metamold", "A new piece pulled toward the viewer")
+        clear = translate("Metamold", "Clear all painting")
+        item, ok = QtGui.QInputDialog.getItem(win, translate("Metamold", "Paint piece"),
+                                              translate("Metamold", "Faces go to"),
+                                              items + [new_piece, clear], 0, False)
+        if not ok:
+            return
+        if item == clear:
+            FreeCAD.Console.PrintMessage("commands.paint_piece(App.ActiveDocument, [], None, 0)\n")
+            paint_piece(doc, [], None, 0.0)
+            return
+        if not points:
+            FreeCAD.Console.PrintError("Metamold: pick points on the segmentation view first "
+                                       "(Show segmentation, then Ctrl+click)\n")
+            return
+        d = _toward_viewer() if item == new_piece else seg.Directions[items.index(item)]
+        if d is None:
+            FreeCAD.Console.PrintError("Metamold: no 3D view to take the direction from\n")
+            return
+        radius, ok = QtGui.QInputDialog.getDouble(
+            win, translate("Metamold", "Paint piece"),
+            translate("Metamold", "Brush radius (mm)"), 5.0, 0.0, 1e4, 1)
+        if not ok:
+            return
+        FreeCAD.Console.PrintMessage(
+            "commands.paint_piece(App.ActiveDocument, [%s], (%.4f, %.4f, %.4f), %g)\n"
+            % (", ".join(f"({p.x:.3f}, {p.y:.3f}, {p.z:.3f})" for p in points),
+               d.x, d.y, d.z, radius))
+        try:
+            paint_piece(doc, points, (d.x, d.y, d.z), radius)
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
 
@@ -473,16 +642,22 @@ class CommandShowMoldability:
         from MetamoldWorkbench.rebuild import find, project_of
         doc = _doc_with("MoldProject")
         segs = find(doc, "Segmentation")
-        d0 = segs[0].Directions[0] if segs and segs[0].Directions else FreeCAD.Vector(0, 0, 1)
-        text, ok = QtGui.QInputDialog.getText(
+        choices = [f"{d.x:.3f},{d.y:.3f},{d.z:.3f}  " + translate("Metamold", "piece {0}")
+                   .format(i + 1) for i, d in enumerate(segs[0].Directions if segs else [])]
+        view = _toward_viewer()
+        if view is not None:       # orbit the view to pick a direction
+            choices.append(f"{view.x:.3f},{view.y:.3f},{view.z:.3f}  " +
+                           translate("Metamold", "toward the viewer"))
+        text, ok = QtGui.QInputDialog.getItem(
             FreeCADGui.getMainWindow(), translate("Metamold", "Show moldability"),
-            translate("Metamold", "Direction x,y,z"), text=f"{d0.x:.3f},{d0.y:.3f},{d0.z:.3f}")
+            translate("Metamold", "Direction x,y,z (choose or type)"),
+            choices or ["0,0,1"], 0, True)
         if not ok:
             return
         try:
-            d = [float(c) for c in text.split(",")]
-            assert len(d) == 3
-        except (ValueError, AssertionError):
+            d = [float(c) for c in text.split()[0].split(",")]
+            assert len(d) == 3 and any(d)
+        except (ValueError, AssertionError, IndexError):
             FreeCAD.Console.PrintError("Metamold: give the direction as x,y,z\n")
             return
         self.job = FieldsJob(project_of(doc), d).start()
@@ -636,6 +811,7 @@ def register():
             ("Metamold_Design", CommandDesignMold()),
             ("Metamold_ShowSegmentation", CommandShowSegmentation()),
             ("Metamold_ShowMoldability", CommandShowMoldability()),
+            ("Metamold_PaintPiece", CommandPaintPiece()),
             ("Metamold_Rebuild", CommandRebuild()),
             ("Metamold_AddVent", CommandAddVent()),
             ("Metamold_AddKey", CommandAddKey()),

@@ -10,6 +10,7 @@ FIRST_STALE = {
     "Directions": "visibility",
     "MaxPieces": "segmentation", "Lambda": "segmentation", "FixedDirections": "segmentation",
     "ForbiddenCones": "segmentation", "MaxOccludedArea": "segmentation",
+    "Painted": "segmentation",
     "Clearance": "parting", "VentDiameter": "parting", "SpoutDiameter": "parting",
     "GridCells": "parting", "Shrinkage": "prepare", "Silicone": "export", "Resin": "export",
 }
@@ -47,6 +48,9 @@ class MoldProject(BaseProxy):
          "Forbidden direction cones, each 'x,y,z:degrees'", None),
         ("App::PropertyFloat", "MaxOccludedArea", "Segmentation",
          "Largest area (mm2) of a piece not visible from its direction; 0: no bound", 0.0),
+        ("App::PropertyString", "Painted", "Segmentation",
+         "Faces assigned to pieces (Paint piece), as JSON strokes of 'metamold design "
+         "--paint'; empty: none", ""),
         ("App::PropertyLength", "Clearance", "Mold", "Model to box wall distance", 10.0),
         ("App::PropertyLength", "VentDiameter", "Mold", "Default air vent diameter", 3.0),
         ("App::PropertyLength", "SpoutDiameter", "Mold", "Default pour spout diameter", 8.0),

@@ -144,6 +144,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Faces assigned to pieces (Paint piece), as JSON strokes of 'metamold design --paint'; empty: none</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Model to box wall distance</source>
         <translation type="unfinished"></translation>
     </message>
@@ -211,6 +215,14 @@
 <context>
     <name>Metamold</name>
     <message>
+        <source>A new piece pulled toward the viewer</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Clear all painting</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Design mold</source>
         <translation type="unfinished"></translation>
     </message>
@@ -263,11 +275,23 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Paint piece</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Faces go to</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Brush radius (mm)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Show moldability</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Direction x,y,z</source>
+        <source>Direction x,y,z (choose or type)</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -303,7 +327,19 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Piece {0} (pulled along {1:.2f}, {2:.2f}, {3:.2f})</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>toward the viewer</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Re-solving...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>piece {0}</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -414,6 +450,17 @@
     </message>
     <message>
         <source>Load an STL, OBJ, OFF or PLY mesh into the document; select it and Design mold uses it</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Metamold_PaintPiece</name>
+    <message>
+        <source>Paint piece...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Assign the faces around the points picked on the segmentation view (Ctrl+click for several) to a piece, or to a new piece pulled toward you; Re-solve keeps them there</source>
         <translation type="unfinished"></translation>
     </message>
 </context>

@@ -14,7 +14,8 @@ V = FreeCAD.Vector
 
 
 def _feature_python(doc, kind, name, proxy_cls, part=True):
-    obj = doc.addObject("Part::FeaturePython" if part else "App::FeaturePython", name)
+    base = {True: "Part::FeaturePython", False: "App::FeaturePython"}.get(part, part)
+    obj = doc.addObject(base, name)
     proxy_cls(obj)
     if FreeCAD.GuiUp:
         from MetamoldWorkbench.gui import viewproviders
@@ -123,7 +124,125 @@ def populate(doc, spec, folder):
         cuts = mm.get("print_cuts")
         if cuts:
             made.append(make_print_split(obj, cuts, mm["print_frame"]))
+    metamolds = [o for o in made if _type(o) == "Metamold"]
+    for i, mm in enumerate(metamolds):
+        walls = [w for w in spec.get("walls", []) if w["metamold"] == i]
+        set_walls(mm, [path(w["mesh"]) for w in walls], [w["index"] for w in walls])
+        for w in walls:
+            if w.get("print_cuts"):
+                made.append(make_print_split(mm, w["print_cuts"], w["print_frame"],
+                                             wall=w["index"]))
+    if spec.get("pieces"):
+        set_silicone_pieces(made[0], [path(p["mesh"]) for p in spec["pieces"]],
+                            [p.get("volume_mm3", 0.0) for p in spec["pieces"]])
     return made
+
+
+def set_walls(metamold, mesh_files, indices):
+    """The printable side walls of ``metamold`` (Fig. 13) from the engine's wall meshes."""
+    import Part
+    solids = [shape_from_mesh_file(f) for f in mesh_files]
+    metamold.Walls = Part.makeCompound(solids) if solids else Part.Shape()
+    metamold.WallIndices = [int(i) for i in indices]
+
+
+def set_silicone_pieces(segmentation, mesh_files, volumes):
+    """The silicone pieces, one after another, into the Segmentation (exploded view)."""
+    import Mesh
+    whole, counts = Mesh.Mesh(), []
+    for f in mesh_files:
+        m = Mesh.Mesh(f)
+        counts.append(m.CountFacets)
+        whole.addMesh(m)
+    segmentation.SiliconePieces = whole
+    segmentation.PieceFaceCounts = counts
+    segmentation.PieceVolumes = [float(v) for v in volumes]
+
+
+def make_exploded_view(doc, distance=None):
+    """The exploded assembly (Fig. 2) as an ExplodedView group: a link to every Metamold
+    (or its PrintSplit), copies of the side walls and silicone pieces, and the model, each
+    moved along its piece's direction. ``distance`` defaults to 0.6 of the metamolds'
+    diagonal. An existing ExplodedView is replaced; the GUI shows only the new one."""
+    import Mesh
+    from MetamoldWorkbench.objects import assembly
+    from MetamoldWorkbench.objects.project import Segmentation
+    from MetamoldWorkbench.rebuild import find, remove_exploded_views
+    remove_exploded_views(doc)
+    mms = find(doc, "Metamold")
+    if not mms:
+        raise ValueError(f"{doc.Label} has no Metamold objects; design the mold first")
+    splits = {(sp.Source.Name, sp.Wall): sp for sp in find(doc, "PrintSplit") if sp.Source}
+    box = FreeCAD.BoundBox()
+    for o in mms:
+        box.add(o.Shape.BoundBox)
+    members, dirs, factors, outs, tint = [], [], [], [], []
+
+    def add(o, d, f, out=None, piece=None, shade=1.0):
+        members.append(o)
+        tint.append((piece, shade))
+        dirs.append(d)
+        factors.append(f)
+        outs.append(out or V())
+
+    for mm in mms:
+        d = V(mm.Direction)
+        d.normalize()
+        link = doc.addObject("App::Link", f"Exploded{mm.Name}")
+        link.setLink(splits.get((mm.Name, -1), mm))
+        link.Label = f"{mm.Label} (exploded)"
+        add(link, d, assembly.METAMOLD, piece=mm.PieceIndex)
+        for n, solid in zip(mm.WallIndices, mm.Walls.Solids):
+            src = splits.get((mm.Name, n))
+            wall = doc.addObject("Part::Feature", f"ExplodedWall{n}")
+            wall.Shape = src.Shape if src else solid
+            wall.Label = f"Wall{n} (exploded)"
+            out = solid.BoundBox.Center - box.Center
+            out = out - d * out.dot(d)
+            if out.Length > 1e-9:
+                out.normalize()
+            add(wall, d, assembly.METAMOLD, out, piece=mm.PieceIndex, shade=0.75)
+    for seg in find(doc, "Segmentation")[:1]:
+        for i in range(len(seg.PieceFaceCounts)):
+            piece = doc.addObject("Mesh::Feature", f"ExplodedPiece{i}")
+            piece.Mesh = Segmentation.piece_mesh(seg, i)
+            piece.Label = f"Silicone piece {i} (exploded)"
+            d = V(seg.Directions[i])
+            d.normalize()
+            add(piece, d, assembly.SILICONE, piece=i, shade=0.45)
+        model = doc.addObject("Mesh::Feature", "ExplodedModel")
+        model.Mesh = Mesh.Mesh(seg.SegmentationMesh)
+        model.Label = "Model (exploded)"
+        add(model, V(), 0.0)
+    obj = _feature_python(doc, "ExplodedView", "ExplodedView", assembly.ExplodedView,
+                          part="App::DocumentObjectGroupPython")
+    obj.Group = members
+    obj.Directions, obj.Factors, obj.Outwards = dirs, factors, outs
+    obj.Distance = float(distance) if distance else 0.6 * box.DiagonalLength
+    doc.recompute()
+    if FreeCAD.GuiUp:
+        from MetamoldWorkbench.gui.commands import PIECE_COLORS
+        for o in doc.Objects:       # a hidden group would hide its members
+            if o.ViewObject is not None and o is not obj and o not in members:
+                o.ViewObject.Visibility = False
+        obj.ViewObject.Visibility = True
+        for o in members:
+            o.ViewObject.Visibility = True
+        for o, (i, shade) in zip(members, tint):
+            if i is None:
+                continue
+            c = tuple(shade * x + (1 - shade) for x in PIECE_COLORS[i % len(PIECE_COLORS)])
+            vo = o.ViewObject
+            if o.TypeId == "App::Link":
+                mat = FreeCAD.Material()
+                mat.DiffuseColor = c
+                vo.ShapeMaterial = mat
+                vo.OverrideMaterial = True
+            else:
+                vo.ShapeColor = c
+                if hasattr(vo, "LineColor"):     # thin walls: black edges would hide them
+                    vo.LineColor = tuple(0.8 * x for x in c)
+    return obj
 
 
 def _attach(metamold, feature):
@@ -172,12 +291,13 @@ def make_sealing_dam(metamold, path, width=3.0, operation="Add"):
     return _attach(metamold, obj)
 
 
-def make_print_split(metamold, cuts, frame, dowel_diameter=4.0, dowel_depth=8.0):
-    """A PrintSplit of ``metamold`` from core.printfit's ``cuts`` (normal, offset_mm,
-    dowels); ``frame``: the mold box's three axes."""
+def make_print_split(metamold, cuts, frame, dowel_diameter=4.0, dowel_depth=8.0, wall=-1):
+    """A PrintSplit of ``metamold`` (or of its side wall number ``wall``) from
+    core.printfit's ``cuts`` (normal, offset_mm, dowels); ``frame``: the mold box's axes."""
     from MetamoldWorkbench.objects.metamold import PrintSplit
-    obj = _feature_python(metamold.Document, "PrintSplit", f"{metamold.Name}Split", PrintSplit)
-    obj.Source = metamold
+    name = f"{metamold.Name}Split" if wall < 0 else f"Wall{wall}Split"
+    obj = _feature_python(metamold.Document, "PrintSplit", name, PrintSplit)
+    obj.Source, obj.Wall = metamold, int(wall)
     obj.Frame = [V(*map(float, a)) for a in frame]
     obj.CutNormals = [V(*map(float, c["normal"])) for c in cuts]
     obj.CutOffsets = [float(c["offset_mm"]) for c in cuts]

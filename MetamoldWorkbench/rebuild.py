@@ -38,6 +38,15 @@ def project_of(doc):
     return projects[0]
 
 
+def remove_exploded_views(doc):
+    """Remove every ExplodedView with its members (links and copies)."""
+    for ev in find(doc, "ExplodedView"):
+        members = list(ev.Group)
+        doc.removeObject(ev.Name)
+        for o in members:
+            doc.removeObject(o.Name)
+
+
 def invalid_metamolds(objs):
     """Labels of Metamolds whose Shape is not one valid solid."""
     return [o.Label for o in objs if proxy_type(o) == "Metamold"
@@ -149,8 +158,9 @@ def apply_result(doc, out):
 
 
 def export(doc, folder, fmt):
-    """Every Metamold (after a recompute) as ``<Label>.<fmt>`` in ``folder``, in mm; files
-    are written then renamed. Returns the paths. PrintSplit parts go out one file each."""
+    """Every Metamold (after a recompute) as ``<Label>.<fmt>`` and each of its side walls
+    as ``Wall<n>.<fmt>`` in ``folder``, in mm; files are written then renamed. Returns the
+    paths. PrintSplit parts go out one file each."""
     import Mesh
     import MeshPart
     if fmt not in ("step", "stl", "3mf"):
@@ -166,9 +176,12 @@ def export(doc, folder, fmt):
         if shape.isNull() or not shape.isValid() or len(shape.Solids) != 1:
             raise ValueError(f"{o.Label} is not one valid solid; fix its features first")
         todo.append((o.Label, shape))
+        for n, solid in zip(o.WallIndices, o.Walls.Solids):
+            todo.append((f"Wall{n}", solid))
     for sp in find(doc, "PrintSplit"):
+        name = sp.Source.Label if sp.Wall < 0 else f"Wall{sp.Wall}"
         for k, solid in enumerate(sp.Shape.Solids):
-            todo.append((f"{sp.Source.Label}_part{k}", solid))
+            todo.append((f"{name}_part{k}", solid))
     written = []
     for label, shape in todo:
         path = os.path.join(folder, f"{label}.{fmt}")
@@ -187,6 +200,7 @@ def export(doc, folder, fmt):
 def _replace(doc, spec, folder):
     """Populate the new mold objects, check them, then remove the old ones."""
     old = [o for o in doc.Objects if proxy_type(o) in MOLD_TYPES]
+    exploded = [float(ev.Distance) for ev in find(doc, "ExplodedView")]
     made = make.populate(doc, spec, folder)
     try:
         doc.recompute(made)
@@ -197,6 +211,7 @@ def _replace(doc, spec, folder):
         for o in reversed(made):
             doc.removeObject(o.Name)
         raise
+    remove_exploded_views(doc)      # its links and copies are of the old objects
     for o in reversed(old):
         doc.removeObject(o.Name)
     for o in made:   # the first build's labels, so exports keep their file names
@@ -204,3 +219,5 @@ def _replace(doc, spec, folder):
             o.Label = f"Metamold{o.PieceIndex}"
         elif proxy_type(o) == "Segmentation":
             o.Label = "Segmentation"
+    if exploded:
+        make.make_exploded_view(doc, exploded[0])

@@ -70,6 +70,106 @@ class TestMoldDocument(unittest.TestCase):
         for v in [o for o in self.doc.Objects if _type(o) in ("Vent", "PourSpout")]:
             self.assertEqual(v.getTypeIdOfProperty("Diameter"), "App::PropertyLength")
 
+    def test_walls_and_silicone_pieces_are_in_the_document(self):
+        """Each metamold carries its four printable side walls (the engine's wall_<n>.stl);
+        the Segmentation carries the silicone pieces with their volumes."""
+        import json
+        result = json.load(open(os.path.join(self.out, "result.json")))
+        seen = []
+        for mm in self.metamolds():
+            self.assertEqual(len(mm.Walls.Solids), 4)
+            self.assertEqual(len(mm.WallIndices), 4)
+            for n, solid in zip(mm.WallIndices, mm.Walls.Solids):
+                self.assertTrue(solid.isValid())
+                stl = Mesh.Mesh(os.path.join(self.out, f"wall_{n}.stl"))
+                self.assertAlmostEqual(solid.Volume / stl.Volume, 1.0, delta=1e-3)
+            seen += list(mm.WallIndices)
+        walls = [f for f in os.listdir(self.out) if f.startswith("wall_")]
+        self.assertEqual(sorted(seen), list(range(len(walls))))
+        seg = [o for o in self.doc.Objects if _type(o) == "Segmentation"][0]
+        self.assertEqual(sum(seg.PieceFaceCounts), seg.SiliconePieces.CountFacets)
+        for i, p in enumerate(result["pieces"]):
+            self.assertAlmostEqual(seg.PieceVolumes[i] / p["silicone_volume_mm3"], 1.0,
+                                   delta=1e-6)
+            piece = seg.Proxy.piece_mesh(seg, i)
+            self.assertTrue(piece.isSolid() and piece.CountFacets == seg.PieceFaceCounts[i])
+            # decimated for display: still the piece's volume within 2%
+            self.assertAlmostEqual(piece.Volume / p["silicone_volume_mm3"], 1.0, delta=0.02)
+
+    def test_exploded_view_moves_parts_along_their_directions(self):
+        """Fig. 2: metamolds (links), walls, silicone pieces and the model; each moved along
+        its piece's direction; Distance spreads them; links follow a spout edit."""
+        from MetamoldWorkbench import make, rebuild
+        from MetamoldWorkbench.objects import assembly
+        ev = make.make_exploded_view(self.doc)
+        dist = float(ev.Distance)
+        self.assertGreater(dist, 10.0)
+        members = {o.Name: o for o in ev.Group}
+        mms = self.metamolds()
+        n_walls = sum(len(mm.WallIndices) for mm in mms)
+        self.assertEqual(len(members), 2 * len(mms) + n_walls + 1)
+        shapes = []
+        for mm in mms:
+            d = FreeCAD.Vector(mm.Direction)
+            d.normalize()
+            link = members["Exploded" + mm.Name]
+            self.assertTrue(link.LinkPlacement.Base.isEqual(d * (assembly.METAMOLD * dist),
+                                                            1e-6))
+            s = Part.getShape(link)
+            shift = s.BoundBox.Center - mm.Shape.BoundBox.Center
+            self.assertTrue(shift.isEqual(d * dist, 1e-3), shift)
+            shapes.append(s)
+            piece = members[f"ExplodedPiece{mm.PieceIndex}"]
+            self.assertTrue(piece.Placement.Base.isEqual(d * (assembly.SILICONE * dist),
+                                                         1e-6))
+            for n in mm.WallIndices:
+                w = members[f"ExplodedWall{n}"].Placement.Base
+                self.assertAlmostEqual(w.dot(d), assembly.METAMOLD * dist, delta=1e-6)
+                side = w - d * w.dot(d)          # and outwards, away from the model
+                self.assertAlmostEqual(side.Length, assembly.WALL_OUT * dist, delta=1e-6)
+        self.assertTrue(members["ExplodedModel"].Placement.Base.isEqual(FreeCAD.Vector(),
+                                                                        1e-9))
+        # the two metamolds (opposite directions on a sphere) come apart
+        self.assertLess(shapes[0].common(shapes[1]).Volume, 1e-6)
+        ev.Distance = 2 * dist
+        self.doc.recompute()
+        link = members["Exploded" + mms[0].Name]
+        self.assertAlmostEqual(link.LinkPlacement.Base.Length, 2 * dist, delta=1e-6)
+        spout = [o for o in self.doc.Objects if _type(o) == "PourSpout"][0]
+        owner = [mm for mm in mms if spout in mm.Features][0]
+        spout.Diameter = float(spout.Diameter) + 2.0
+        self.doc.recompute()
+        self.assertAlmostEqual(Part.getShape(members["Exploded" + owner.Name]).Volume,
+                               owner.Shape.Volume, delta=1e-6 * owner.Shape.Volume)
+        rebuild.remove_exploded_views(self.doc)
+        self.assertFalse([o for o in self.doc.Objects if o.Name.startswith("Exploded")])
+
+    def test_a_side_wall_splits_like_a_metamold(self):
+        """A PrintSplit of a side wall (Wall = its number): two parts that add up to it."""
+        from MetamoldWorkbench import make, rebuild
+        from MetamoldWorkbench.objects.metamold import wall_solid
+        mm = self.metamolds()[0]
+        n = mm.WallIndices[0]
+        wall = wall_solid(mm, n)
+        bb = wall.BoundBox
+        k = max(range(3), key=lambda i: (bb.XLength, bb.YLength, bb.ZLength)[i])
+        axis = [0.0, 0.0, 0.0]
+        axis[k] = 1.0
+        cut = {"normal": axis, "offset_mm": bb.Center[k], "dowels": []}
+        sp = make.make_print_split(mm, [cut], [(1, 0, 0), (0, 1, 0), (0, 0, 1)], wall=n)
+        self.doc.recompute()
+        parts = sp.Shape.Solids
+        self.assertEqual(len(parts), 2)
+        self.assertAlmostEqual(sum(s.Volume for s in parts) / wall.Volume, 1.0, delta=1e-6)
+        length = (bb.XLength, bb.YLength, bb.ZLength)[k]
+        for s in parts:
+            self.assertAlmostEqual((s.BoundBox.XLength, s.BoundBox.YLength,
+                                    s.BoundBox.ZLength)[k], length / 2, delta=1e-3 * length)
+        names = [os.path.basename(p) for p in rebuild.export(self.doc, os.path.join(
+            self.tmp, "wall-split"), "stl")]
+        self.assertIn(f"Wall{n}_part0.stl", names)
+        self.assertIn(f"Wall{n}_part1.stl", names)
+
     def test_metamold_volume_matches_its_stl(self):
         for mm in self.metamolds():
             stl = Mesh.Mesh(os.path.join(self.out, f"metamold_{mm.PieceIndex}.stl"))
@@ -108,7 +208,9 @@ class TestMoldDocument(unittest.TestCase):
             self.assertTrue(mm.Shape.isValid())
 
     def test_step_file_is_one_solid_with_the_stl_volume(self):
-        for i in range(2):
+        # OpenCASCADE reads a faceted STEP in about a minute here, so one of the two (the
+        # writer is the same; tests/test_design.py parses both with its own reader)
+        for i in range(1):
             s = Part.Shape()
             s.read(os.path.join(self.out, f"metamold_{i}.step"))
             self.assertEqual(len(s.Solids), 1)
@@ -127,6 +229,9 @@ class TestMoldDocument(unittest.TestCase):
         edited = os.path.join(self.tmp, "edited.FCStd")
         self.doc.saveAs(edited)
         vols = {mm.Label: mm.Shape.Volume for mm in self.metamolds()}
+        vols.update({f"Wall{n}": s.Volume for mm in self.metamolds()
+                     for n, s in zip(mm.WallIndices, mm.Walls.Solids)})
+        self.assertEqual(len(vols), 2 + 8)
         for fmt in ("step", "stl", "3mf"):
             folder = os.path.join(self.tmp, "export-" + fmt)
             r = subprocess.run([os.path.join(ROOT, "metamold"), "export", edited, "--format",
@@ -180,8 +285,24 @@ class TestPrintSplit(unittest.TestCase):
     def test_split_parts_fit_and_follow_an_edited_cut(self):
         doc = FreeCAD.openDocument(os.path.join(self.out, "mold.FCStd"))
         try:
-            splits = [o for o in doc.Objects if _type(o) == "PrintSplit"]
+            splits = [o for o in doc.Objects if _type(o) == "PrintSplit" and o.Wall < 0]
             self.assertTrue(splits, "a 320 mm metamold needs a split on a 220 mm bed")
+            walls = [o for o in doc.Objects if _type(o) == "PrintSplit" and o.Wall >= 0]
+            import json
+            plan = json.load(open(os.path.join(self.out, "print", "print.json")))
+            split_walls = [e for e in plan["parts"] if e["part"].startswith("wall_")
+                           and e["cuts"]]
+            self.assertEqual(len(walls), len(split_walls))
+            for w in walls:       # a split wall: its parts add up to the wall and fit
+                from MetamoldWorkbench.objects.metamold import wall_solid
+                whole = wall_solid(w.Source, w.Wall).Volume
+                self.assertGreaterEqual(len(w.Shape.Solids), 2)
+                self.assertAlmostEqual(sum(s.Volume for s in w.Shape.Solids) / whole, 1.0,
+                                       delta=0.001)
+                for s in w.Shape.Solids:
+                    dims = sorted(max(v.Point.dot(a) for v in s.Vertexes) -
+                                  min(v.Point.dot(a) for v in s.Vertexes) for a in w.Frame)
+                    self.assertTrue(all(a <= b for a, b in zip(dims, [220, 400, 400])), dims)
             sp = splits[0]
             solids = sp.Shape.Solids
             self.assertGreaterEqual(len(solids), 2)

@@ -156,7 +156,7 @@ class TestCommandsOnAMold(unittest.TestCase):
         icons = [os.path.basename(c.GetResources()["Pixmap"]) for c in (
             commands.CommandImportModel(), commands.CommandDesignMold(), commands.CommandShowSegmentation(),
             commands.CommandShowMoldability(), commands.CommandRebuild(),
-            commands.CommandPaintPiece(),
+            commands.CommandPaintPiece(), commands.CommandExplodedView(),
             commands.CommandAddVent(), commands.CommandAddKey(), commands.CommandExport(),
             commands.CommandCastingSheet())]
         self.assertEqual(len(set(icons)), len(icons))
@@ -189,7 +189,7 @@ class TestCommandsOnAMold(unittest.TestCase):
         cmds = FreeCADGui.listCommands()
         for name in ("Metamold_Import", "Metamold_Design", "Metamold_ShowSegmentation", "Metamold_ShowMoldability",
                      "Metamold_Rebuild", "Metamold_PaintPiece", "Metamold_AddVent",
-                     "Metamold_AddKey",
+                     "Metamold_AddKey", "Metamold_ExplodedView",
                      "Metamold_Export", "Metamold_CastingSheet"):
             self.assertIn(name, cmds)
 
@@ -233,7 +233,20 @@ class TestCommandsOnAMold(unittest.TestCase):
             self.assertGreater(red, 200, "piece 0's colour is not on screen")
             self.assertGreater(blue, 200, "piece 1's colour is not on screen")
             files = rebuild.export(doc, os.path.join(self.tmp, "export"), "3mf")
-            self.assertEqual(len(files), 2)
+            n_walls = sum(len(m.WallIndices) for m in rebuild.find(doc, "Metamold"))
+            self.assertEqual(n_walls, 8)
+            self.assertEqual(len(files), 2 + n_walls)      # metamolds and their side walls
+            # Exploded view (Fig. 2): on, a screenshot with both pieces' colours, off again
+            FreeCADGui.runCommand("Metamold_ExplodedView")
+            ev = rebuild.find(doc, "ExplodedView")
+            self.assertEqual(len(ev), 1)
+            self.assertEqual(len(ev[0].Group), 2 + n_walls + 2 + 1)
+            red, blue = _count_hues(self._shot("exploded.png"))
+            self.assertGreater(red, 200, "piece 0's metamold is not on screen")
+            self.assertGreater(blue, 200, "piece 1's metamold is not on screen")
+            FreeCADGui.runCommand("Metamold_ExplodedView")
+            self.assertFalse(rebuild.find(doc, "ExplodedView"))
+            self.assertFalse([o for o in doc.Objects if o.Name.startswith("Exploded")])
             project = rebuild.project_of(doc)
             seg = rebuild.find(doc, "Segmentation")[0]
             n_views = len(FreeCADGui.getMainWindow().findChildren(QtGui.QMdiSubWindow))

@@ -16,6 +16,21 @@ for p in (HERE, ROOT):
         sys.path.insert(0, p)
 
 
+class _TimedResult(unittest.TextTestResult):
+    """Records each test's duration (like pytest --durations)."""
+
+    def startTest(self, test):
+        import time
+        self._t0 = time.perf_counter()
+        super().startTest(test)
+
+    def stopTest(self, test):
+        import time
+        self.times = getattr(self, "times", [])
+        self.times.append((time.perf_counter() - self._t0, test.id()))
+        super().stopTest(test)
+
+
 def main():
     from MetamoldWorkbench.headless import preload
     preload()   # this checkout's proxies, before a document restores them
@@ -27,8 +42,12 @@ def main():
     suite = unittest.TestSuite()
     for name in names:
         suite.addTests(unittest.defaultTestLoader.loadTestsFromName(name))
-    result = unittest.TextTestRunner(stream=sys.stdout, verbosity=2).run(suite)
+    result = unittest.TextTestRunner(stream=sys.stdout, verbosity=2,
+                                     resultclass=_TimedResult).run(suite)
     run, bad = result.testsRun, len(result.failures) + len(result.errors)
+    print("slowest tests (s, set-up of their class not included):")
+    for t, name in sorted(getattr(result, "times", []), reverse=True)[:8]:
+        print(f"  {t:7.1f}  {name}")
     print(f"{run - bad} passed, {bad} failed")
     return 0 if result.wasSuccessful() and run > 0 else 1
 

@@ -199,8 +199,28 @@ def write_document_spec(design, build, labels, segmentation_ply):
                           "direction": [float(x) for x in
                                         design.r["segmentation"][0]["directions"][i]],
                           "features": mold["features"][i]})
+    plan = getattr(design, "print_plan", None)
+    walls = []
+    for j, (V, F) in enumerate(mold["walls"]):
+        meshio.write_stl(os.path.join(build, f"wall_{j}.stl"), V, F)
+        entry = {"mesh": f"wall_{j}.stl", "index": j, "metamold": int(mold["wall_owner"][j])}
+        split = [e for e in (plan or {}).get("parts", [])
+                 if e["part"] == f"wall_{j}" and e["cuts"]]
+        if split:
+            entry["print_cuts"] = split[0]["cuts"]
+            entry["print_frame"] = [list(map(float, a)) for a in mold["box"]["axes"]]
+        walls.append(entry)
+    pieces = []
+    for i, (V, F) in enumerate(mold["pieces"]):    # for the exploded view: decimated
+        Vp, Fp = fcstd_base(V, F)
+        meshio.write_stl(os.path.join(build, f"piece_{i}.stl"), Vp, Fp)
+        pieces.append({"mesh": f"piece_{i}.stl", "index": i,
+                       "direction": [float(x) for x in
+                                     design.r["segmentation"][0]["directions"][i]],
+                       "volume_mm3": float(_volume(V, F))})
     from dataclasses import asdict
     spec = {"params": asdict(design.params), "model_copy": "model" + ext,
+            "walls": walls, "pieces": pieces,
             "segmentation_ply": "segmentation.ply",
             "labels": [int(x) for x in labels],
             "directions": design.r["segmentation"][0]["directions"].tolist(),

@@ -351,7 +351,7 @@ class Design:
             for key in ("box", "resin_pour_direction", "vents", "spout", "registration_keys",
                         "dams", "silicone_volumes_mm3", "resin_volume_mm3", "features",
                         "channels", "metamold_volumes_mm3", "skipped_features",
-                        "repaired_handles", "blade_volume_mm3", "slit_area_mm2"):
+                        "repaired_handles", "blade_volume_mm3", "slit_area_mm2", "wall_owner"):
                 if key in res:
                     meta[key] = _jsonable(res[key])
             meta["membranes"] = int(res.get("membranes", 0))

@@ -770,6 +770,38 @@ class CommandExport:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
 
 
+class CommandExplodedView:
+    """The exploded assembly (Fig. 2) in the 3D view, or back to the assembled mold."""
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold_ExplodedView.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_ExplodedView", "Exploded view"),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_ExplodedView", "Move the metamolds, walls and silicone pieces "
+                    "off the model along their directions (again: back together); its "
+                    "Distance property spreads them")}
+
+    def IsActive(self):
+        return _doc_with("Metamold") is not None
+
+    def Activated(self):
+        from MetamoldWorkbench import make, rebuild
+        doc = _doc_with("Metamold")
+        try:
+            if rebuild.find(doc, "ExplodedView"):
+                FreeCAD.Console.PrintMessage("rebuild.remove_exploded_views(App.ActiveDocument)\n")
+                rebuild.remove_exploded_views(doc)
+                for o in doc.Objects:
+                    if o.ViewObject is not None:
+                        o.ViewObject.Visibility = rebuild.proxy_type(o) == "Metamold"
+            else:
+                FreeCAD.Console.PrintMessage("make.make_exploded_view(App.ActiveDocument)\n")
+                make.make_exploded_view(doc)
+            FreeCADGui.SendMsgToActiveView("ViewFit")
+        except Exception as exc:
+            FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
+
+
 def write_casting_sheet(doc, folder):
     """casting_sheet.html (core.sheet) from the project's Result into ``folder``."""
     import json
@@ -815,6 +847,7 @@ def register():
             ("Metamold_Rebuild", CommandRebuild()),
             ("Metamold_AddVent", CommandAddVent()),
             ("Metamold_AddKey", CommandAddKey()),
+            ("Metamold_ExplodedView", CommandExplodedView()),
             ("Metamold_Export", CommandExport()),
             ("Metamold_CastingSheet", CommandCastingSheet())]
     for name, cmd in cmds:

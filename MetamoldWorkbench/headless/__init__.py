@@ -18,6 +18,7 @@ def preload():
     """
     import MetamoldWorkbench.objects.metamold  # noqa: F401
     import MetamoldWorkbench.objects.project  # noqa: F401
+    import MetamoldWorkbench.objects.assembly  # noqa: F401
 
 
 def run(main, what):

@@ -38,12 +38,17 @@ class Metamold(BaseProxy):
          "Cache: the base body with its sealing dams, as a solid", None),
         ("App::PropertyString", "BaseShapeKey", "Metamold",
          "Cache key: the sealing dams BaseShape was built with", ""),
+        ("Part::PropertyPartShape", "Walls", "Walls",
+         "The printable side walls of this metamold (Fig. 13), a compound of solids", None),
+        ("App::PropertyIntegerList", "WallIndices", "Walls",
+         "Number of each wall in Walls (wall_<n>.stl of the engine)", None),
     )
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        for name in ("BaseMesh", "BaseShape", "BaseShapeKey"):
+        for name in ("BaseMesh", "BaseShape", "BaseShapeKey", "Walls"):
             obj.setEditorMode(name, 2)
+        obj.setEditorMode("WallIndices", 1)
 
     def execute(self, obj):
         dams = [f for f in obj.Features if _type(f) == "SealingDam"]
@@ -265,9 +270,10 @@ def _closed_tube(pts, r):
 
 
 class PrintSplit(BaseProxy):
-    """A Metamold cut to fit the printer's bed, with dowel holes at each cut (issue 10,
-    core.printfit). Its Shape is the compound of the printable parts; move a cut by editing
-    ``CutOffsets`` (its dowel holes follow the plane) and recompute.
+    """A Metamold, or one of its side walls (``Wall`` >= 0: the wall with that number in
+    ``Source.WallIndices``), cut to fit the printer's bed, with dowel holes at each cut
+    (issue 10, core.printfit). Its Shape is the compound of the printable parts; move a cut
+    by editing ``CutOffsets`` (its dowel holes follow the plane) and recompute.
     """
 
     Type = "PrintSplit"
@@ -285,16 +291,19 @@ class PrintSplit(BaseProxy):
         ("App::PropertyLength", "DowelDiameter", "Split", "Printed dowel diameter", 4.0),
         ("App::PropertyLength", "DowelDepth", "Split", "Hole depth on each side of a cut", 8.0),
         ("App::PropertyLength", "HoleClearance", "Split", "Hole diameter minus dowel's", 0.2),
+        ("App::PropertyInteger", "Wall", "Split",
+         "-1: split the Source metamold; n >= 0: split its side wall number n", -1),
     )
 
     def execute(self, obj):
         if obj.Source is None or obj.Source.Shape.isNull():
             raise ValueError(f"{obj.Label}: its Source metamold has no shape")
+        body = obj.Source.Shape if obj.Wall < 0 else wall_solid(obj.Source, obj.Wall)
         normals, offsets = list(obj.CutNormals), list(obj.CutOffsets)
         if len(normals) != len(offsets):
             raise ValueError(f"{obj.Label}: CutNormals and CutOffsets differ in length")
-        parts = [obj.Source.Shape]
-        big = 4.0 * obj.Source.Shape.BoundBox.DiagonalLength + 1.0
+        parts = [body]
+        big = 4.0 * body.BoundBox.DiagonalLength + 1.0
         dowels, counts = list(obj.Dowels), list(obj.DowelsPerCut)
         if len(counts) != len(offsets) or sum(counts) != len(dowels):
             raise ValueError(f"{obj.Label}: DowelsPerCut does not match Dowels and the cuts")
@@ -318,6 +327,14 @@ class PrintSplit(BaseProxy):
                     nxt += [x for x in side.Solids if x.Volume > 1e-6]
             parts = nxt
         obj.Shape = Part.makeCompound(parts)
+
+
+def wall_solid(metamold, n):
+    """The side wall number ``n`` of ``metamold`` (its Walls compound) as a solid."""
+    indices = list(metamold.WallIndices)
+    if n not in indices or len(metamold.Walls.Solids) != len(indices):
+        raise ValueError(f"{metamold.Label} has no side wall {n}")
+    return metamold.Walls.Solids[indices.index(n)]
 
 
 def _half_space(n, offset, size):

@@ -156,4 +156,23 @@ class Segmentation(BaseProxy):
         ("App::PropertyVectorList", "Directions", "Segmentation",
          "Extraction direction of each piece", None),
         ("App::PropertyInteger", "Pieces", "Segmentation", "Number of pieces", 0),
+        ("Mesh::PropertyMeshKernel", "SiliconePieces", "Silicone",
+         "The silicone pieces, one after another (decimated; for the exploded view)", None),
+        ("App::PropertyIntegerList", "PieceFaceCounts", "Silicone",
+         "Faces of each piece in SiliconePieces, in piece order", None),
+        ("App::PropertyFloatList", "PieceVolumes", "Silicone",
+         "Silicone volume of each piece (mm3, full resolution)", None),
     )
+
+    def ensure_properties(self, obj):
+        super().ensure_properties(obj)
+        for name in ("SiliconePieces", "PieceFaceCounts"):
+            obj.setEditorMode(name, 2)
+        obj.setEditorMode("PieceVolumes", 1)
+
+    @staticmethod
+    def piece_mesh(obj, i):
+        """The silicone of piece ``i`` as a Mesh."""
+        counts = list(obj.PieceFaceCounts)
+        start = sum(counts[:i])
+        return obj.SiliconePieces.meshFromSegment(list(range(start, start + counts[i])))

@@ -4,6 +4,22 @@
 <context>
     <name>App::Property</name>
     <message>
+        <source>How far the metamolds move off the model (mm)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Per member of Group: the unit direction it moves along</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Per member of Group: its move along its direction, in units of Distance</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Per member of Group: the unit sideways move of a wall (zero for others)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Index of the silicone piece</source>
         <translation type="unfinished"></translation>
     </message>
@@ -25,6 +41,14 @@
     </message>
     <message>
         <source>Cache key: the sealing dams BaseShape was built with</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The printable side walls of this metamold (Fig. 13), a compound of solids</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Number of each wall in Walls (wall_&lt;n&gt;.stl of the engine)</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -101,6 +125,10 @@
     </message>
     <message>
         <source>Hole diameter minus dowel's</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>-1: split the Source metamold; n &gt;= 0: split its side wall number n</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -209,6 +237,18 @@
     </message>
     <message>
         <source>Number of pieces</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The silicone pieces, one after another (decimated; for the exploded view)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Faces of each piece in SiliconePieces, in piece order</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Silicone volume of each piece (mm3, full resolution)</source>
         <translation type="unfinished"></translation>
     </message>
 </context>
@@ -428,6 +468,17 @@
     </message>
     <message>
         <source>Segment a mesh into moldable pieces and build the silicone pieces and 3D-printed metamolds</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
+    <name>Metamold_ExplodedView</name>
+    <message>
+        <source>Exploded view</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Move the metamolds, walls and silicone pieces off the model along their directions (again: back together); its Distance property spreads them</source>
         <translation type="unfinished"></translation>
     </message>
 </context>

@@ -39,7 +39,13 @@ def cone_directions(axis, half_angle_deg=20.0, k=24):
 
 
 class MaximaFinder:
-    """Precomputes the vertex graph of a mesh to find tilt-tolerant local maxima quickly.
+    """Finds tilt-tolerant local maxima of a mesh quickly, also on full-resolution scans.
+
+    A vertex's neighbourhood is the ball of ``radius`` around it, never smaller than its
+    longest edge (the definition ``checks.air_trap_maxima`` uses). Such a ball holds the
+    vertex's 1-ring, so a maximum of its ball is a maximum of its 1-ring: the 1-ring test
+    (sparse, 6 neighbours a vertex) picks the few candidates and only those are checked
+    against their ball. Building every ball up front took 20 GB on a 2M-face model.
 
     Parameters
     ----------
@@ -53,25 +59,16 @@ class MaximaFinder:
         self.N = _mesh.vertex_normals(V, F)
         self.mask = np.ones(len(V), bool) if mask is None else mask
         n = len(V)
-        # neighbourhood of a vertex: the ball of ``radius`` around it, never smaller than its
-        # longest edge (the definition ``checks.air_trap_maxima`` uses, as a sparse graph)
         E, _ = _mesh.edges(F)
         el = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
         rv = np.zeros(n)
         np.maximum.at(rv, E[:, 0], el)
         np.maximum.at(rv, E[:, 1], el)
-        reach = np.maximum(float(radius), 1.01 * rv)
-        tree = cKDTree(V)
-        pr = tree.query_pairs(float(radius), output_type="ndarray")
-        rows, cols = [pr[:, 0], pr[:, 1]], [pr[:, 1], pr[:, 0]]
-        for v in np.flatnonzero(reach > radius):
-            nb = np.asarray(tree.query_ball_point(V[v], reach[v]), np.int64)
-            rows.append(np.full(len(nb), v))
-            cols.append(nb)
-        A = sp.coo_matrix((np.ones(sum(len(r) for r in rows)),
-                           (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
-        self.A = A.tocsr()
-        self.A.sum_duplicates()
+        self.reach = np.maximum(float(radius), 1.01 * rv)
+        self.tree = cKDTree(V)
+        ring = sp.coo_matrix((np.ones(2 * len(E)), (np.r_[E[:, 0], E[:, 1]],
+                                                     np.r_[E[:, 1], E[:, 0]])), shape=(n, n))
+        self.ring = ring.tocsr()
         self.radius = float(radius)
         # a dome's maximum moves by ~ curvature radius * tilt under a tilt: match tilted
         # maxima within a fraction of the model size, not only within the neighbourhood
@@ -79,20 +76,25 @@ class MaximaFinder:
 
     def maxima(self, up):
         """Indices (k,) int64 of vertices highest along ``up`` within the neighbourhood."""
-        h = self.V @ np.asarray(up, np.float64)
-        h = np.where(self.mask, h, -np.inf)
         up = np.asarray(up, np.float64)
-        return np.flatnonzero(self.mask & (h >= self.neighbour_max(h)) & (self.N @ up > 0.0)
-                              & np.isfinite(h))
+        h = np.where(self.mask, self.V @ up, -np.inf)
+        return np.flatnonzero(self.local_max(h, self.mask & (self.N @ up > 0.0)))
 
-    def neighbour_max(self, h):
-        """(n,) largest of h over each vertex's neighbourhood (itself included)."""
-        ip, ix = self.A.indptr, self.A.indices
+    def local_max(self, h, pre):
+        """(n,) bool: ``pre`` and h is the largest over the vertex's neighbourhood."""
+        ip, ix = self.ring.indptr, self.ring.indices
         has = np.diff(ip) > 0
-        m = h.copy()
+        ring_max = h.copy()
         if len(ix):
-            m[has] = np.maximum(h[has], np.maximum.reduceat(h[ix], ip[:-1][has]))
-        return m
+            ring_max[has] = np.maximum(h[has], np.maximum.reduceat(h[ix], ip[:-1][has]))
+        cand = np.flatnonzero(pre & (h >= ring_max) & np.isfinite(h))
+        out = np.zeros(len(h), bool)
+        for chunk in np.array_split(cand, max(1, len(cand) // 4096)):
+            if len(chunk) == 0:
+                continue
+            balls = self.tree.query_ball_point(self.V[chunk], self.reach[chunk])
+            out[chunk] = [h[v] >= h[b].max() for v, b in zip(chunk.tolist(), balls)]
+        return out
 
     def tilt_tolerant(self, up, tilt_deg=10.0, n_tilt=8):
         """Maxima along ``up`` that survive every tilt up to ``tilt_deg`` (Malomo et al. 2016)."""
@@ -124,7 +126,7 @@ def _down_maxima(finder, up):
     down = finder.mask & (finder.N @ up < -0.2)
     # a downward-facing point is a trap if it is a maximum of the whole surface neighbourhood
     hall = np.where(finder.mask, finder.V @ up, -np.inf)
-    return np.flatnonzero(down & (hall >= finder.neighbour_max(hall)) & np.isfinite(hall))
+    return np.flatnonzero(finder.local_max(hall, down))
 
 
 def orthonormal_axes(a, b=None):

@@ -289,16 +289,36 @@ def scale_to_mm(V, size=None, name="model"):
     return V, 1.0
 
 
+PRE_DECIMATE = 4          # remesh a model finer than this many times the target from a copy
+PRE_DECIMATE_MIN = 400000  # ... with at least this many faces
+
+
 def remesh_to_faces(V, F, faces, tries=4, log=None):
     """Isotropic remeshing to about ``faces`` triangles (within 5%), topology preserved.
 
     The edge length for n equilateral triangles covering area A is sqrt(4 A / (sqrt(3) n));
     the count is then corrected by the measured ratio and the remeshing repeated from the
     original, so every try starts from the same surface.
+
+    A model much finer than the target (a 2M-face scan) is first decimated by quadric edge
+    collapse to ``PRE_DECIMATE`` times the target, topology kept: isotropic remeshing of
+    2M faces took over ten minutes here, of the decimated copy seconds. The copy deviates
+    from the scan by far less than the target edge length; the full-resolution model (the
+    cavity) is not touched.
     """
     from . import meshlab
     area = M.face_areas(V, F).sum()
     g0 = M.genus(V, F)
+    if len(F) > PRE_DECIMATE * faces and len(F) > PRE_DECIMATE_MIN:
+        try:
+            Vd, Fd = meshlab.decimate(V, F, PRE_DECIMATE * faces)
+        except Exception:       # pymeshlab's own errors: remesh the original instead
+            Vd = None
+        if (Vd is not None and M.is_closed_manifold(Fd) and M.genus(Vd, Fd) == g0
+                and M.face_components(Fd)[0] == 1):
+            if log:
+                log(f"decimated {len(F)} faces to {len(Fd)} before remeshing")
+            V, F = Vd, Fd
     L = np.sqrt(4.0 * area / (np.sqrt(3.0) * faces))
     best = None
     for _ in range(tries):

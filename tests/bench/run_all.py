@@ -246,6 +246,78 @@ def scaling_markdown(rows):
     return L
 
 
+FULLRES_TARGET = 1500000
+
+
+def midpoint_subdivide(V, F):
+    """Each triangle into four by its edge midpoints (shared edges share their midpoint)."""
+    import numpy as np
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    uniq, inv = np.unique(E, axis=0, return_inverse=True)
+    mid = len(V) + inv.reshape(3, -1).T          # midpoint ids of edges 01, 12, 20
+    V2 = np.vstack([V, 0.5 * (V[uniq[:, 0]] + V[uniq[:, 1]])])
+    a, b, c = F.T
+    ab, bc, ca = mid.T
+    F2 = np.concatenate([np.stack(t, 1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c),
+                                                 (ab, bc, ca))])
+    return V2, F2
+
+
+def run_fullres(work):
+    """Issue 9: armadillo subdivided to about 1.5M faces, designed at the paper's settings.
+    The segmentation runs on the 60,000-face remesh as always; the label transfer, parting
+    surfaces, pieces and metamolds (the cavity) use every one of the input's faces."""
+    from MetamoldWorkbench.core import meshio
+    V, F = meshio.read_mesh(os.path.join(MODELS, "armadillo.obj"))
+    while len(F) * 4 <= FULLRES_TARGET * 1.1:
+        V, F = midpoint_subdivide(V, F)
+    if len(F) < FULLRES_TARGET * 0.85:
+        V, F = midpoint_subdivide(V, F)
+    path = os.path.join(work, "armadillo_fullres.stl")
+    meshio.write_stl(path, V, F)
+    out = os.path.join(work, "fullres")
+    cmd = [os.path.join(ROOT, "metamold"), "design", path, "-o", out, "--size", "150",
+           "--work", os.path.join(work, "cache-fullres"), "--no-cache", "--progress", "json"]
+    # a fresh parent, so the peak is this design's (engine and its freecadcmd child)
+    probe = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:], "
+             "stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True); "
+             "sys.stderr.write(r.stderr); "
+             "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); sys.exit(r.returncode)")
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-c", probe] + cmd, capture_output=True, text=True)
+    row = {"input_faces": int(len(F)), "exit": r.returncode,
+           "wall_s": round(time.perf_counter() - t0, 1),
+           "peak_rss_mb": round(int((r.stdout.split() or ["0"])[-1]) / 1024.0)}
+    if r.returncode == 0:
+        with open(os.path.join(out, "result.json")) as fh:
+            res = json.load(fh)
+        row.update(timings=res["timings_s"], pieces=len(res["pieces"]))
+    else:
+        row["error"] = (r.stderr.strip().splitlines() or ["?"])[-1]
+    return row
+
+
+def fullres_markdown(row):
+    if not row:
+        return []
+    L = ["## Full resolution (issue 9)", "",
+         f"armadillo midpoint-subdivided to {row['input_faces']:,} faces (the shared file has "
+         "86,482), `--size 150`, paper settings, cold cache. Segmentation runs on the "
+         "60,000-face remesh; the label transfer and the mold geometry (parting surfaces, "
+         "pieces, metamolds: the cavity) use every input face. Peak memory is that design's "
+         "largest process (engine or its freecadcmd child).", ""]
+    if row["exit"] == 0:
+        t = row["timings"]
+        L += ["| stage | seconds |", "|---|---|"]
+        L += [f"| {s} | {t.get(s, 0):.1f} |" for s in STAGES]
+        L += ["", f"- pieces: {row['pieces']}; peak memory {row['peak_rss_mb']} MB "
+              f"(target ≤ 4096 MB); wall {row['wall_s']} s", ""]
+    else:
+        L += [f"- failed (exit {row['exit']}) after {row['wall_s']} s: {row['error']}; peak "
+              f"memory {row['peak_rss_mb']} MB", ""]
+    return L
+
+
 def run_document_bench(fcstd):
     """tests/bench/bench_document.py under freecadcmd on a design's mold.FCStd."""
     if not os.path.isfile(fcstd):
@@ -285,8 +357,15 @@ def main():
             stage_figures.append((title, run_stage_bench(script, args)))
             print(json.dumps(stage_figures[-1][1])[:400], flush=True)
     scaling = [] if os.environ.get("BENCH_SKIP_SCALING") else run_scaling()
+    fullres = {}
+    if not os.environ.get("BENCH_SKIP_FULLRES"):
+        print("bench: armadillo at full resolution ...", flush=True)
+        with tempfile.TemporaryDirectory(prefix="metamold-bench-") as work:
+            fullres = run_fullres(work)
+        print(json.dumps(fullres), flush=True)
     path = os.path.join(ROOT, "docs", "benchmarks.md")
-    text = markdown(info, rows, stage_figures, document) + "\n".join(scaling_markdown(scaling))
+    text = (markdown(info, rows, stage_figures, document) + "\n".join(scaling_markdown(scaling))
+            + "\n" + "\n".join(fullres_markdown(fullres)))
     with open(path + ".part", "w") as fh:
         fh.write(text)
     os.replace(path + ".part", path)

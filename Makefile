@@ -3,7 +3,7 @@ PY := .venv/bin/python
 OUT ?= out
 FREECADCMD := $(shell command -v freecadcmd || command -v FreeCADCmd || echo freecadcmd)
 
-.PHONY: setup demo test test-core test-freecad test-gui bench translations clean
+.PHONY: setup demo test test-core test-freecad test-gui test-slow bench translations clean
 
 setup:
 	@sh .ci/setup.sh
@@ -18,6 +18,10 @@ test: setup test-core test-freecad test-gui
 
 test-core:
 	PYTHONPATH=. $(PY) -m pytest -q tests
+
+# minutes each, not part of `make test`: batch on the four shared models, a 2M-face scan
+test-slow: setup
+	METAMOLD_SLOW=1 PYTHONPATH=. $(PY) -m pytest -q -m slow tests
 
 test-freecad:
 	METAMOLD_TESTS=freecad_test_workbench,freecad_test_objects,freecad_test_models $(FREECADCMD) tests/run_freecad_tests.py

@@ -9,6 +9,21 @@ if ROOT not in sys.path:
 SHARED_MODELS = os.path.join(os.path.dirname(ROOT), "shared", "models")
 
 
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: minutes each; `make test-slow` runs them")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Slow tests run only with METAMOLD_SLOW=1 (`make test-slow`), to keep `make test` short."""
+    if os.environ.get("METAMOLD_SLOW"):
+        return
+    import pytest
+    skip = pytest.mark.skip(reason="slow: run with `make test-slow`")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
 def assert_mold_contract(V, F, res, regions=None):
     """Every CONTRACT point of a mold (``build_mold``'s result or ``Design.mold``), verified
     with core.checks from the meshes (manifold3d volumes, Euler genus, ray probes, winding

@@ -201,6 +201,46 @@ def test_paint_forces_faces_to_a_piece(tmp_path):
         assert not leftovers(tmp_path, "seg3")
 
 
+def _torus_grid(n, m, R=40.0, r=15.0):
+    """A torus of 2 n m triangles (n x m grid), outward."""
+    u = np.linspace(0, 2 * np.pi, n, endpoint=False)[:, None]
+    v = np.linspace(0, 2 * np.pi, m, endpoint=False)[None, :]
+    P = np.stack([(R + r * np.cos(v)) * np.cos(u), (R + r * np.cos(v)) * np.sin(u),
+                  r * np.sin(v) + 0 * u], -1).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n), np.arange(m), indexing="ij")
+    a, b = i * m + j, ((i + 1) % n) * m + j
+    c, d = ((i + 1) % n) * m + (j + 1) % m, i * m + (j + 1) % m
+    F = np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3),
+                        np.stack([a, c, d], -1).reshape(-1, 3)])
+    return P, F
+
+
+@pytest.mark.slow
+def test_two_million_face_scan_is_designed_in_bounds(tmp_path):
+    """Slow (about 7 minutes here). The corpus's 2M-face input: a 2,000,000-triangle torus
+    is designed, genus 1 kept, within 15 minutes and 12 GB (docs/benchmarks.md has the
+    1.4M-face armadillo's figures against the 4 GB target)."""
+    V, F = _torus_grid(1000, 1000)
+    p = str(tmp_path / "scan.stl")
+    meshio.write_stl(p, V, F)
+    out = tmp_path / "out"
+    probe = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]); "
+             "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); "
+             "sys.exit(r.returncode)")
+    r = subprocess.run([sys.executable, "-c", probe, LAUNCHER, "design", p, "-o", str(out),
+                        "--faces", "3000", "--directions", "40", "--grid-cells", "50",
+                        "--work", str(tmp_path / "w"), "--progress", "quiet"],
+                       capture_output=True, text=True, timeout=900)
+    assert r.returncode == 0, r.stderr[-2000:]
+    peak_gb = int(r.stdout.split()[-1]) / 2 ** 20
+    assert peak_gb < 12.0, peak_gb
+    res = json.load(open(out / "result.json"))
+    assert res["input"]["faces"] == 2000000 and res["input"]["genus"] == 1
+    assert len(res["pieces"]) >= 2
+    V2, F2 = meshio.read_mesh(str(out / "piece_0.stl"))
+    assert len(F2) > 100000           # the cavity at full resolution, not the remesh
+
+
 def test_engine_killed_mid_stage_resumes_from_the_cache(tmp_path):
     """SIGKILL while the engine is past visibility: the rerun takes the finished stages from
     the cache, recomputes the rest and writes a complete OUTDIR; nothing of the killed run

@@ -16,7 +16,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import ROOT, assert_mold_contract
+from conftest import ROOT, SHARED_MODELS, assert_mold_contract
 from MetamoldWorkbench.core import materials as mat
 from MetamoldWorkbench.core import meshio, primitives as pr
 from MetamoldWorkbench.core.errors import MetamoldError
@@ -181,6 +181,100 @@ def test_batch_on_a_dask_local_cluster(tmp_path):
     assert all(r["host"] for r in rows)
     for a, b in zip(rows, local):
         assert _result_without_timings(a["out"]) == _result_without_timings(b["out"])
+
+
+SHARED = ["bunny.off", "spot.obj", "fertility.off", "armadillo.obj"]
+SHARED_ARGS = SMALL + ["--size", "100"]
+
+
+def _single(model, out, work):
+    return subprocess.Popen([os.path.join(ROOT, "metamold"), "design", model, "-o", str(out),
+                             "--work", str(work), "--progress", "quiet"] + SHARED_ARGS,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _last_error(stderr):
+    lines = [ln.strip() for ln in stderr.splitlines() if ln.strip()]
+    msgs = [ln for ln in lines if ln.startswith("metamold:")]
+    return (msgs or lines or [""])[-1]
+
+
+@pytest.mark.slow
+def test_batch_of_the_four_shared_models(tmp_path):
+    """Slow (about 10 minutes here: `make test-slow`, not `make test`).
+
+    `metamold batch` on the four shared models and a junk file, -j 2: killed as soon as
+    one model is done, the re-run designs only the missing ones and the junk fails alone.
+    Each model's result.json (timings aside), or its one-line error, equals that of a single
+    `metamold design` run with its own cache; the same jobs on a Dask LocalCluster (sharing
+    the batch's stage cache) give the same again."""
+    models = [os.path.join(SHARED_MODELS, n) for n in SHARED]
+    names = [os.path.splitext(n)[0] for n in SHARED]
+    bad = tmp_path / "junk.stl"
+    bad.write_bytes(os.urandom(2000))
+    out = tmp_path / "batch"
+    args = models + [str(bad), "-o", str(out), "-j", "2", "--work", str(tmp_path / "w1")]
+    p = _batch(args + SHARED_ARGS, start_new_session=True)
+    deadline = time.time() + 900
+    while not any((out / n / "result.json").exists() for n in names):
+        assert p.poll() is None and time.time() < deadline, "no model finished"
+        time.sleep(0.1)
+    os.killpg(p.pid, signal.SIGKILL)               # the next one is half-way
+    p.wait()
+    first = {n: os.path.getmtime(out / n / "result.json") for n in names
+             if (out / n / "result.json").exists()}
+    assert 1 <= len(first) < len(names)
+    p = _batch(args + SHARED_ARGS)
+    stdout, stderr = p.communicate(timeout=1200)
+    assert p.returncode == 3, stderr               # the junk failed, the others did not stop
+    rows = json.load(open(out / "summary.json"))
+    assert [os.path.basename(r["model"]) for r in rows] == SHARED + ["junk.stl"]
+    for n, r in zip(names, rows):
+        if n in first:                              # done before the kill: not redone
+            assert r["status"] == "skipped (done)"
+            assert os.path.getmtime(out / n / "result.json") == first[n]
+        else:
+            assert r["status"] in ("done", "failed")
+    assert rows[-1]["status"] == "failed" and "junk.stl" in rows[-1]["error"]
+    assert not (out / "junk").exists()              # nothing half-written for it
+    assert not [f for f in os.listdir(out) if ".partial-" in f or ".old-" in f]  # no staging
+    done = [r for r in rows[:-1] if r["status"] != "failed"]
+    assert len(done) >= 3, [r.get("error") for r in rows]
+    assert all(r["pieces"] >= 2 for r in done)
+    # single runs, two at a time, with their own (cold) cache
+    single = {}
+    for pair in (range(0, 2), range(2, 4)):
+        procs = [(i, _single(models[i], tmp_path / "single" / names[i], tmp_path / "w2"))
+                 for i in pair]
+        for i, proc in procs:
+            _, err = proc.communicate(timeout=900)
+            single[i] = (proc.returncode, _last_error(err))
+    for i, r in enumerate(rows[:-1]):
+        code, err = single[i]
+        if r["status"] == "failed":
+            assert code != 0 and r["error"] == err, (r["error"], err)
+        else:
+            assert code == 0, err
+            assert _result_without_timings(out / names[i]) == \
+                _result_without_timings(tmp_path / "single" / names[i])
+    # the same jobs as tasks on a Dask LocalCluster
+    distributed = pytest.importorskip("dask.distributed")
+    from MetamoldWorkbench.core import batch
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                       dashboard_address=None)
+    try:
+        with distributed.Client(cluster) as client:
+            on_dask = batch.run_batch(models, str(tmp_path / "dask"),
+                                      SHARED_ARGS + ["--work", str(tmp_path / "w1")],
+                                      dask_address=client)
+    finally:
+        cluster.close()
+    for a, b in zip(on_dask, rows[:-1]):
+        assert a["host"] and (a["status"] == "failed") == (b["status"] == "failed")
+        if a["status"] == "failed":
+            assert a["error"] == b["error"]
+        else:
+            assert _result_without_timings(a["out"]) == _result_without_timings(b["out"])
 
 
 def test_large_mold_is_split_to_fit_the_bed_with_aligned_dowels(tmp_path):

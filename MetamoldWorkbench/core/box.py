@@ -173,6 +173,9 @@ def resin_air_risk(finder, V, F, up, tilt_deg=10.0, M=None):
     return mx, blocked
 
 
+HULL_POINTS = 20000
+
+
 def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_cone=24,
                compat_deg=6.0, tilt_deg=10.0, radius=None, model_manifold=None):
     """Silicone pouring directions, mold box and resin pouring direction (§5.2).
@@ -182,6 +185,9 @@ def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_con
     V, F : model mesh; labels : (m,) int64 piece per face.
     piece_normals : (P, 3) best-fit parting-plane normal of each piece, towards the piece.
     clearance : float, mm between model and box walls.
+
+    Approximation: a convex hull of more than HULL_POINTS vertices (a smooth scan) is thinned
+    to a regular subset to rank the candidate boxes; the chosen box is fitted to every vertex.
 
     Returns
     -------
@@ -194,6 +200,10 @@ def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_con
     if radius is None:
         radius = max(0.02 * _mesh.bbox_diagonal(V), 1e-6)
     Hpts = V[ConvexHull(V).vertices]
+    if len(Hpts) > HULL_POINTS:
+        # a smooth 2M-face scan can have 10^5 hull vertices, each scored for every tuple and
+        # angle; a regular subset only ranks the boxes (their extents come from V below)
+        Hpts = Hpts[::int(np.ceil(len(Hpts) / HULL_POINTS))]
     cand = []
     traps = []
     vmask = [np.zeros(len(V), bool) for _ in range(P)]

@@ -68,3 +68,17 @@ def test_colormap_endpoints():
     c = render.colormap(np.array([0.0, 0.5, 1.0, np.nan]))
     assert c.shape == (4, 3) and c.dtype == np.uint8
     assert tuple(c[0]) == (68, 1, 84) and tuple(c[2]) == (253, 231, 37)
+
+
+def test_step_streamed_in_blocks_is_the_same_file(monkeypatch):
+    """write_step streams blocks of rows (memory of a 1M-face metamold); the bytes do not
+    depend on the block size, including reference lines split across blocks."""
+    import hashlib
+    from MetamoldWorkbench.core import primitives, step
+    V, F = primitives.icosphere(20.0, 4)
+    whole = step.step_text(V, F, "x")
+    monkeypatch.setattr(step, "CHUNK", 100)
+    parts = list(step.step_chunks(V, F, "x"))
+    assert len(parts) > 2 * len(F) // 100
+    assert hashlib.sha1("".join(parts).encode()).digest() == hashlib.sha1(whole.encode()).digest()
+    assert whole.count("=FACE_SURFACE(") == len(F) and whole.endswith("END-ISO-10303-21;\n")

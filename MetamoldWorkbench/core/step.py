@@ -41,48 +41,59 @@ def clean_for_step(V, F, weld_mm=WELD_MM):
     return V2, F2
 
 
+CHUNK = 60000   # rows per block of text: a 1M-face metamold's STEP built whole took 8 GB
+
+
 def step_text(V, F, name="metamold"):
     """The STEP file contents for one closed, outward-oriented mesh (mm)."""
+    return "".join(step_chunks(V, F, name))
+
+
+def step_chunks(V, F, name="metamold"):
+    """The STEP file as successive pieces of text (``write_step`` streams them)."""
     V, F = clean_for_step(np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64))
     nv, nf = len(V), len(F)
-    out = []
     stamp = time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(0))
-    head = ("ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION(('metamold faceted solid'),'2;1');\n"
-            f"FILE_NAME('{name}.step','{stamp}',(''),(''),'metamold','metamold','');\n"
-            "FILE_SCHEMA(('AUTOMOTIVE_DESIGN { 1 0 10303 214 1 1 1 1 }'));\nENDSEC;\nDATA;\n")
-    out.append(head)
+    yield ("ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION(('metamold faceted solid'),'2;1');\n"
+           f"FILE_NAME('{name}.step','{stamp}',(''),(''),'metamold','metamold','');\n"
+           "FILE_SCHEMA(('AUTOMOTIVE_DESIGN { 1 0 10303 214 1 1 1 1 }'));\nENDSEC;\nDATA;\n")
     # Points #1..#nv
-    xyz = np.char.add(np.char.add(np.char.add(np.char.add(_f(V[:, 0]), ","), _f(V[:, 1])), ","),
-                      _f(V[:, 2]))
-    ids = np.arange(1, nv + 1).astype(str)
-    out.append("\n".join(("#" + ids + "=CARTESIAN_POINT('',(" + xyz + "));").tolist()))
-    out.append("\n")
+    for a in range(0, nv, CHUNK):
+        W = V[a:a + CHUNK]
+        xyz = np.char.add(np.char.add(np.char.add(np.char.add(_f(W[:, 0]), ","), _f(W[:, 1])),
+                                      ","), _f(W[:, 2]))
+        ids = np.arange(a + 1, a + len(W) + 1).astype(str)
+        yield "\n".join(("#" + ids + "=CARTESIAN_POINT('',(" + xyz + "));").tolist()) + "\n"
     # Per face: DIRECTION (normal), AXIS2_PLACEMENT_3D, PLANE, POLY_LOOP, FACE_OUTER_BOUND,
     # FACE_SURFACE: ISO 10303-42 faceted_brep faces are planar face_surfaces bounded by poly_loops.
-    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    L = np.linalg.norm(n, axis=1, keepdims=True)
-    n = np.divide(n, L, out=np.tile([[0.0, 0.0, 1.0]], (nf, 1)), where=L > 0)
     base = nv + 1
-    e = base + 6 * np.arange(nf)
-    s_ = [x.astype(str) for x in (e, e + 1, e + 2, e + 3, e + 4, e + 5)]
-    P = (F + 1).astype(str)
-    nxyz = np.char.add(np.char.add(np.char.add(np.char.add(_f(n[:, 0]), ","), _f(n[:, 1])), ","),
-                       _f(n[:, 2]))
-    rows = np.stack([
-        "#" + s_[0] + "=DIRECTION('',(" + nxyz + "));",
-        "#" + s_[1] + "=AXIS2_PLACEMENT_3D('',#" + P[:, 0] + ",#" + s_[0] + ",$);",
-        "#" + s_[2] + "=PLANE('',#" + s_[1] + ");",
-        "#" + s_[3] + "=POLY_LOOP('',(#" + P[:, 0] + ",#" + P[:, 1] + ",#" + P[:, 2] + "));",
-        "#" + s_[4] + "=FACE_OUTER_BOUND('',#" + s_[3] + ",.T.);",
-        "#" + s_[5] + "=FACE_SURFACE('',(#" + s_[4] + "),#" + s_[2] + ",.T.);"], axis=1)
-    out.append("\n".join(rows.ravel().tolist()))
-    out.append("\n")
-    face_id = e + 5
+    for a in range(0, nf, CHUNK):
+        G = F[a:a + CHUNK]
+        n = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
+        L = np.linalg.norm(n, axis=1, keepdims=True)
+        n = np.divide(n, L, out=np.tile([[0.0, 0.0, 1.0]], (len(G), 1)), where=L > 0)
+        e = base + 6 * np.arange(a, a + len(G))
+        s_ = [x.astype(str) for x in (e, e + 1, e + 2, e + 3, e + 4, e + 5)]
+        P = (G + 1).astype(str)
+        nxyz = np.char.add(np.char.add(np.char.add(np.char.add(_f(n[:, 0]), ","), _f(n[:, 1])),
+                                       ","), _f(n[:, 2]))
+        rows = np.stack([
+            "#" + s_[0] + "=DIRECTION('',(" + nxyz + "));",
+            "#" + s_[1] + "=AXIS2_PLACEMENT_3D('',#" + P[:, 0] + ",#" + s_[0] + ",$);",
+            "#" + s_[2] + "=PLANE('',#" + s_[1] + ");",
+            "#" + s_[3] + "=POLY_LOOP('',(#" + P[:, 0] + ",#" + P[:, 1] + ",#" + P[:, 2] + "));",
+            "#" + s_[4] + "=FACE_OUTER_BOUND('',#" + s_[3] + ",.T.);",
+            "#" + s_[5] + "=FACE_SURFACE('',(#" + s_[4] + "),#" + s_[2] + ",.T.);"], axis=1)
+        yield "\n".join(rows.ravel().tolist()) + "\n"
     k = base + 6 * nf
-    refs = ("#" + face_id.astype(str)).tolist()
-    face_refs = ",\n".join(",".join(refs[i:i + 12]) for i in range(0, len(refs), 12))
     shell, brep = k, k + 1
-    out.append(f"#{shell}=CLOSED_SHELL('',({face_refs}));\n#{brep}=FACETED_BREP('{name}',#{shell});\n")
+    yield f"#{shell}=CLOSED_SHELL('',("
+    step = 12 * (CHUNK // 12)          # whole lines of 12 references per block
+    for a in range(0, nf, step):
+        refs = ("#" + (base + 5 + 6 * np.arange(a, min(a + step, nf))).astype(str)).tolist()
+        yield ((",\n" if a else "") +
+               ",\n".join(",".join(refs[i:i + 12]) for i in range(0, len(refs), 12)))
+    yield f"));\n#{brep}=FACETED_BREP('{name}',#{shell});\n"
     k = brep + 1
     tail = f"""#{k}=CARTESIAN_POINT('',(0.,0.,0.));
 #{k+1}=DIRECTION('',(0.,0.,1.));
@@ -107,8 +118,7 @@ def step_text(V, F, name="metamold"):
 ENDSEC;
 END-ISO-10303-21;
 """
-    out.append(tail)
-    return "".join(out)
+    yield tail
 
 
 def write_step(path, V, F, name=None):
@@ -116,5 +126,6 @@ def write_step(path, V, F, name=None):
     name = name or os.path.splitext(os.path.basename(path))[0]
     tmp = f"{path}.part{os.getpid()}"
     with open(tmp, "w") as fh:
-        fh.write(step_text(V, F, name))
+        for chunk in step_chunks(V, F, name):
+            fh.write(chunk)
     os.replace(tmp, path)

@@ -218,8 +218,8 @@ def _torus_grid(n, m, R=40.0, r=15.0):
 @pytest.mark.slow
 def test_two_million_face_scan_is_designed_in_bounds(tmp_path):
     """Slow (about 7 minutes here). The corpus's 2M-face input: a 2,000,000-triangle torus
-    is designed, genus 1 kept, within 15 minutes and 12 GB (docs/benchmarks.md has the
-    1.4M-face armadillo's figures against the 4 GB target)."""
+    is designed, genus 1 kept, within 15 minutes and 6 GB (4.2 GB measured; docs/
+    benchmarks.md has the 1.4M-face armadillo's figures against the 4 GB target)."""
     V, F = _torus_grid(1000, 1000)
     p = str(tmp_path / "scan.stl")
     meshio.write_stl(p, V, F)
@@ -233,7 +233,7 @@ def test_two_million_face_scan_is_designed_in_bounds(tmp_path):
                        capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-2000:]
     peak_gb = int(r.stdout.split()[-1]) / 2 ** 20
-    assert peak_gb < 12.0, peak_gb
+    assert peak_gb < 6.0, peak_gb
     res = json.load(open(out / "result.json"))
     assert res["input"]["faces"] == 2000000 and res["input"]["genus"] == 1
     assert len(res["pieces"]) >= 2

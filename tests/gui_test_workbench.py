@@ -157,6 +157,7 @@ class TestCommandsOnAMold(unittest.TestCase):
             commands.CommandImportModel(), commands.CommandDesignMold(), commands.CommandShowSegmentation(),
             commands.CommandShowMoldability(), commands.CommandRebuild(),
             commands.CommandPaintPiece(), commands.CommandExplodedView(),
+            commands.CommandAddDam(),
             commands.CommandAddVent(), commands.CommandAddKey(), commands.CommandExport(),
             commands.CommandCastingSheet())]
         self.assertEqual(len(set(icons)), len(icons))
@@ -189,7 +190,7 @@ class TestCommandsOnAMold(unittest.TestCase):
         cmds = FreeCADGui.listCommands()
         for name in ("Metamold_Import", "Metamold_Design", "Metamold_ShowSegmentation", "Metamold_ShowMoldability",
                      "Metamold_Rebuild", "Metamold_PaintPiece", "Metamold_AddVent",
-                     "Metamold_AddKey", "Metamold_ExplodedView",
+                     "Metamold_AddKey", "Metamold_AddDam", "Metamold_ExplodedView",
                      "Metamold_Export", "Metamold_CastingSheet"):
             self.assertIn(name, cmds)
 
@@ -288,6 +289,33 @@ class TestCommandsOnAMold(unittest.TestCase):
             self.assertEqual(rebuild.proxy_type(mm.Features[-1]), "Vent")
             self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
             self.assertNotAlmostEqual(mm.Shape.Volume, v1, delta=1.0)
+            # Add dam through points picked on the parting face (along the engine's dam)
+            old = rebuild.find(doc, "SealingDam")[0]
+            ridge_mm = [m for m in rebuild.find(doc, "Metamold") if old in m.Features][0]
+            path = list(old.Path)
+            pts = [FreeCAD.Vector(path[i]) for i in range(0, len(path), len(path) // 10)]
+            FreeCADGui.Selection.clearSelection()
+            for k, p in enumerate(pts):       # one sub-element per pick, as clicks give
+                FreeCADGui.Selection.addSelection(doc.Name, ridge_mm.Name, f"Face{k + 1}",
+                                                  p.x, p.y, p.z)
+            n_dams = len(rebuild.find(doc, "SealingDam"))
+            FreeCADGui.runCommand("Metamold_AddDam")
+            FreeCADGui.Selection.clearSelection()
+            new = rebuild.find(doc, "SealingDam")[n_dams:]
+            self.assertEqual(sorted(d.Operation for d in new), ["Add", "Subtract"])
+            groove_mm = [m for m in rebuild.find(doc, "Metamold") if m is not ridge_mm][0]
+            self.assertIn([d for d in new if d.Operation == "Add"][0], ridge_mm.Features)
+            self.assertIn([d for d in new if d.Operation == "Subtract"][0], groove_mm.Features)
+            # a wider dam: the ridge gains what the groove loses (they still fit together)
+            va, vb = ridge_mm.Shape.Volume, groove_mm.Shape.Volume
+            for d in new:
+                d.Width = 2.0 * float(d.Width)
+            doc.recompute()
+            for m in (ridge_mm, groove_mm):
+                self.assertTrue(m.Shape.isValid() and len(m.Shape.Solids) == 1)
+            gain, loss = ridge_mm.Shape.Volume - va, vb - groove_mm.Shape.Volume
+            self.assertGreater(gain, 10.0)
+            self.assertAlmostEqual(loss / gain, 1.0, delta=0.1)
             # Paint piece: a brush stroke on piece 0 next to piece 1, given to piece 1
             import numpy as np
             view, _ = commands.show_segmentation(doc)

@@ -696,6 +696,65 @@ def add_feature_at(metamold, point, kind):
     return obj
 
 
+def _picked_points_on_metamold():
+    """(Metamold, [FreeCAD.Vector]) of the points picked on one Metamold, or (None, [])."""
+    from MetamoldWorkbench.rebuild import proxy_type
+    for sel in FreeCADGui.Selection.getSelectionEx():
+        if proxy_type(sel.Object) == "Metamold" and sel.PickedPoints:
+            return sel.Object, [FreeCAD.Vector(p) for p in sel.PickedPoints]
+    return None, []
+
+
+def add_dam_through(metamold, points, width=None, touch_mm=1.0):
+    """A sealing dam along the closed loop through ``points`` (picked on the metamold's
+    parting face, in order): a ridge ("Add") on ``metamold`` and the matching groove
+    ("Subtract") on every other Metamold that all the points touch (within ``touch_mm``),
+    so the two still fit together. ``width`` defaults to the mold's dams'. Returns them."""
+    from MetamoldWorkbench import make
+    from MetamoldWorkbench.rebuild import find
+    if len(points) < 3:
+        raise ValueError("a dam needs at least 3 points for its loop")
+    doc = metamold.Document
+    dams = find(doc, "SealingDam")
+    width = float(width or (dams[0].Width if dams else 3.0))
+    pts = [FreeCAD.Vector(p) for p in points]
+    made = [make.make_sealing_dam(metamold, pts, width, "Add")]
+    for other in find(doc, "Metamold"):
+        if other is not metamold and all(other.Shape.isInside(p, touch_mm, True) for p in pts):
+            made.append(make.make_sealing_dam(other, pts, width, "Subtract"))
+    doc.recompute()
+    return made
+
+
+class CommandAddDam:
+    """A sealing dam through points picked on a metamold's parting face."""
+
+    def GetResources(self):
+        return {"Pixmap": paths.icon("Metamold_AddDam.svg"),
+                "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_AddDam", "Add dam"),
+                "ToolTip": QtCore.QT_TRANSLATE_NOOP(
+                    "Metamold_AddDam", "Add a sealing dam along the loop through the points "
+                    "picked (Ctrl+click, in order, 3 or more) on a metamold's parting face: "
+                    "a ridge there and the groove on the metamold it meets")}
+
+    def IsActive(self):
+        return len(_picked_points_on_metamold()[1]) >= 3
+
+    def Activated(self):
+        mm, pts = _picked_points_on_metamold()
+        if mm is None or len(pts) < 3:
+            FreeCAD.Console.PrintError("Metamold: pick 3 or more points on a Metamold's "
+                                       "parting face first (Ctrl+click)\n")
+            return
+        FreeCAD.Console.PrintMessage(
+            f"commands.add_dam_through(App.ActiveDocument.{mm.Name}, ["
+            + ", ".join(f"App.Vector({p.x:.3f}, {p.y:.3f}, {p.z:.3f})" for p in pts) + "])\n")
+        try:
+            add_dam_through(mm, pts)
+        except Exception as exc:
+            FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
+
+
 class _CommandAddAtPoint:
     KIND = None
 
@@ -847,6 +906,7 @@ def register():
             ("Metamold_Rebuild", CommandRebuild()),
             ("Metamold_AddVent", CommandAddVent()),
             ("Metamold_AddKey", CommandAddKey()),
+            ("Metamold_AddDam", CommandAddDam()),
             ("Metamold_ExplodedView", CommandExplodedView()),
             ("Metamold_Export", CommandExport()),
             ("Metamold_CastingSheet", CommandCastingSheet())]

@@ -428,6 +428,17 @@
     </message>
 </context>
 <context>
+    <name>Metamold_AddDam</name>
+    <message>
+        <source>Add dam</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Add a sealing dam along the loop through the points picked (Ctrl+click, in order, 3 or more) on a metamold's parting face: a ridge there and the groove on the metamold it meets</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
     <name>Metamold_AddKey</name>
     <message>
         <source>Add key</source>

@@ -82,3 +82,22 @@ def test_step_streamed_in_blocks_is_the_same_file(monkeypatch):
     assert len(parts) > 2 * len(F) // 100
     assert hashlib.sha1("".join(parts).encode()).digest() == hashlib.sha1(whole.encode()).digest()
     assert whole.count("=FACE_SURFACE(") == len(F) and whole.endswith("END-ISO-10303-21;\n")
+
+
+def test_maxima_finder_large_scan_path_finds_the_same_maxima(monkeypatch):
+    """The candidate path (1-ring maxima checked against their balls, for scans whose balls
+    do not fit in memory) gives exactly the maxima of the sparse ball graph."""
+    import numpy as np
+    from MetamoldWorkbench.core import box, primitives
+    V, F = primitives.icosphere(20.0, 4)
+    rng = np.random.default_rng(3)
+    V = V * (1.0 + 0.04 * rng.standard_normal(len(V)))[:, None]      # bumps: many maxima
+    graph = box.MaximaFinder(V, F, 3.0)
+    assert graph.A is not None
+    monkeypatch.setattr(box, "BALL_PAIRS", 0)
+    scan = box.MaximaFinder(V, F, 3.0)
+    assert scan.A is None
+    for up in ([0, 0, 1], [1, 0, 0], [0.3, -0.5, 0.8]):
+        a, b = graph.maxima(up), scan.maxima(up)
+        assert len(a) > 3 and np.array_equal(a, b)
+        assert np.array_equal(graph.tilt_tolerant(up), scan.tilt_tolerant(up))

@@ -38,14 +38,28 @@ def cone_directions(axis, half_angle_deg=20.0, k=24):
     return np.vstack([axis, D @ np.stack([e1, e2, axis])])
 
 
+BALL_PAIRS = 1.5e7   # entries of the ball graph (about 0.5 GB to build)
+
+
+def _sparse_max(A, h):
+    """(n,) largest of h over each row of the graph A (the vertex itself included)."""
+    ip, ix = A.indptr, A.indices
+    has = np.diff(ip) > 0
+    m = h.copy()
+    if len(ix):
+        m[has] = np.maximum(h[has], np.maximum.reduceat(h[ix], ip[:-1][has]))
+    return m
+
+
 class MaximaFinder:
     """Finds tilt-tolerant local maxima of a mesh quickly, also on full-resolution scans.
 
     A vertex's neighbourhood is the ball of ``radius`` around it, never smaller than its
     longest edge (the definition ``checks.air_trap_maxima`` uses). Such a ball holds the
-    vertex's 1-ring, so a maximum of its ball is a maximum of its 1-ring: the 1-ring test
-    (sparse, 6 neighbours a vertex) picks the few candidates and only those are checked
-    against their ball. Building every ball up front took 20 GB on a 2M-face model.
+    vertex's 1-ring, so a maximum of its ball is a maximum of its 1-ring. When every ball
+    fits in memory (about BALL_PAIRS vertex pairs) they are built once as a sparse graph,
+    and each query is one sparse max; beyond that (a 2M-face scan: 20 GB) the 1-ring test
+    picks the few candidates and only those are checked against their ball.
 
     Parameters
     ----------
@@ -69,6 +83,20 @@ class MaximaFinder:
         ring = sp.coo_matrix((np.ones(2 * len(E)), (np.r_[E[:, 0], E[:, 1]],
                                                      np.r_[E[:, 1], E[:, 0]])), shape=(n, n))
         self.ring = ring.tocsr()
+        self.A = None
+        area = float(_mesh.face_areas(V, F).sum())
+        per_ball = np.pi * float(radius) ** 2 / max(area / max(n, 1), 1e-300)
+        if n * per_ball <= BALL_PAIRS:
+            pr = self.tree.query_pairs(float(radius), output_type="ndarray")
+            rows, cols = [pr[:, 0], pr[:, 1]], [pr[:, 1], pr[:, 0]]
+            for v in np.flatnonzero(self.reach > radius):
+                nb = np.asarray(self.tree.query_ball_point(V[v], self.reach[v]), np.int64)
+                rows.append(np.full(len(nb), v))
+                cols.append(nb)
+            A = sp.coo_matrix((np.ones(sum(len(r) for r in rows)),
+                               (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+            self.A = A.tocsr()
+            self.A.sum_duplicates()
         self.radius = float(radius)
         # a dome's maximum moves by ~ curvature radius * tilt under a tilt: match tilted
         # maxima within a fraction of the model size, not only within the neighbourhood
@@ -82,12 +110,9 @@ class MaximaFinder:
 
     def local_max(self, h, pre):
         """(n,) bool: ``pre`` and h is the largest over the vertex's neighbourhood."""
-        ip, ix = self.ring.indptr, self.ring.indices
-        has = np.diff(ip) > 0
-        ring_max = h.copy()
-        if len(ix):
-            ring_max[has] = np.maximum(h[has], np.maximum.reduceat(h[ix], ip[:-1][has]))
-        cand = np.flatnonzero(pre & (h >= ring_max) & np.isfinite(h))
+        if self.A is not None:
+            return pre & np.isfinite(h) & (h >= _sparse_max(self.A, h))
+        cand = np.flatnonzero(pre & (h >= _sparse_max(self.ring, h)) & np.isfinite(h))
         out = np.zeros(len(h), bool)
         for chunk in np.array_split(cand, max(1, len(cand) // 4096)):
             if len(chunk) == 0:

@@ -14,10 +14,14 @@ demo: setup
 	  && echo "demo: results in $(OUT)/spot" \
 	  || { rc=$$?; echo "demo: the pipeline stopped (exit $$rc); see the message above"; exit $$rc; }
 
-test: setup test-core test-freecad test-gui
+# the freecadcmd and GUI suites are single-threaded and independent: both at once on 2 cores
+test: setup
+	$(MAKE) --no-print-directory test-core
+	$(MAKE) --no-print-directory --output-sync=target -j2 test-freecad test-gui
 
+# test files spread over two processes (pytest-xdist), each file kept in one
 test-core:
-	PYTHONPATH=. $(PY) -m pytest -q tests
+	PYTHONPATH=. $(PY) -m pytest -q -n 2 --dist loadfile tests
 
 # minutes each, not part of `make test`: batch on the four shared models, a 2M-face scan
 test-slow: setup

@@ -54,4 +54,4 @@ class TestManifest(unittest.TestCase):
         with open(os.path.join(ROOT, "requirements.txt")) as fh:
             reqs = {line.split(">")[0].split("=")[0].split("<")[0].strip() for line in fh
                     if line.strip() and not line.startswith("#")}
-        self.assertEqual(deps, reqs - {"pytest"})
+        self.assertEqual(deps, reqs - {"pytest", "pytest-xdist"})

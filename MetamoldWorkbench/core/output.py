@@ -174,10 +174,14 @@ def write_document_spec(design, build, labels, segmentation_ply):
     mold = design.mold
     os.makedirs(build, exist_ok=True)
     ext = os.path.splitext(design.path)[1].lower()
-    shutil.copyfile(design.path, os.path.join(build, "model" + ext))
+
+    def copy(src, dst):         # two runs of one design share this folder: copy, then rename
+        shutil.copyfile(src, f"{dst}.part{os.getpid()}")
+        os.replace(f"{dst}.part{os.getpid()}", dst)
+    copy(design.path, os.path.join(build, "model" + ext))
     if os.path.abspath(segmentation_ply) != os.path.join(os.path.abspath(build),
                                                          "segmentation.ply"):
-        shutil.copyfile(segmentation_ply, os.path.join(build, "segmentation.ply"))
+        copy(segmentation_ply, os.path.join(build, "segmentation.ply"))
     metamolds = []
     for i, (V, F) in enumerate(mold["metamold_bases"]):
         Vb, Fb = fcstd_base(V, F)

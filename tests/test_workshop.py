@@ -201,7 +201,7 @@ def _last_error(stderr):
 
 @pytest.mark.slow
 def test_batch_of_the_four_shared_models(tmp_path):
-    """Slow (about 10 minutes here: `make test-slow`, not `make test`).
+    """Slow (about 25 minutes here: `make test-slow`, not `make test`).
 
     `metamold batch` on the four shared models and a junk file, -j 2: killed as soon as
     one model is done, the re-run designs only the missing ones and the junk fails alone.

@@ -334,7 +334,8 @@ class TestCommandsOnAMold(unittest.TestCase):
             finally:
                 QtGui.QInputDialog.getItem, QtGui.QInputDialog.getDouble = dialogs
                 FreeCADGui.Selection.clearSelection()
-            brush = commands.brush_faces(C, pairs, q, 4.0)
+            from MetamoldWorkbench.core.brush import stroke_faces
+            brush = stroke_faces(C, pairs, q, 4.0).tolist()
             self.assertGreater(len(brush), 3)
             self.assertIn("segmentation: stale", project.StageStatus)
             shown, _ = commands.painted_labels(seg, project)

@@ -182,6 +182,14 @@ def write_document_spec(design, build, labels, segmentation_ply):
     if os.path.abspath(segmentation_ply) != os.path.join(os.path.abspath(build),
                                                          "segmentation.ply"):
         copy(segmentation_ply, os.path.join(build, "segmentation.ply"))
+    plan = getattr(design, "print_plan", None) or {}
+
+    def print_cuts(part):
+        """The bed split of one printed part (core.printfit), if it is split."""
+        split = [e for e in plan.get("parts", []) if e["part"] == part and e["cuts"]]
+        return {"print_cuts": split[0]["cuts"],
+                "print_frame": [list(map(float, a)) for a in mold["box"]["axes"]]} if split else {}
+
     metamolds = []
     for i, (V, F) in enumerate(mold["metamold_bases"]):
         Vb, Fb = fcstd_base(V, F)
@@ -193,27 +201,16 @@ def write_document_spec(design, build, labels, segmentation_ply):
             Vd, Fd = fcstd_base(*apply_features((V, F), dams))
             meshio.write_stl(os.path.join(build, f"base_with_dams_{i}.stl"), Vd, Fd)
             entry["base_with_dams"] = f"base_with_dams_{i}.stl"
-        plan = getattr(design, "print_plan", None)
-        if plan:
-            split = [e for e in plan["parts"] if e["part"] == f"metamold_{i}" and e["cuts"]]
-            if split:
-                entry["print_cuts"] = split[0]["cuts"]
-                entry["print_frame"] = [list(map(float, a)) for a in mold["box"]["axes"]]
-        metamolds.append({**entry, "base": f"base_{i}.stl", "index": i,
+        metamolds.append({**entry, **print_cuts(f"metamold_{i}"), "base": f"base_{i}.stl",
+                          "index": i,
                           "direction": [float(x) for x in
                                         design.r["segmentation"][0]["directions"][i]],
                           "features": mold["features"][i]})
-    plan = getattr(design, "print_plan", None)
     walls = []
     for j, (V, F) in enumerate(mold["walls"]):
         meshio.write_stl(os.path.join(build, f"wall_{j}.stl"), V, F)
-        entry = {"mesh": f"wall_{j}.stl", "index": j, "metamold": int(mold["wall_owner"][j])}
-        split = [e for e in (plan or {}).get("parts", [])
-                 if e["part"] == f"wall_{j}" and e["cuts"]]
-        if split:
-            entry["print_cuts"] = split[0]["cuts"]
-            entry["print_frame"] = [list(map(float, a)) for a in mold["box"]["axes"]]
-        walls.append(entry)
+        walls.append({"mesh": f"wall_{j}.stl", "index": j,
+                      "metamold": int(mold["wall_owner"][j]), **print_cuts(f"wall_{j}")})
     pieces = []
     for i, (V, F) in enumerate(mold["pieces"]):    # for the exploded view: decimated
         Vp, Fp = fcstd_base(V, F)

@@ -20,7 +20,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import mesh as M
 from .errors import MetamoldError, StageMissing
 
 STAGES = ("prepare", "visibility", "tubeness", "moldability", "segmentation", "topology",
@@ -380,42 +379,22 @@ class Design:
 
 
 def painted_faces(V, F, painted):
-    """Painted strokes (mm, the prepared model's frame) to faces of the model mesh.
-
-    Each point takes the face whose centroid is nearest; with a ``radius`` (mm) the stroke
-    grows from that face over edge-adjacent faces whose centroids lie within the radius of
-    the point (a brush that does not jump across a thin gap). The GUI's preview
-    (gui.commands.brush_faces) grows the same way. Returns [(direction, faces), ...].
-    """
+    """Painted strokes (mm, the prepared model's frame) to faces of the model mesh, each
+    point grown by its stroke's ``radius`` (core.brush, the GUI preview's code too).
+    Returns [(direction, faces), ...]."""
     if not painted:
         return []
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import breadth_first_order
-    from scipy.spatial import cKDTree
+    from .brush import face_pairs, stroke_faces
     C = V[F].mean(axis=1)
-    tree = cKDTree(C)
-    pairs = None
+    pairs = face_pairs(F)
     out = []
     for entry in painted:
-        pts = np.asarray(entry["points"], np.float64).reshape(-1, 3)
         radius = float(entry.get("radius", 0.0) or 0.0)
-        seeds = tree.query(pts)[1] if len(pts) else np.zeros(0, np.int64)
-        faces = [np.asarray(seeds, np.int64)]
-        if radius > 0:
-            if pairs is None:
-                pairs, _ = M.face_adjacency(F)
-            for q, s in zip(pts, seeds):
-                inside = np.zeros(len(F), bool)
-                inside[tree.query_ball_point(q, radius)] = True
-                inside[s] = True
-                keep = inside[pairs[:, 0]] & inside[pairs[:, 1]]
-                e = pairs[keep]
-                g = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])),
-                                  shape=(len(F), len(F))).tocsr()
-                faces.append(breadth_first_order(g, int(s), directed=False,
-                                                 return_predecessors=False))
+        faces = [stroke_faces(C, pairs, q, radius)
+                 for q in np.asarray(entry["points"], np.float64).reshape(-1, 3)]
         out.append((np.asarray(entry["direction"], np.float64),
-                    np.unique(np.concatenate(faces)).astype(np.int64)))
+                    np.unique(np.concatenate(faces)).astype(np.int64) if faces
+                    else np.zeros(0, np.int64)))
     return out
 
 

@@ -319,41 +319,14 @@ class CommandDesignMold:
 
 
 def face_graph(mesh):
-    """(centroids (n, 3), edge-adjacent face pairs (p, 2)) of a FreeCAD mesh."""
+    """(centroids (n, 3), edge-adjacent face pairs (p, 2)) of a FreeCAD mesh, for
+    core.brush.stroke_faces (the engine grows painted strokes with the same code)."""
     import numpy as np
+    from MetamoldWorkbench.core.brush import face_pairs
     pts, facets = mesh.Topology
     P = np.array([(p.x, p.y, p.z) for p in pts], np.float64)
     F = np.array(facets, np.int64).reshape(-1, 3)
-    e = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    key = e[:, 0] * len(P) + e[:, 1]
-    o = np.argsort(key, kind="stable")
-    same = np.flatnonzero(key[o][1:] == key[o][:-1])
-    face = np.repeat(np.arange(len(F)), 3)[o]
-    return P[F].mean(axis=1), np.stack([face[same], face[same + 1]], axis=1)
-
-
-def brush_faces(centroids, pairs, point, radius):
-    """Faces of one brush stroke: the face nearest ``point`` and, within ``radius`` mm of
-    it, the faces connected to it through faces within the radius. The engine grows a
-    stroke the same way (core.pipeline.painted_faces); this is the preview."""
-    import numpy as np
-    d = np.linalg.norm(centroids - np.asarray(point, np.float64), axis=1)
-    seed = int(np.argmin(d))
-    if radius <= 0:
-        return [seed]
-    inside = d <= radius
-    inside[seed] = True
-    adj = {}
-    for a, b in pairs[inside[pairs[:, 0]] & inside[pairs[:, 1]]].tolist():
-        adj.setdefault(a, []).append(b)
-        adj.setdefault(b, []).append(a)
-    seen, stack = {seed}, [seed]
-    while stack:
-        for g in adj.get(stack.pop(), ()):
-            if g not in seen:
-                seen.add(g)
-                stack.append(g)
-    return sorted(seen)
+    return P[F].mean(axis=1), face_pairs(F)
 
 
 def painted_labels(seg, project):
@@ -361,6 +334,7 @@ def painted_labels(seg, project):
     the directions: the pieces' then any painted new ones (they get new labels)."""
     import json
     import Mesh
+    from MetamoldWorkbench.core.brush import stroke_faces
     labels = list(seg.Labels)
     dirs = [FreeCAD.Vector(d) for d in seg.Directions]
     strokes = json.loads(project.Painted) if project is not None and project.Painted else []
@@ -374,7 +348,7 @@ def painted_labels(seg, project):
                 dirs.append(u)
                 lab = len(dirs) - 1
             for q in st["points"]:
-                for f in brush_faces(C, pairs, q, float(st.get("radius", 0.0))):
+                for f in stroke_faces(C, pairs, q, float(st.get("radius", 0.0))).tolist():
                     labels[f] = lab
     return labels, dirs
 
@@ -665,11 +639,8 @@ class CommandShowMoldability:
 
 def _picked_point_on_metamold():
     """(Metamold, FreeCAD.Vector) of the point picked on a Metamold, or (None, None)."""
-    from MetamoldWorkbench.rebuild import proxy_type
-    for sel in FreeCADGui.Selection.getSelectionEx():
-        if proxy_type(sel.Object) == "Metamold" and sel.PickedPoints:
-            return sel.Object, sel.PickedPoints[0]
-    return None, None
+    mm, pts = _picked_points_on_metamold()
+    return (mm, pts[0]) if mm is not None else (None, None)
 
 
 def add_feature_at(metamold, point, kind):

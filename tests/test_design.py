@@ -18,12 +18,13 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = ["result.json", "segmentation.ply", "mold.FCStd", "preview.png"]
 
 
-def design(model, out, work, *extra):
+def design(model, out, work, *extra, env=None):
     r = subprocess.run([os.path.join(ROOT, "metamold"), "design", model, "-o", out,
                         "--faces", "3000", "--directions", "40", "--grid-cells", "50",
                         "--work", work,
                         "--progress", "quiet"] + list(extra),
-                       capture_output=True, text=True, timeout=900)
+                       capture_output=True, text=True, timeout=900,
+                       env=None if env is None else dict(os.environ, **env))
     assert r.returncode == 0, r.stderr[-3000:]
     with open(os.path.join(out, "result.json")) as fh:
         return json.load(fh)
@@ -136,9 +137,11 @@ def test_metamolds_closed_not_overlapping_and_step_matches(sphere_run):
 
 
 def test_a_second_cold_run_gives_the_same_result(sphere_run):
+    """Also with the thread settings of a Dask worker (OMP_NUM_THREADS=1): before the engine
+    fixed OpenBLAS at one thread, this run's piece_1.stl and volumes differed."""
     tmp, model, out, res, _ = sphere_run
     out2 = str(tmp / "out2")
-    res2 = design(model, out2, str(tmp / "work2"), "--no-cache")
+    res2 = design(model, out2, str(tmp / "work2"), "--no-cache", env={"OMP_NUM_THREADS": "1"})
     for r in (res, res2):
         r.pop("timings_s")
     assert res2 == res
@@ -146,9 +149,10 @@ def test_a_second_cold_run_gives_the_same_result(sphere_run):
     _, _, l2 = meshio.read_ply_labels(os.path.join(out2, "segmentation.ply"))
     assert np.array_equal(l1, l2)
     for i in range(len(res["pieces"])):
-        a = open(os.path.join(out, f"piece_{i}.stl"), "rb").read()
-        b = open(os.path.join(out2, f"piece_{i}.stl"), "rb").read()
-        assert a == b
+        for name in (f"piece_{i}.stl", f"metamold_{i}.stl"):
+            a = open(os.path.join(out, name), "rb").read()
+            b = open(os.path.join(out2, name), "rb").read()
+            assert a == b, name
 
 
 def test_fields_pictures(tmp_path, sphere_run):

@@ -13,7 +13,15 @@ import sys
 import time
 import traceback
 
-from .errors import MetamoldError
+# Determinism (issue #9): OpenBLAS splits long dot products between its threads, so the
+# parting field's conjugate gradients (core/parting.py) ended a few ulps apart with one
+# thread and with two, and a tie in the pieces could fall the other way (a Dask worker sets
+# OMP_NUM_THREADS=1). The engine's BLAS work is small; one thread everywhere costs nothing
+# measurable and makes the result independent of the machine's thread settings. Set before
+# numpy is first imported.
+os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+from .errors import MetamoldError  # noqa: E402
 
 
 def _default_work():

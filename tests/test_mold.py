@@ -116,3 +116,21 @@ def test_checks_can_fail():
     ok, worst = ck.pieces_disjoint([res["pieces"][0], res["pieces"][0]], (V, F))
     assert not ok and worst > 1000
     assert ck.genus(pr.torus()) == 1 and ck.genus(pr.icosphere()) == 0
+
+
+def test_a_piece_with_a_handle_is_refused_before_the_metamolds():
+    """A lying torus whose outer equator band is one piece: that piece's silicone is a ring
+    around the model, which would lock onto the cast (the other piece wraps around it). build_mold stops with
+    LinkedPiece as soon as the silicone pieces exist, without building metamolds."""
+    from MetamoldWorkbench.core.errors import LinkedPiece
+    V, F = pr.torus(30.0, 10.0, nu=64, nv=32)
+    C = mh.face_centroids(V, F)
+    rho = np.hypot(C[:, 0], C[:, 1])
+    lab = ((rho > 36.0) & (np.abs(C[:, 2]) < 6.0)).astype(np.int64)
+    seen = []
+    with pytest.raises(LinkedPiece) as err:
+        mm.build_mold(V, F, lab, np.array([[0, 0, 1.0], [1.0, 0, 0]]), grid_cells=40,
+                      progress=lambda f, msg: seen.append(msg))
+    assert err.value.index in (0, 1) and err.value.exit_code == 3
+    assert f"piece {err.value.index} came out with a handle" in str(err.value)
+    assert "silicone pieces" in seen and "vents and spout" not in seen

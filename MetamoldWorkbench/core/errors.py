@@ -33,3 +33,17 @@ class StageMissing(MetamoldError):
             f"pipeline stopped before stage '{stage}': it is not implemented in this version "
             f"of the engine; no result files were written", exit_code=3)
         self.stage = stage
+
+
+class LinkedPiece(MetamoldError):
+    """A silicone piece has a handle, so it would lock onto the cast (CONTRACT: every piece
+    a topological ball once its channels are plugged). The pipeline retries it on a finer
+    parting grid before it gives up with this message."""
+
+    def __init__(self, index):
+        super().__init__(
+            f"silicone piece {index} came out with a handle (not a topological ball once its "
+            "channels are plugged), so it could not be pulled off the cast; this version "
+            "cannot part this segmentation: try --max-pieces 3, another --faces, or "
+            "--grid-cells 160", exit_code=MetamoldError.ENGINE)
+        self.index = index

@@ -35,7 +35,7 @@ from . import mesh as _mesh
 from . import box as _box
 from .directions import orthonormal_frame
 from . import parting as _parting
-from .errors import MetamoldError
+from .errors import LinkedPiece, MetamoldError
 
 
 # ----------------------------------------------------------------------------- manifold adapter
@@ -501,6 +501,9 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
         if bp.is_empty() or len(bp.decompose()) != 1:
             raise MetamoldError(f"silicone piece {i} is not one closed body; try a different "
                                 f"segmentation", 3)
+        if bp.genus() != 0:
+            # channels, keys and dams do not remove a handle: stop before the metamolds
+            raise LinkedPiece(i)
     bp_meshes = [from_manifold(b) for b in base_pieces]
     # parting surfaces: faces of piece i that lie neither on the model nor on the box
     parting_out, interlock = [], []

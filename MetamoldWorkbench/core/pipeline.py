@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import MetamoldError, StageMissing
+from .errors import LinkedPiece, MetamoldError, StageMissing
 
 STAGES = ("prepare", "visibility", "tubeness", "moldability", "segmentation", "topology",
           "parting", "metamold", "export")
@@ -319,21 +319,22 @@ class Design:
 
         def compute(progress):
             # a level set can close a handle at the scale of its grid: if a piece comes out
-            # linked, the parting surfaces are rebuilt on a finer grid (twice at most)
+            # linked (build_mold stops as soon as a piece has a handle, before the
+            # metamolds), the parting surfaces are rebuilt on a finer grid (twice at most)
             cells = p.grid_cells
             for attempt in range(3):
-                res = mm.build_mold(prep["V_full"], prep["F_full"], seg["labels_full"],
-                                    seg["directions"], membranes=membranes, sheets=sheets,
-                                    label_surface=(prep["V"], prep["F"],
-                                                   seg["labels"][:len(prep["F"])]),
-                                    clearance_mm=p.clearance_mm,
-                                    vent_diameter_mm=p.vent_diameter_mm,
-                                    spout_diameter_mm=p.spout_diameter_mm, grid_cells=cells,
-                                    progress=progress)
                 try:
+                    res = mm.build_mold(prep["V_full"], prep["F_full"], seg["labels_full"],
+                                        seg["directions"], membranes=membranes, sheets=sheets,
+                                        label_surface=(prep["V"], prep["F"],
+                                                       seg["labels"][:len(prep["F"])]),
+                                        clearance_mm=p.clearance_mm,
+                                        vent_diameter_mm=p.vent_diameter_mm,
+                                        spout_diameter_mm=p.spout_diameter_mm,
+                                        grid_cells=cells, progress=progress)
                     _refuse_linked_pieces(res, prep["V_full"], prep["F_full"])
                     break
-                except MetamoldError:
+                except LinkedPiece:
                     if attempt == 2:
                         raise
                     cells = int(round(cells * 1.3))
@@ -413,11 +414,7 @@ def _refuse_linked_pieces(res, V, F):
         if not checks.piece_is_ball_when_plugged(piece, res["vents"], res["spout"],
                                                  res["resin_pour_direction"], (V, F), others,
                                                  region=regions[i] if regions else None):
-            raise MetamoldError(
-                f"silicone piece {i} came out with a handle (not a topological ball once its "
-                "channels are plugged), so it could not be pulled off the cast; this version "
-                "cannot part this segmentation: try --max-pieces 3, another --faces, or "
-                "--grid-cells 160", exit_code=MetamoldError.ENGINE)
+            raise LinkedPiece(i)
 
 
 def _jsonable(obj):

@@ -3,7 +3,7 @@ PY := .venv/bin/python
 OUT ?= out
 FREECADCMD := $(shell command -v freecadcmd || command -v FreeCADCmd || echo freecadcmd)
 
-.PHONY: setup demo test test-core test-freecad test-gui test-slow bench translations clean
+.PHONY: setup demo test test-core test-freecad test-freecad-objects test-freecad-models test-gui test-slow bench translations clean
 
 setup:
 	@sh .ci/setup.sh
@@ -14,10 +14,12 @@ demo: setup
 	  && echo "demo: results in $(OUT)/spot" \
 	  || { rc=$$?; echo "demo: the pipeline stopped (exit $$rc); see the message above"; exit $$rc; }
 
-# the freecadcmd and GUI suites are single-threaded and independent: both at once on 2 cores
+# the freecadcmd suite (in two halves) and the GUI suite are single-threaded and
+# independent: two at a time on 2 cores
 test: setup
 	$(MAKE) --no-print-directory test-core
-	$(MAKE) --no-print-directory --output-sync=target -j2 test-freecad test-gui
+	$(MAKE) --no-print-directory --output-sync=target -j2 test-freecad-models \
+	  test-freecad-objects test-gui
 
 # test files spread over two processes (pytest-xdist), each file kept in one
 test-core:
@@ -27,8 +29,13 @@ test-core:
 test-slow: setup
 	METAMOLD_SLOW=1 PYTHONPATH=. $(PY) -m pytest -q -m slow tests
 
-test-freecad:
-	METAMOLD_TESTS=freecad_test_workbench,freecad_test_objects,freecad_test_models $(FREECADCMD) tests/run_freecad_tests.py
+test-freecad: test-freecad-objects test-freecad-models
+
+test-freecad-objects:
+	METAMOLD_TESTS=freecad_test_workbench,freecad_test_objects $(FREECADCMD) tests/run_freecad_tests.py
+
+test-freecad-models:
+	METAMOLD_TESTS=freecad_test_models $(FREECADCMD) tests/run_freecad_tests.py
 
 test-gui:
 	QTWEBENGINE_DISABLE_SANDBOX=1 METAMOLD_TESTS=gui_test_workbench \

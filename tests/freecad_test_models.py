@@ -197,10 +197,18 @@ class TestBunnyDocument(_ModelDocument, unittest.TestCase):
     MODEL, SIZE = "bunny.off", 100
 
     def test_rebuild_after_a_clearance_change(self):
-        """`metamold rebuild --set Clearance=14`: parting onward recomputed, box 4 mm wider."""
+        """`metamold rebuild --set Clearance=14`: parting onward recomputed, box 4 mm wider;
+        the document's exploded view is made again, of the new objects, at its Distance."""
+        from MetamoldWorkbench import make
         path = os.path.join(self.tmp, "rebuild.FCStd")
         shutil.copyfile(os.path.join(self.out, "mold.FCStd"), path)
         before = [mm.Shape.BoundBox for mm in self.metamolds()]
+        doc = FreeCAD.openDocument(path)
+        try:
+            make.make_exploded_view(doc, 77.0)
+            doc.save()
+        finally:
+            FreeCAD.closeDocument(doc.Name)
         r = subprocess.run([os.path.join(ROOT, "metamold"), "rebuild", path, "--set",
                             "Clearance=14", "--work", TEST_WORK, "--progress", "quiet"],
                            capture_output=True, text=True, timeout=1200)
@@ -226,6 +234,20 @@ class TestBunnyDocument(_ModelDocument, unittest.TestCase):
                     self.assertTrue(7.5 <= s1 - s0 <= 8.0 * 2 ** 0.5 + 0.5, (s0, s1))
             # Result holds the new design's result.json
             self.assertEqual(len(json.loads(project.Result)["pieces"]), len(mms))
+            evs = [o for o in doc.Objects if _type(o) == "ExplodedView"]
+            self.assertEqual(len(evs), 1)
+            self.assertAlmostEqual(float(evs[0].Distance), 77.0)
+            links = [o for o in evs[0].Group if o.TypeId == "App::Link"]
+            self.assertEqual(sorted(o.LinkedObject.Name for o in links),
+                             sorted(m.Name for m in mms))
+            walls = sum(len(m.WallIndices) for m in mms)
+            self.assertEqual(len(evs[0].Group), 2 * len(mms) + walls + 1)
+            for link in links:
+                d = FreeCAD.Vector(link.LinkedObject.Direction)
+                d.normalize()
+                shift = Part.getShape(link).BoundBox.Center - \
+                    link.LinkedObject.Shape.BoundBox.Center
+                self.assertTrue(shift.isEqual(d * 77.0, 1e-3), shift)
         finally:
             FreeCAD.closeDocument(doc.Name)
 

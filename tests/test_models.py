@@ -100,12 +100,9 @@ def test_standing_torus_pulled_across_its_hole_needs_its_membrane():
     V, F = pr.torus(30.0, 10.0, nu=96, nv=40, axis="x")
     D = np.array([[0, 0, 1.0], [0, 0, -1.0]])
     lab = (mh.face_centroids(V, F)[:, 2] < 0).astype(np.int64)
-    plain = mm.build_mold(V, F, lab, D, grid_cells=70)
-    ok = [ck.piece_is_ball_when_plugged(p, plain["vents"], plain["spout"],
-                                        plain["resin_pour_direction"], (V, F),
-                                        region=plain["base_pieces"][i])
-          for i, p in enumerate(plain["pieces"])]
-    assert not all(ok)
+    from MetamoldWorkbench.core.errors import LinkedPiece
+    with pytest.raises(LinkedPiece):          # without the membrane: refused
+        mm.build_mold(V, F, lab, D, grid_cells=70)
     loops = topo.tunnel_loops(V, F)
     assert len(loops) == 1
     V2, F2, mid = topo.add_membranes(V, F, loops)

@@ -3,7 +3,9 @@
 METAMOLD_FCSTD names a document written by `metamold design` (make bench passes armadillo's
 at 60,000 faces). Times, on one Metamold: the recompute after a Vent's (or the spout's)
 Diameter changes, a RegistrationKey's Diameter, a SealingDam's Width (manifold3d boolean
-and a new B-rep of the base), and writing its STEP (seconds and MB). Prints one JSON line
+and a new B-rep of the base), each timed as the recompute alone, with the validity check
+that follows it timed apart (``*_check_s``); and writing its STEP (seconds and MB). Prints
+one JSON line
 "METAMOLD_BENCH {...}".
 """
 import json
@@ -43,14 +45,18 @@ def main():
     out["base_faces"] = len(mm.BaseShape.Faces)
     out["features"] = len(mm.Features)
 
-    def edit(obj, prop, delta):
+    def edit(key, obj, prop, delta):
+        """The recompute the user waits for, timed; then the bench's own check that the
+        metamold is still one valid solid (OpenCASCADE's isValid), timed apart."""
         setattr(obj, prop, float(getattr(obj, prop)) + delta)
-        doc.recompute()
+        out[key] = timed(doc.recompute)
+        t = time.perf_counter()
         assert mm.Shape.isValid() and len(mm.Shape.Solids) == 1, f"{mm.Label} invalid"
-    out["edit_vent_diameter_s"] = timed(lambda: edit(rod, "Diameter", 1.0))
+        out[key.replace("_s", "_check_s")] = round(time.perf_counter() - t, 2)
+    edit("edit_vent_diameter_s", rod, "Diameter", 1.0)
     keys = [f for f in mm.Features if _type(f) == "RegistrationKey"]
     if keys:
-        out["edit_key_diameter_s"] = timed(lambda: edit(keys[0], "Diameter", 1.0))
+        edit("edit_key_diameter_s", keys[0], "Diameter", 1.0)
     def step(key):
         with tempfile.TemporaryDirectory() as tmp:
             path = os.path.join(tmp, "one.step")
@@ -59,9 +65,9 @@ def main():
     step("step_write")
     dams = [f for f in mm.Features if _type(f) == "SealingDam"]
     if dams:
-        out["edit_dam_width_s"] = timed(lambda: edit(dams[0], "Width", 0.5))
+        edit("edit_dam_width_s", dams[0], "Width", 0.5)
         out["faces_after_dam_edit"] = len(mm.BaseShape.Faces)
-        out["edit_vent_after_dam_s"] = timed(lambda: edit(rod, "Diameter", -1.0))
+        edit("edit_vent_after_dam_s", rod, "Diameter", -1.0)
         step("step_after_dam_edit")
     FreeCAD.closeDocument(doc.Name)
     print("METAMOLD_BENCH " + json.dumps(out), flush=True)

@@ -158,10 +158,13 @@ def markdown(info, rows, stage_figures=(), document=None):
         L.append(f"| {stage} | ≤ {target} s | {'-' if val is None else f'{val:.1f} s'} |")
     L += ["", "## Editing mold.FCStd (armadillo, issue 7)", "",
           "`tests/bench/bench_document.py` under freecadcmd on the armadillo design above: "
-          "recompute after one feature edit on one Metamold, and writing that Metamold's STEP.",
+          "recompute after one feature edit on one Metamold (the recompute alone: the bench's "
+          "check that the metamold is still one valid solid is timed apart), and writing that "
+          "Metamold's STEP.",
           "", "| figure | target | here |", "|---|---|---|"]
     for key, label, target in [
             ("edit_vent_diameter_s", "Vent Diameter edit, recompute (s)", "≤ 5"),
+            ("edit_vent_diameter_check_s", "then the bench's validity check, isValid (s)", "-"),
             ("edit_key_diameter_s", "RegistrationKey Diameter edit (s)", "-"),
             ("edit_dam_width_s", "SealingDam Width edit (s; mesh boolean + new B-rep)", "-"),
             ("edit_vent_after_dam_s", "Vent edit after the dam edit (s)", "≤ 5"),

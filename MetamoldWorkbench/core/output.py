@@ -267,8 +267,8 @@ def result_dict(design):
         vol = mold.get("silicone_volumes_mm3", [None] * len(seg_a["directions"]))[i]
         pieces.append({"index": i, "direction": [float(x) for x in d], "faces": int(sel.sum()),
                        "area_mm2": float(areas[sel].sum()),
-                       # manifold3d sums volumes in parallel: the last bits vary run to
-                       # run, so result.json keeps 0.001 mm3 (byte-identical results)
+                       # 0.001 mm3, far below the mesh's accuracy: the digits below it
+                       # only follow the order of floating-point sums
                        "silicone_volume_mm3": None if vol is None else round(float(vol), 3)})
     ilp = seg_m["ilp"]
     return {

@@ -52,7 +52,7 @@ def main():
         out[key] = timed(doc.recompute)
         t = time.perf_counter()
         assert mm.Shape.isValid() and len(mm.Shape.Solids) == 1, f"{mm.Label} invalid"
-        out[key.replace("_s", "_check_s")] = round(time.perf_counter() - t, 2)
+        out[key[:-len("_s")] + "_check_s"] = round(time.perf_counter() - t, 2)
     edit("edit_vent_diameter_s", rod, "Diameter", 1.0)
     keys = [f for f in mm.Features if _type(f) == "RegistrationKey"]
     if keys:

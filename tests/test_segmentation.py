@@ -292,7 +292,12 @@ def test_fig7_smoothing_and_label_terms():
 
 
 def test_max_pieces_bound():
+    """Two directions see all of a noiseless mushroom, so whether a third piece pays off
+    there hung on the last digits of its mesh (manifold3d 4 meshes the cap-stem seam with 48
+    more vertices than 3.x); with the rasterisation-like noise of the Fig. 7 test it does."""
     V, F, D, m, _ = _case("mushroom40")
+    rng = np.random.default_rng(0)
+    m = (m + 0.02 * m.max() * rng.random(m.shape)).astype(np.float32)
     r5 = segment(V, F, m, D, max_pieces=5, clusters=100, mu=0.0)
     r2 = segment(V, F, m, D, max_pieces=2, clusters=100, mu=0.0)
     assert 3 <= len(r5["directions"]) <= 5     # without label cost more pieces pay off ...

@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 
 from . import mesh as _mesh
 from . import box as _box
+from . import booleans as _booleans
 from .directions import orthonormal_frame
 from . import parting as _parting
 from .errors import LinkedPiece, MetamoldError
@@ -41,12 +42,10 @@ from .errors import LinkedPiece, MetamoldError
 # ----------------------------------------------------------------------------- manifold adapter
 def to_manifold(V, F):
     """(V, F) -> manifold3d.Manifold (float64); raises MetamoldError when not a manifold."""
-    import manifold3d as m3
-    M = m3.Manifold(m3.Mesh64(vert_properties=np.ascontiguousarray(V, np.float64),
-                              tri_verts=np.ascontiguousarray(F, np.uint64)))
-    if M.status() != m3.Error.NoError:
-        raise MetamoldError(f"internal mesh is not a closed manifold ({M.status()})", 3)
-    return M
+    try:
+        return _booleans.to_manifold(V, F)
+    except _booleans.NotManifold as err:
+        raise MetamoldError(f"internal mesh is not a closed manifold ({err})", 3) from None
 
 
 def from_manifold(M, clean=True):
@@ -60,7 +59,7 @@ def from_manifold(M, clean=True):
     """
     if clean and not M.is_empty():
         lo, hi = (np.asarray(b, np.float64) for b in np.split(np.asarray(M.bounding_box()), 2))
-        tol = max(1e-6 * float(np.linalg.norm(hi - lo)), M.get_tolerance())
+        tol = max(1e-6 * float(np.linalg.norm(hi - lo)), _booleans.tolerance(M))
         M = M.simplify(tol)
     mesh = M.to_mesh64()
     out = (np.asarray(mesh.vert_properties, np.float64)[:, :3].copy(),

@@ -125,13 +125,12 @@ def _weld_exact(V, F, decimals=9):
 
 
 def _manifold(V, F):
-    import manifold3d
-    return manifold3d.Manifold(manifold3d.Mesh(vert_properties=np.asarray(V, np.float32),
-                                               tri_verts=np.asarray(F, np.uint32)))
+    from .booleans import to_manifold
+    return to_manifold(V, F)
 
 
 def _from_manifold(M):
-    mesh = M.to_mesh()
+    mesh = M.to_mesh64()
     V = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
     F = np.asarray(mesh.tri_verts, dtype=np.int64)
     return V, F

@@ -90,17 +90,15 @@ def body_with_dams(base_mesh, dams):
     import numpy as np
     from MetamoldWorkbench.core.primitives import closed_tube
     from MetamoldWorkbench.paths import import_manifold3d
+    from MetamoldWorkbench.core.booleans import NotManifold, to_manifold as manifold
     if not dams:
         return mesh_solid(base_mesh.Topology)
-    m3 = import_manifold3d()
+    import_manifold3d()     # the engine's copy on sys.path when FreeCAD has none
     pts, tris = base_mesh.Topology
-
-    def manifold(V, F):
-        return m3.Manifold(m3.Mesh64(vert_properties=np.ascontiguousarray(V, np.float64),
-                                     tri_verts=np.ascontiguousarray(F, np.uint64)))
-    M = manifold([tuple(p) for p in pts], tris)
-    if M.status() != m3.Error.NoError:
-        raise ValueError("the base mesh is not a closed manifold; rebuild the mold")
+    try:
+        M = manifold([tuple(p) for p in pts], tris)
+    except NotManifold:
+        raise ValueError("the base mesh is not a closed manifold; rebuild the mold") from None
     for d in dams:
         if len(d.Path) < 3 or float(d.Width) <= 0:
             raise ValueError(f"{d.Label}: needs a Path of 3 points or more and a positive Width")

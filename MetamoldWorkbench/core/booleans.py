@@ -1,0 +1,50 @@
+"""The one adapter between the engine's (V, F) arrays and manifold3d, for manifold3d 3.1-4.x.
+
+manifold3d 4.0 changed two things the engine relies on:
+
+- a mesh that is not an oriented 2-manifold raises ``ManifoldError`` in the constructor
+  (3.x returned a Manifold whose ``status()`` said so);
+- ``get_tolerance()`` (an absolute length) gave way to ``get_precision()``, relative to the
+  bounding box's scale (its largest absolute coordinate, as manifold's own ``BBox::Scale``);
+- without a ``face_id``, coplanar input triangles form one face, which a boolean may
+  re-triangulate coarsely; the engine's meshes carry their resolution, so each triangle is
+  given its own face id (3.x's default).
+
+Everything that turns arrays into a Manifold or asks for its tolerance goes through here, in
+the engine and in FreeCAD (after ``paths.import_manifold3d()`` put the engine's copy on the
+path). numpy only, no FreeCAD.
+"""
+import numpy as np
+
+
+class NotManifold(ValueError):
+    """The mesh given is not a closed, oriented 2-manifold."""
+
+
+def to_manifold(V, F):
+    """(V (n, 3), F (m, 3)) -> manifold3d.Manifold in float64; raises NotManifold."""
+    import manifold3d as m3
+    F = np.ascontiguousarray(F, np.uint64)
+    # each triangle a face of its own, as manifold3d 3.x assumed: 4.x otherwise groups
+    # coplanar triangles into faces and re-triangulates them coarsely after a boolean
+    mesh = m3.Mesh64(vert_properties=np.ascontiguousarray(V, np.float64), tri_verts=F,
+                     face_id=np.arange(len(F), dtype=np.uint64))
+    try:
+        M = m3.Manifold(mesh)
+    except Exception as err:          # manifold3d >= 4: ManifoldError
+        raise NotManifold(str(err) or "not a manifold") from None
+    status = M.status()
+    if status != m3.Error.NoError:    # manifold3d 3.x
+        raise NotManifold(str(status))
+    return M
+
+
+def tolerance(M):
+    """M's absolute tolerance (mm): what manifold3d treats as coincident or degenerate."""
+    if hasattr(M, "get_tolerance"):   # manifold3d 3.x
+        return float(M.get_tolerance())
+    if M.is_empty():
+        return 0.0
+    box = np.abs(np.asarray(M.bounding_box(), np.float64))
+    return float(M.get_precision()) * float(box.max())
+

@@ -3,7 +3,7 @@ PY := .venv/bin/python
 OUT ?= out
 FREECADCMD := $(shell command -v freecadcmd || command -v FreeCADCmd || echo freecadcmd)
 
-.PHONY: setup demo test test-core test-freecad test-freecad-objects test-freecad-models test-gui test-slow bench translations clean
+.PHONY: setup demo test test-core test-freecad test-freecad-objects test-freecad-models test-gui test-slow bench translations clean lock check-latest check-oldest
 
 setup:
 	@sh .ci/setup.sh
@@ -47,5 +47,16 @@ bench: setup
 translations:
 	PYTHONPATH=. $(PY) -m MetamoldWorkbench.gui.translations
 
+# dependency upkeep (.ci/deps.py): the locks of tested versions, and checks of the newest
+# releases the requirements allow (and of their lower bounds) without the lock
+lock:
+	/usr/bin/python3 .ci/deps.py lock
+
+check-latest:
+	/usr/bin/python3 .ci/deps.py check-latest
+
+check-oldest:
+	/usr/bin/python3 .ci/deps.py check-oldest
+
 clean:
-	rm -rf $(OUT) .pytest_cache
+	rm -rf $(OUT) .pytest_cache .venv-latest .venv-oldest

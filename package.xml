@@ -2,8 +2,8 @@
 <package format="1" xmlns="https://wiki.freecad.org/Package_Metadata">
   <name>Metamold</name>
   <description>Computational design of reusable silicone molds and their 3D-printed metamolds for casting a 3D model (Alderighi et al., Metamolds, SIGGRAPH 2018).</description>
-  <version>0.1.0</version>
-  <date>2026-12-12</date>
+  <version>0.2.0</version>
+  <date>2026-12-18</date>
   <maintainer email="metamold-dev@users.noreply.github.com">Metamold Workbench developers</maintainer>
   <license file="LICENSE">LGPL-2.1-or-later</license>
   <url type="repository" branch="main">https://github.com/metamold/MetamoldWorkbench</url>
@@ -23,13 +23,8 @@
       <freecadmin>0.20.2</freecadmin>
     </workbench>
   </content>
+  <!-- FreeCAD's own Python needs only numpy (in every FreeCAD build). The engine's packages
+       (requirements/engine.txt) go into the engine's environment, made by Edit > Preferences >
+       Metamold, never into FreeCAD's Python: pymeshlab's Qt clashes with FreeCAD's. -->
   <depend type="python">numpy</depend>
-  <depend type="python">scipy</depend>
-  <depend type="python">pymeshlab</depend>
-  <depend type="python">pyopencl</depend>
-  <depend type="python">highspy</depend>
-  <depend type="python">libigl</depend>
-  <depend type="python">networkx</depend>
-  <depend type="python">manifold3d</depend>
-  <depend type="python" optional="true">distributed</depend>
 </package>

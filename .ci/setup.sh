@@ -1,9 +1,12 @@
 #!/bin/sh
-# One-time set-up, idempotent: Debian packages, the engine's .venv, the workbench link.
-# Works on Debian 12 (FreeCAD 0.20.2, Python 3.11) and Debian 13 (FreeCAD 1.0, Python 3.13).
+# `make setup`, idempotent: the Debian packages (FreeCAD, an OpenCL driver, and Xvfb for the
+# GUI tests), the engine's .venv (MetamoldWorkbench/engine_env.py, the same script as the
+# preference page's button, with the test and Dask packages), and the workbench in FreeCAD's
+# user Mod folder. Works on Debian 12 (FreeCAD 0.20.2, Python 3.11) and Debian 13 (FreeCAD
+# 1.0, Python 3.13). It removes nothing but the .venv it made itself.
 set -eu
 cd "$(dirname "$0")/.."
-ROOT=$(pwd)
+ROOT=$(pwd -P)
 SUDO=""
 [ "$(id -u)" = 0 ] || SUDO="sudo"
 
@@ -21,32 +24,37 @@ if [ -n "$need" ]; then
   fi
 fi
 
-# The engine's environment: made with Debian's python so it can also import FreeCAD.
-stamp=.venv/.requirements.sha256
-want=$( (cat requirements.txt; /usr/bin/python3 --version) | sha256sum | cut -d' ' -f1)
-if [ ! -x .venv/bin/python ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
-  echo "setup: creating .venv from /usr/bin/python3 and installing requirements.txt"
-  rm -rf .venv
-  /usr/bin/python3 -m venv .venv
-  .venv/bin/python -m pip install -q --upgrade pip
-  .venv/bin/python -m pip install -q -r requirements.txt
-  echo "$want" > "$stamp"
-fi
+# The engine's environment, from Debian's python (the one FreeCAD embeds), with the tested
+# versions of requirements/lock-py3.X.txt; made again when the requirements or the lock change.
+/usr/bin/python3 MetamoldWorkbench/engine_env.py --python /usr/bin/python3 --extras dask,test
 
-# The workbench: a link of this repository in FreeCAD's user Mod folder (as the Addon Manager).
+# The workbench in FreeCAD's user Mod folder: a link to this checkout, unless this checkout
+# already is that folder (an Addon Manager clone) or another install is there.
 moddir=""
 for fc in freecadcmd FreeCADCmd freecadcmd-python3; do
   if command -v "$fc" >/dev/null 2>&1; then
-    printf 'import FreeCAD\nprint("USERDIR=" + FreeCAD.getUserAppDataDir())\n' > /tmp/metamold-userdir.py
-    moddir=$("$fc" /tmp/metamold-userdir.py 2>/dev/null | sed -n 's/^USERDIR=//p' | head -n 1)
+    tmp=$(mktemp)
+    printf 'import FreeCAD\nprint("USERDIR=" + FreeCAD.getUserAppDataDir())\n' > "$tmp"
+    moddir=$("$fc" "$tmp" 2>/dev/null | sed -n 's/^USERDIR=//p' | head -n 1)
+    rm -f "$tmp"
     break
   fi
 done
 [ -n "$moddir" ] || moddir="$HOME/.local/share/FreeCAD/"
-mkdir -p "${moddir}Mod"
-link="${moddir}Mod/MetamoldWorkbench"
-if [ "$(readlink "$link" 2>/dev/null)" != "$ROOT" ]; then
-  rm -rf "$link"
+link="${moddir%/}/Mod/MetamoldWorkbench"
+mkdir -p "$(dirname "$link")"
+if [ -e "$link" ] && [ "$(cd "$link" && pwd -P)" = "$ROOT" ]; then
+  :   # this checkout is the installed workbench (a link to it, or the Addon Manager's clone)
+elif [ -L "$link" ]; then
+  # a link to another checkout: point it here (removing a link removes no files)
+  rm -f "$link"
+  ln -s "$ROOT" "$link"
+  echo "setup: linked $link -> $ROOT (it pointed elsewhere)"
+elif [ -e "$link" ]; then
+  echo "setup: $link is another install of the workbench (a folder of its own); it is left" \
+       "as it is, and FreeCAD loads that one. Move it away and run 'make setup' again to use" \
+       "this checkout in FreeCAD."
+else
   ln -s "$ROOT" "$link"
   echo "setup: linked $link -> $ROOT"
 fi

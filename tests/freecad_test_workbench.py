@@ -49,9 +49,19 @@ class TestManifest(unittest.TestCase):
         self.assertEqual(wb.find("p:freecadmin", NS).text, "0.20.2")
         self.assertTrue(os.path.isfile(os.path.join(ROOT, wb.find("p:icon", NS).text)))
 
-    def test_python_dependencies_match_requirements(self):
+    def test_python_dependencies_are_only_what_freecad_needs(self):
+        """package.xml and the root requirements.txt (read by the Addon Manager) declare
+        only what FreeCAD's own Python needs, which it has; never an engine package."""
         deps = {d.text for d in self.root.findall("p:depend", NS) if d.get("type") == "python"}
         with open(os.path.join(ROOT, "requirements.txt")) as fh:
             reqs = {line.split(">")[0].split("=")[0].split("<")[0].strip() for line in fh
                     if line.strip() and not line.startswith("#")}
-        self.assertEqual(deps, reqs - {"pytest", "pytest-xdist"})
+        self.assertEqual(deps, reqs)
+        with open(os.path.join(ROOT, "requirements", "engine.txt")) as fh:
+            engine = {line.split(">")[0].strip() for line in fh
+                      if line.strip() and not line.startswith("#")}
+        self.assertIn("pymeshlab", engine)
+        self.assertFalse(deps & (engine - {"numpy"}))
+        import importlib
+        for name in deps:              # FreeCAD's Python has each of them
+            importlib.import_module(name)

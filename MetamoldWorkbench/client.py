@@ -45,8 +45,17 @@ class EngineRun:
 
     def start(self):
         if not os.access(self.python, os.X_OK):
-            raise EngineError(f"the engine's Python {self.python} is missing; run 'make setup' "
-                              f"in {paths.ROOT} or set it in the preferences", 4)
+            raise EngineError(f"the engine's Python {self.python} is missing; create it in "
+                              f"Edit > Preferences > Metamold (or run 'make setup' in "
+                              f"{paths.ROOT})", 4)
+        from MetamoldWorkbench import engine_env
+        venv = os.path.dirname(os.path.dirname(self.python))
+        if os.path.realpath(venv) == os.path.realpath(engine_env.DEFAULT_VENV):
+            state, message = engine_env.status(venv)
+            if state in ("incomplete", "missing"):
+                raise EngineError(f"{message}: Edit > Preferences > Metamold > Create the "
+                                  f"engine's environment (or run 'make setup' in "
+                                  f"{paths.ROOT})", 4)
         env = dict(os.environ)
         env["PYTHONPATH"] = paths.ROOT + (os.pathsep + env["PYTHONPATH"]
                                           if env.get("PYTHONPATH") else "")

@@ -236,8 +236,12 @@ def make_exploded_view(doc, distance=None):
             if o.TypeId == "App::Link":
                 mat = FreeCAD.Material()
                 mat.DiffuseColor = c
-                vo.ShapeMaterial = mat
-                vo.OverrideMaterial = True
+                if hasattr(vo, "ShapeMaterial"):        # 0.20 to 1.1
+                    vo.ShapeMaterial = mat
+                elif hasattr(vo, "ShapeAppearance"):    # later development builds
+                    vo.ShapeAppearance = (mat,)
+                if hasattr(vo, "OverrideMaterial"):
+                    vo.OverrideMaterial = True
             else:
                 vo.ShapeColor = c
                 if hasattr(vo, "LineColor"):     # thin walls: black edges would hide them

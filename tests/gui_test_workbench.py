@@ -389,3 +389,84 @@ class TestCommandsOnAMold(unittest.TestCase):
         FreeCAD.closeDocument(doc.Name)
         self.assertTrue(panel.reject())        # second Cancel closes the panel
         self.assertFalse(FreeCADGui.Control.activeDialog())
+
+
+def _report_view_text():
+    """The text of FreeCAD's report view (empty when there is none)."""
+    from PySide import QtGui
+    mw = FreeCADGui.getMainWindow()
+    for dock in mw.findChildren(QtGui.QDockWidget):
+        if dock.objectName() in ("Report view", "ReportView"):
+            w = dock.widget()
+            edit = w if hasattr(w, "toPlainText") else w.findChild(QtGui.QTextEdit)
+            if edit is not None:
+                return edit.toPlainText()
+    return ""
+
+
+class TestEngineMissing(unittest.TestCase):
+    """A missing or broken engine environment reaches the user as its one-line message in
+    the Design panel and the report view, never as a traceback (issue 17)."""
+
+    PARAMS = "User parameter:BaseApp/Preferences/Mod/Metamold"
+
+    def setUp(self):
+        import tempfile
+        self.tmp = tempfile.mkdtemp()
+        self.prefs = FreeCAD.ParamGet(self.PARAMS)
+        self.saved = self.prefs.GetString("EnginePython", "")
+        self.env = os.environ.pop("METAMOLD_PYTHON", None)
+        import Mesh
+        import Part
+        self.model = os.path.join(self.tmp, "sphere.stl")
+        Mesh.Mesh(Part.makeSphere(20.0).tessellate(0.5)).write(self.model)
+
+    def tearDown(self):
+        self.prefs.SetString("EnginePython", self.saved)
+        if self.env is not None:
+            os.environ["METAMOLD_PYTHON"] = self.env
+        if FreeCADGui.Control.activeDialog():
+            FreeCADGui.Control.closeDialog()
+
+    def _design(self):
+        import time
+        from PySide import QtGui
+        from MetamoldWorkbench.gui import commands
+        before = _report_view_text()
+        panel = commands.DesignPanel(self.model)
+        FreeCADGui.Control.showDialog(panel)
+        self.assertFalse(panel.accept(extra=["--work", os.path.join(self.tmp, "w")]))
+        t0 = time.time()
+        while panel.job.timer.isActive() and time.time() - t0 < 120:
+            QtGui.QApplication.processEvents()
+            time.sleep(0.02)
+        QtGui.QApplication.processEvents()
+        new = _report_view_text()[len(before):]
+        return panel, new
+
+    def test_missing_engine_python(self):
+        self.prefs.SetString("EnginePython", os.path.join(self.tmp, "nowhere", "bin", "python"))
+        panel, report = self._design()
+        msg = panel.error.text()
+        self.assertIn("is missing", msg)
+        self.assertIn("Preferences > Metamold", msg)
+        self.assertNotIn("\n", msg)
+        self.assertIn(msg, report)
+        self.assertNotIn("Traceback", report)
+        self.assertEqual(panel.stage.text(), "Stopped")
+
+    def test_engine_without_its_packages(self):
+        """A Python that runs but lacks the engine's packages (a set-up that broke)."""
+        import shutil
+        base = shutil.which("python3") or "/usr/bin/python3"
+        venv = os.path.join(self.tmp, "bare")
+        import subprocess
+        subprocess.run([base, "-m", "venv", "--without-pip", venv], check=True)
+        self.prefs.SetString("EnginePython", os.path.join(venv, "bin", "python"))
+        panel, report = self._design()
+        msg = panel.error.text()
+        self.assertIn("cannot import", msg)
+        self.assertIn("Preferences > Metamold", msg)
+        self.assertNotIn("\n", msg)
+        self.assertIn(msg, report)
+        self.assertNotIn("Traceback", report)

@@ -565,6 +565,12 @@ def main(argv=None):
     except KeyboardInterrupt:
         sys.stderr.write("\nmetamold: interrupted; no results written\n")
         return 130
+    except ImportError as exc:  # an environment made by hand, or one whose set-up broke
+        name = getattr(exc, "name", None) or str(exc)
+        sys.stderr.write(f"\nmetamold: error: the engine's environment cannot import {name}; "
+                         "make it again (FreeCAD: Edit > Preferences > Metamold, or "
+                         "'make setup')\n")
+        return MetamoldError.RESOURCES
     except MemoryError:
         sys.stderr.write("\nmetamold: error: out of memory; use a smaller --faces or "
                          "--directions\n")

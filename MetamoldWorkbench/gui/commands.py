@@ -43,8 +43,17 @@ class EngineJob(QtCore.QObject):
         self.timer.timeout.connect(self._poll)
 
     def start(self):
+        """Start the engine; when it cannot start (its environment missing or incomplete),
+        ``error`` holds the one-line reason, the report view shows it, and ``finished``
+        fires at once."""
         FreeCAD.Console.PrintMessage("metamold " + " ".join(self.run.args) + "\n")
-        self.run.start()
+        try:
+            self.run.start()
+        except (client.EngineError, OSError) as err:
+            self.error = str(err)
+            FreeCAD.Console.PrintError(f"Metamold: {err}\n")
+            self.finished.emit(self)
+            return self
         self.timer.start()
         return self
 
@@ -181,7 +190,11 @@ class DesignPanel:
         return args
 
     def getStandardButtons(self):
-        return int(QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel)
+        buttons = QtGui.QDialogButtonBox.Ok | QtGui.QDialogButtonBox.Cancel
+        try:
+            return int(buttons)         # PySide2 (FreeCAD 0.20, 1.0 on Qt 5)
+        except TypeError:
+            return buttons.value        # PySide6: an enum.Flag, which int() refuses
 
     def accept(self, extra=()):
         """Start the engine (the panel stays open and shows its progress)."""
@@ -569,8 +582,11 @@ class CommandRebuild:
         return _doc_with("MoldProject") is not None
 
     def Activated(self):
-        self.job = RebuildJob(_doc_with("MoldProject"),
-                              dialog_text=translate("Metamold", "Re-solving...")).start()
+        try:
+            self.job = RebuildJob(_doc_with("MoldProject"),
+                                  dialog_text=translate("Metamold", "Re-solving...")).start()
+        except Exception as err:    # e.g. the project's model file is gone
+            FreeCAD.Console.PrintError(f"Metamold: {err}\n")
 
 
 class FieldsJob(EngineJob):
@@ -594,8 +610,13 @@ class FieldsJob(EngineJob):
         self.pictures = {n: os.path.join(self.tmp, f"{n}.png")
                          for n in ("moldability", "visibility", "tubeness")}
         if self.open_view:
-            import ImageGui
-            ImageGui.open(self.pictures["moldability"])
+            path = self.pictures["moldability"]
+            try:
+                import ImageGui         # FreeCAD 0.20's Image module
+            except ImportError:         # 0.21 and 1.x: the image viewer moved into the core
+                QtGui.QDesktopServices.openUrl(QtCore.QUrl.fromLocalFile(path))
+            else:
+                ImageGui.open(path)
 
 
 class CommandShowMoldability:
@@ -634,7 +655,10 @@ class CommandShowMoldability:
         except (ValueError, AssertionError, IndexError):
             FreeCAD.Console.PrintError("Metamold: give the direction as x,y,z\n")
             return
-        self.job = FieldsJob(project_of(doc), d).start()
+        try:
+            self.job = FieldsJob(project_of(doc), d).start()
+        except Exception as err:
+            FreeCAD.Console.PrintError(f"Metamold: {err}\n")
 
 
 def _picked_point_on_metamold():

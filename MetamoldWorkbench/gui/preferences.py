@@ -1,6 +1,8 @@
 """The Metamold preference page (Edit > Preferences > Metamold), GUI only.
 
-Values live in FreeCAD's parameters (``User parameter:BaseApp/Preferences/Mod/Metamold``):
+The button makes the engine's environment with ``MetamoldWorkbench/engine_env.py`` (no apt,
+no sudo), its output shown as it runs; it can be run again after a failure. Values live in
+FreeCAD's parameters (``User parameter:BaseApp/Preferences/Mod/Metamold``):
 the engine's Python (empty: this checkout's ``.venv``, see paths.engine_python), the OpenCL
 device, the Design panel's defaults and the printer's build volume, which the Design
 command passes as ``--bed`` so a metamold that does not fit is turned or split, and said so.
@@ -39,6 +41,20 @@ def bed():
     return v if min(v) > 10 else None
 
 
+def engine_status():
+    """(state, message) of the engine's environment (engine_env.status), for the engine
+    Python in use; a Python the user set that is not a virtual environment is "ready" when
+    it exists."""
+    from MetamoldWorkbench import engine_env
+    py = paths.engine_python()
+    venv = os.path.dirname(os.path.dirname(py))
+    if os.path.isfile(os.path.join(venv, "pyvenv.cfg")) or venv == engine_env.DEFAULT_VENV:
+        return engine_env.status(venv)
+    if os.access(py, os.X_OK):
+        return "ready", translate("Metamold", "using {0}").format(py)
+    return "missing", translate("Metamold", "{0} does not exist").format(py)
+
+
 class PreferencePage:
     """FreeCAD's Python preference page protocol: ``form``, loadSettings, saveSettings."""
 
@@ -48,11 +64,23 @@ class PreferencePage:
         lay = QtGui.QFormLayout(self.form)
         self.python = QtGui.QLineEdit()
         self.python.setPlaceholderText(os.path.join(paths.ROOT, ".venv", "bin", "python"))
+        self.python.setToolTip(translate(
+            "Metamold", "The Python of the engine's environment; empty: this workbench's "
+            ".venv, which the button below creates"))
         lay.addRow(translate("Metamold", "Engine Python"), self.python)
         self.status = QtGui.QLabel("")
+        self.status.setWordWrap(True)
         self.setup = QtGui.QPushButton(translate("Metamold", "Create the engine's environment"))
+        self.setup.setToolTip(translate(
+            "Metamold", "Download the engine's packages from PyPI into this workbench's "
+            ".venv (a few minutes; no administrator rights needed)"))
         self.setup.clicked.connect(self.create_venv)
         lay.addRow(self.status, self.setup)
+        self.log = QtGui.QPlainTextEdit()
+        self.log.setReadOnly(True)
+        self.log.setMaximumBlockCount(2000)
+        self.log.setVisible(False)
+        lay.addRow(self.log)
         self.device = QtGui.QLineEdit()
         self.device.setPlaceholderText(translate("Metamold", "first GPU, else CPU"))
         lay.addRow(translate("Metamold", "OpenCL device"), self.device)
@@ -95,20 +123,74 @@ class PreferencePage:
             put(name, float(w.value()))
 
     def _show_status(self):
-        py = self.python.text().strip() or paths.engine_python()
-        ok = os.access(py, os.X_OK)
-        self.status.setText(translate("Metamold", "found") if ok else
-                            translate("Metamold", "missing"))
-        self.setup.setEnabled(not ok)
+        if self.process is not None and self.process.state() != QtCore.QProcess.NotRunning:
+            return
+        state, message = engine_status()
+        self.state = state
+        self.status.setText(message)
+        self.status.setStyleSheet("" if state == "ready" else "color: #b00")
+        # always available: a failed or stopped set-up is simply run again
+        self.setup.setEnabled(True)
+        self.setup.setText(translate("Metamold", "Create the engine's environment again")
+                           if state == "ready" else
+                           translate("Metamold", "Create the engine's environment"))
+
+    def command(self):
+        """(program, arguments) of the set-up: engine_env.py with a system Python of FreeCAD's
+        own version, so FreeCAD can load the environment's manifold3d too."""
+        import shutil
+        import sys
+        minor = "%d.%d" % sys.version_info[:2]
+        program = next((p for p in (f"/usr/bin/python{minor}", shutil.which(f"python{minor}"),
+                                    "/usr/bin/python3", shutil.which("python3")) if p and
+                        os.access(p, os.X_OK)), "python3")
+        args = [os.path.join(paths.PACKAGE, "engine_env.py"), "--python", program]
+        if getattr(self, "state", None) == "ready":
+            args.append("--force")
+        return program, args
 
     def create_venv(self):
-        """Run the repository's set-up (.ci/setup.sh: the .venv and its requirements) in a
-        QProcess, so the window stays responsive."""
+        """Run engine_env.py in a QProcess (the window stays responsive), its output shown
+        line by line as it comes."""
+        program, args = self.command()
+        self.log.clear()
+        self.log.setVisible(True)
         self.process = QtCore.QProcess(self.form)
         self.process.setWorkingDirectory(paths.ROOT)
-        self.process.finished.connect(lambda *a: self._show_status())
+        self.process.setProcessChannelMode(QtCore.QProcess.MergedChannels)
+        self.process.readyReadStandardOutput.connect(self._read_output)
+        self.process.finished.connect(self._finished)
+        self.process.errorOccurred.connect(self._failed_to_start)
+        self.setup.setEnabled(False)
         self.status.setText(translate("Metamold", "installing..."))
-        self.process.start("sh", [os.path.join(paths.ROOT, ".ci", "setup.sh")])
+        self.status.setStyleSheet("")
+        self.process.start(program, args)
+
+    def _read_output(self):
+        text = bytes(self.process.readAllStandardOutput()).decode("utf-8", "replace")
+        for line in text.splitlines():
+            if line.strip():
+                self.log.appendPlainText(line)
+                FreeCAD.Console.PrintLog(line + "\n")
+
+    def _failed_to_start(self, error):
+        if error == QtCore.QProcess.FailedToStart:
+            program = self.process.program()
+            self.log.appendPlainText(translate(
+                "Metamold", "{0} could not be started: install Python 3 (the Debian package "
+                "python3-venv)").format(program))
+            self.process = None
+            self._show_status()
+
+    def _finished(self, *args):
+        self._read_output()
+        code = self.process.exitCode()
+        self.process = None
+        self._show_status()
+        if code != 0:
+            last = self.log.toPlainText().strip().splitlines()
+            msg = last[-1] if last else translate("Metamold", "the set-up failed")
+            FreeCAD.Console.PrintError(f"Metamold: {msg}\n")
 
 
 def register():

@@ -375,11 +375,15 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>piece {0}</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Re-solving...</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>piece {0}</source>
+        <source>The Python of the engine's environment; empty: this workbench's .venv, which the button below creates</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -388,6 +392,10 @@
     </message>
     <message>
         <source>Create the engine's environment</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Download the engine's packages from PyPI into this workbench's .venv (a few minutes; no administrator rights needed)</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -400,6 +408,10 @@
     </message>
     <message>
         <source>installing...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>{0} does not exist</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -419,11 +431,19 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>found</source>
+        <source>Create the engine's environment again</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>missing</source>
+        <source>the set-up failed</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>using {0}</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>{0} could not be started: install Python 3 (the Debian package python3-venv)</source>
         <translation type="unfinished"></translation>
     </message>
 </context>

@@ -64,6 +64,11 @@ def test_every_contract_file_is_written(sphere_run):
     for p in res["pieces"]:
         assert abs(np.linalg.norm(p["direction"]) - 1.0) < 1e-9
     assert abs(np.linalg.norm(res["resin_pour_direction"]) - 1.0) < 1e-6
+    # the versions the engine ran with, as installed in this environment
+    from importlib import metadata
+    assert res["libraries"] == {name: metadata.version(name) for name in (
+        "numpy", "scipy", "pymeshlab", "pyopencl", "highspy", "libigl", "networkx",
+        "manifold3d")}
 
 
 def test_sphere_parts_along_two_opposite_directions(sphere_run):

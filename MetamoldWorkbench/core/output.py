@@ -4,7 +4,7 @@ import os
 
 import numpy as np
 
-from . import meshio, step
+from . import libraries, meshio, step
 from .errors import MetamoldError
 from .pipeline import STAGES
 from .prepare import shrinkage_factor
@@ -289,6 +289,7 @@ def result_dict(design):
                       for k in STAGES + ("total",)},
         "shrinkage": shrinkage_factor(design.params.shrinkage),
         "opencl_device": (design.r.get("visibility") or ({}, {}))[1].get("device"),
+        "libraries": libraries.versions(),
         "materials": _masses(design, mold),
         "print": getattr(design, "print_plan", None),
     }

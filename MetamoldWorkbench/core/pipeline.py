@@ -57,14 +57,21 @@ _CODE_DIGEST = []
 
 
 def code_digest():
-    """Digest of the engine's source: an updated engine never reuses an old cache entry."""
+    """Digest of the engine's source and of its libraries' versions: an updated engine, or
+    one that runs on other releases (manifold3d 4 meshes booleans differently from 3.x),
+    never reuses an old cache entry."""
     if not _CODE_DIGEST:
+        from .libraries import versions
         h = hashlib.sha256()
         here = os.path.dirname(os.path.abspath(__file__))
-        for name in sorted(os.listdir(here)):
-            if name.endswith(".py"):
-                with open(os.path.join(here, name), "rb") as fh:
-                    h.update(name.encode() + b"\0" + fh.read())
+        for dirpath, dirs, files in sorted(os.walk(here)):
+            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+            for name in sorted(files):
+                if name.endswith(".py"):
+                    rel = os.path.relpath(os.path.join(dirpath, name), here)
+                    with open(os.path.join(dirpath, name), "rb") as fh:
+                        h.update(rel.encode() + b"\0" + fh.read())
+        h.update(json.dumps(versions(), sort_keys=True).encode())
         _CODE_DIGEST.append(h.hexdigest()[:16])
     return _CODE_DIGEST[0]
 

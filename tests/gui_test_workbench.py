@@ -168,7 +168,9 @@ class TestCommandsOnAMold(unittest.TestCase):
         from MetamoldWorkbench.gui import commands, preferences
         page = preferences.PreferencePage()
         page.loadSettings()
-        self.assertEqual(page.status.text(), "found")          # this checkout's .venv
+        self.assertTrue(page.status.text().startswith("ready: Python"), page.status.text())
+        self.assertIn("manifold3d", page.status.text())        # this checkout's .venv
+        self.assertTrue(page.setup.isEnabled())                 # it can always be made again
         old = {n: preferences.get(n) for n in ("Faces", "BedX", "BedY", "BedZ")}
         try:
             page.ints["Faces"].setValue(12345)
@@ -443,6 +445,27 @@ class TestEngineMissing(unittest.TestCase):
         QtGui.QApplication.processEvents()
         new = _report_view_text()[len(before):]
         return panel, new
+
+    def test_preference_page_offers_to_make_an_incomplete_environment_again(self):
+        """A set-up that stopped half-way shows as incomplete, with the button enabled, and
+        the button runs engine_env.py (no apt, no sudo) with a Python of FreeCAD's version."""
+        import sys
+        from MetamoldWorkbench.gui import preferences
+        venv = os.path.join(self.tmp, "half")
+        os.makedirs(os.path.join(venv, "bin"))
+        with open(os.path.join(venv, "pyvenv.cfg"), "w") as fh:
+            fh.write("home = /usr/bin\n")
+        os.symlink(sys.executable, os.path.join(venv, "bin", "python"))
+        self.prefs.SetString("EnginePython", os.path.join(venv, "bin", "python"))
+        page = preferences.PreferencePage()
+        page.loadSettings()
+        self.assertIn("incomplete", page.status.text())
+        self.assertTrue(page.setup.isEnabled())
+        program, args = page.command()
+        self.assertTrue(args[0].endswith(os.path.join("MetamoldWorkbench", "engine_env.py")))
+        self.assertNotIn("--force", args)
+        self.assertTrue(os.access(program, os.X_OK), program)
+        self.assertNotIn("sudo", program + " ".join(args))
 
     def test_missing_engine_python(self):
         self.prefs.SetString("EnginePython", os.path.join(self.tmp, "nowhere", "bin", "python"))

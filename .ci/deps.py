@@ -123,7 +123,8 @@ def run_step(name, cmd, env, log):
         lines = [ln.rstrip() for ln in fh if ln.strip() and not ln.startswith("{")]
     last = next((ln for ln in reversed(lines) if "error" in ln.lower() or "failed" in ln
                  or "passed" in ln), lines[-1] if lines else "")
-    say(f"{name}: {'passed' if code == 0 else 'FAILED'} in {time.time() - t0:.0f} s: {last}")
+    say(f"{name}: {'passed' if code == 0 else 'FAILED'} in {time.time() - t0:.0f} s"
+        + (f": {last}" if last else ""))
     return code == 0, last
 
 

@@ -52,6 +52,8 @@ class EngineJob(QtCore.QObject):
         except (client.EngineError, OSError) as err:
             self.error = str(err)
             FreeCAD.Console.PrintError(f"Metamold: {err}\n")
+            if self.dialog is not None:
+                self.dialog.reset()
             self.finished.emit(self)
             return self
         self.timer.start()

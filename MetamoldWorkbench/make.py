@@ -10,7 +10,12 @@ import os
 
 import FreeCAD
 
+from MetamoldWorkbench.objects.base import find
+
 V = FreeCAD.Vector
+#: the pieces' colours in the 3D view (piece i: PIECE_COLORS[i % 6])
+PIECE_COLORS = [(0.90, 0.30, 0.25), (0.25, 0.55, 0.90), (0.35, 0.75, 0.35),
+                (0.95, 0.75, 0.20), (0.65, 0.40, 0.80), (0.30, 0.80, 0.80)]
 
 
 def _feature_python(doc, kind, name, proxy_cls, part=True):
@@ -23,47 +28,53 @@ def _feature_python(doc, kind, name, proxy_cls, part=True):
     return obj
 
 
-def make_project(doc, source_mesh, size=0.0, directions=650, max_pieces=3, faces=60000,
-                 lam=0.1, clearance=10.0, vent_diameter=3.0, spout_diameter=8.0,
-                 grid_cells=110, largest=False, fixed_directions=(), forbidden_cones=(),
-                 max_occluded_area=None, shrinkage=0.0, silicone="platinum-1to1", resin="",
-                 painted=None):
+def make_project(doc, source_mesh, **values):
     """The MoldProject: the model file embedded in ``doc`` and the engine's parameters.
 
-    ``forbidden_cones``: ((x, y, z), degrees) pairs, as core.pipeline.DesignParams has them;
-    ``shrinkage`` in percent; ``silicone`` and ``resin``: Resources/materials.json presets;
-    ``painted``: strokes as ``metamold design --paint`` reads them (a list of dicts).
+    ``values``: design parameters by their core.params names, in the engine's units as
+    ``pipeline.DesignParams`` holds them (``forbidden_cones``: ((x, y, z), degrees) pairs),
+    except ``shrinkage`` in percent and ``painted`` as the strokes of ``--paint`` (a list);
+    the others keep their defaults.
     """
-    import json
+    from MetamoldWorkbench.core import params
     from MetamoldWorkbench.objects.project import MoldProject
+    unknown = set(values) - set(params.BY_NAME)
+    if unknown:
+        raise TypeError(f"make_project: unknown parameters {', '.join(sorted(unknown))}")
     obj = _feature_python(doc, "MoldProject", "MoldProject", MoldProject, part=False)
     obj.SourceMesh = source_mesh
-    obj.Size = size or 0.0
-    obj.Directions, obj.MaxPieces, obj.Faces, obj.Lambda = directions, max_pieces, faces, lam
-    obj.Clearance, obj.VentDiameter, obj.SpoutDiameter = clearance, vent_diameter, spout_diameter
-    obj.GridCells, obj.Largest = int(grid_cells), bool(largest)
-    obj.FixedDirections = [V(*map(float, d)) for d in fixed_directions]
-    obj.ForbiddenCones = [f"{d[0]:g},{d[1]:g},{d[2]:g}:{deg:g}" for d, deg in forbidden_cones]
-    obj.MaxOccludedArea = float(max_occluded_area or 0.0)
-    obj.Shrinkage, obj.Silicone, obj.Resin = float(shrinkage), silicone, resin or ""
-    obj.Painted = json.dumps(painted) if painted else ""
+    for name, value in values.items():
+        p = params.BY_NAME[name]
+        if p.prop and value is not None:
+            setattr(obj, p.prop, property_value(p, value))
     return obj
+
+
+def property_value(p, value):
+    """A design parameter's value (engine units) as its MoldProject property holds it."""
+    import json
+    if p.kind == "vector":
+        return [V(*map(float, d)) for d in value]
+    if p.kind == "cone":
+        return [c if isinstance(c, str) else f"{c[0][0]:g},{c[0][1]:g},{c[0][2]:g}:{c[1]:g}"
+                for c in value]
+    if p.name == "painted":
+        return json.dumps(value) if value else ""
+    if p.kind == "int":
+        return int(value)
+    if p.kind in ("float", "real"):
+        return float(value)
+    if p.kind == "flag":
+        return bool(value)
+    return value or ""
 
 
 def project_from_params(doc, source_mesh, p):
     """make_project with the engine's DesignParams as a dict (build.json's ``params``)."""
-    return make_project(doc, source_mesh, size=p.get("size") or 0.0,
-                        directions=p["directions"], max_pieces=p["max_pieces"],
-                        faces=p["faces"], lam=p["lam"], clearance=p["clearance_mm"],
-                        vent_diameter=p["vent_diameter_mm"],
-                        spout_diameter=p["spout_diameter_mm"],
-                        grid_cells=p.get("grid_cells", 110), largest=p.get("largest", False),
-                        fixed_directions=p.get("fixed_directions") or (),
-                        forbidden_cones=p.get("forbidden_cones") or (),
-                        max_occluded_area=p.get("max_occluded_area"),
-                        shrinkage=100.0 * float(p.get("shrinkage") or 0.0),
-                        silicone=p.get("silicone") or "platinum-1to1", resin=p.get("resin") or "",
-                        painted=p.get("painted"))
+    from MetamoldWorkbench.core import params
+    values = {k: v for k, v in p.items() if k in params.BY_NAME and params.BY_NAME[k].prop}
+    values["shrinkage"] = 100.0 * float(p.get("shrinkage") or 0.0)   # a fraction there
+    return make_project(doc, source_mesh, **values)
 
 
 def make_segmentation(doc, ply_path, labels, directions):
@@ -107,7 +118,8 @@ def populate(doc, spec, folder):
     """Create the Segmentation and every Metamold with its features from the engine's
     build.json ``spec`` (paths relative to ``folder``); returns the new objects.
     """
-    from MetamoldWorkbench.objects.metamold import dam_key, _type
+    from MetamoldWorkbench.objects.base import proxy_type as _type
+    from MetamoldWorkbench.objects.metamold import dam_key
     def path(p):
         return os.path.join(folder, p)
     made = [make_segmentation(doc, path(spec["segmentation_ply"]), spec["labels"],
@@ -167,7 +179,7 @@ def make_exploded_view(doc, distance=None):
     import Mesh
     from MetamoldWorkbench.objects import assembly
     from MetamoldWorkbench.objects.project import Segmentation
-    from MetamoldWorkbench.rebuild import find, remove_exploded_views
+    from MetamoldWorkbench.objects.base import find
     remove_exploded_views(doc)
     mms = find(doc, "Metamold")
     if not mms:
@@ -221,7 +233,6 @@ def make_exploded_view(doc, distance=None):
     obj.Distance = float(distance) if distance else 0.6 * box.DiagonalLength
     doc.recompute()
     if FreeCAD.GuiUp:
-        from MetamoldWorkbench.gui.commands import PIECE_COLORS
         for o in doc.Objects:       # a hidden group would hide its members
             if o.ViewObject is not None and o is not obj and o not in members:
                 o.ViewObject.Visibility = False
@@ -297,7 +308,8 @@ def make_sealing_dam(metamold, path, width=3.0, operation="Add"):
 
 def make_print_split(metamold, cuts, frame, dowel_diameter=4.0, dowel_depth=8.0, wall=-1):
     """A PrintSplit of ``metamold`` (or of its side wall number ``wall``) from
-    core.printfit's ``cuts`` (normal, offset_mm, dowels); ``frame``: the mold box's axes."""
+    core.workshop.printfit's ``cuts`` (normal, offset_mm, dowels); ``frame``: the mold box's
+    axes."""
     from MetamoldWorkbench.objects.metamold import PrintSplit
     name = f"{metamold.Name}Split" if wall < 0 else f"Wall{wall}Split"
     obj = _feature_python(metamold.Document, "PrintSplit", name, PrintSplit)
@@ -312,7 +324,8 @@ def make_print_split(metamold, cuts, frame, dowel_diameter=4.0, dowel_depth=8.0,
 
 
 def make_feature_from_engine(metamold, f):
-    """Create the FreeCAD feature for one engine feature dict (core.metamold.apply_features)."""
+    """Create the FreeCAD feature for one engine feature dict
+    (core.mold.metamold.apply_features)."""
     op = "Add" if f["sign"] > 0 else "Subtract"
     if f["type"] in ("vent", "spout"):
         maker = make_vent if f["type"] == "vent" else make_pour_spout
@@ -323,3 +336,197 @@ def make_feature_from_engine(metamold, f):
     if f["type"] == "dam":
         return make_sealing_dam(metamold, f["path"], f["width"], op)
     raise ValueError(f"unknown engine feature type {f['type']!r}")
+
+
+def remove_exploded_views(doc):
+    """Remove every ExplodedView with its members (links and copies)."""
+    for ev in find(doc, "ExplodedView"):
+        members = list(ev.Group)
+        doc.removeObject(ev.Name)
+        for o in members:
+            doc.removeObject(o.Name)
+
+
+# -- the GUI commands' actions, as script lines (the commands only pick points and call these)
+
+
+def model_from_object(obj, folder):
+    """A Mesh or Part object of the document written as an STL for the engine (Part shapes
+    are tessellated within 0.05 mm); returns the path."""
+    path = os.path.join(folder, f"{obj.Name}.stl")
+    if hasattr(obj, "Mesh"):
+        mesh = obj.Mesh.copy()
+    elif hasattr(obj, "Shape") and not obj.Shape.isNull():
+        import MeshPart
+        mesh = MeshPart.meshFromShape(Shape=obj.Shape, LinearDeflection=0.05,
+                                      AngularDeflection=0.2618, Relative=False)
+    else:
+        raise ValueError(f"{obj.Label} is neither a mesh nor a solid")
+    mesh.write(path)
+    return path
+
+
+def import_model(path, doc=None):
+    """A mesh file into the document as a Mesh feature (the Import model command)."""
+    import Mesh
+    doc = doc or FreeCAD.ActiveDocument or FreeCAD.newDocument("Model")
+    obj = doc.addObject("Mesh::Feature", os.path.splitext(os.path.basename(path))[0]
+                        .replace("-", "_").replace(" ", "_") or "Model")
+    obj.Mesh = Mesh.Mesh(path)
+    doc.recompute()
+    return obj
+
+
+def face_graph(mesh):
+    """(centroids (n, 3), edge-adjacent face pairs (p, 2)) of a FreeCAD mesh, for
+    core.segmentation.brush.stroke_faces (the engine grows painted strokes with the same code)."""
+    import numpy as np
+    from MetamoldWorkbench.core.segmentation.brush import face_pairs
+    pts, facets = mesh.Topology
+    P = np.array([(p.x, p.y, p.z) for p in pts], np.float64)
+    F = np.array(facets, np.int64).reshape(-1, 3)
+    return P[F].mean(axis=1), face_pairs(F)
+
+
+def painted_labels(seg, project):
+    """Labels per face of the segmentation mesh with the project's painting applied, and
+    the directions: the pieces' then any painted new ones (they get new labels)."""
+    import json
+    import Mesh
+    from MetamoldWorkbench.core.segmentation.brush import stroke_faces
+    labels = list(seg.Labels)
+    dirs = [FreeCAD.Vector(d) for d in seg.Directions]
+    strokes = json.loads(project.Painted) if project is not None and project.Painted else []
+    if strokes:
+        C, pairs = face_graph(Mesh.Mesh(seg.SegmentationMesh))
+        for st in strokes:
+            u = FreeCAD.Vector(*st["direction"])
+            u.normalize()
+            lab = next((i for i, d in enumerate(dirs) if d.getAngle(u) < 0.02), None)
+            if lab is None:
+                dirs.append(u)
+                lab = len(dirs) - 1
+            for q in st["points"]:
+                for f in stroke_faces(C, pairs, q, float(st.get("radius", 0.0))).tolist():
+                    labels[f] = lab
+    return labels, dirs
+
+
+def show_segmentation(doc):
+    """A mesh of the segmentation coloured by piece and an arrow per extraction direction
+    (the paper's Fig. 14), painting (Paint piece) included; returns (mesh, arrows)."""
+    import Mesh
+    import Part
+    from MetamoldWorkbench.objects.base import find
+    seg = find(doc, "Segmentation")[0]
+    projects = find(doc, "MoldProject")
+    mesh = Mesh.Mesh(seg.SegmentationMesh)
+    labels, directions = painted_labels(seg, projects[0] if projects else None)
+    if mesh.CountFacets != len(labels):
+        raise ValueError(f"{seg.Label}: {len(labels)} labels for {mesh.CountFacets} faces")
+    for obj in [o for o in doc.Objects if o.Name.startswith(("SegmentationView",
+                                                             "DirectionArrows"))]:
+        doc.removeObject(obj.Name)
+    for i in range(len(directions)):
+        mesh.addSegment([f for f, lab in enumerate(labels) if lab == i])
+    view = doc.addObject("Mesh::Feature", "SegmentationView")
+    view.Mesh = mesh
+    bb = mesh.BoundBox
+    c, r = bb.Center, 0.75 * bb.DiagonalLength
+    arrows = []
+    for d in directions:
+        d = FreeCAD.Vector(d)
+        d.normalize()
+        shaft = Part.makeCylinder(0.01 * r, 0.8 * r, c, d)
+        head = Part.makeCone(0.04 * r, 0.0, 0.2 * r, c + d * (0.8 * r), d)
+        arrows.append(shaft.fuse(head))
+    arrow_obj = doc.addObject("Part::Feature", "DirectionArrows")
+    arrow_obj.Shape = Part.makeCompound(arrows)
+    doc.recompute()
+    if FreeCAD.GuiUp:
+        colors = [PIECE_COLORS[i % len(PIECE_COLORS)] for i in range(len(directions))]
+        vo = view.ViewObject
+        if hasattr(vo, "highlightSegments"):
+            vo.highlightSegments(colors)
+        face_colors = []
+        for i, a in enumerate(arrows):
+            face_colors += [colors[i]] * len(a.Faces)
+        arrow_obj.ViewObject.DiffuseColor = face_colors
+        for o in doc.Objects:
+            if o not in (view, arrow_obj) and hasattr(o, "ViewObject") and o.ViewObject:
+                o.ViewObject.Visibility = False
+    return view, arrow_obj
+
+
+def paint_piece(doc, points, direction, radius):
+    """Assign the faces under brush strokes at ``points`` (radius mm) to the piece pulled
+    along ``direction`` (one of the pieces' or a new one); Re-solve then keeps them there.
+    ``direction`` None clears all painting. The segmentation view shows the result."""
+    import json
+    from MetamoldWorkbench.objects.base import project_of
+    project = project_of(doc)
+    strokes = json.loads(project.Painted) if project.Painted else []
+    if direction is None:
+        strokes = []
+    else:
+        u = FreeCAD.Vector(*direction)
+        u.normalize()
+        strokes.append({"direction": [u.x, u.y, u.z], "radius": float(radius),
+                        "points": [[float(p[0]), float(p[1]), float(p[2])] for p in points]})
+    project.Painted = json.dumps(strokes) if strokes else ""
+    doc.recompute()
+    return show_segmentation(doc)
+
+
+def add_feature_at(metamold, point, kind):
+    """A Vent (along the resin pour direction, out past the metamold) or a RegistrationKey
+    peg at ``point``, with the project's default sizes; returns the new feature."""
+    import json
+    from MetamoldWorkbench.objects.base import find
+    doc = metamold.Document
+    project = find(doc, "MoldProject")
+    result = json.loads(project[0].Result) if project and project[0].Result else {}
+    if kind == "Vent":
+        axis = FreeCAD.Vector(*result.get("resin_pour_direction", (0.0, 0.0, 1.0)))
+        axis.normalize()
+        bb = metamold.Shape.BoundBox
+        length = max(abs((FreeCAD.Vector(x, y, z) - point).dot(axis))
+                     for x in (bb.XMin, bb.XMax) for y in (bb.YMin, bb.YMax)
+                     for z in (bb.ZMin, bb.ZMax)) + 5.0
+        d = float(project[0].VentDiameter) if project else 3.0
+        obj = make_vent(metamold, point, axis, d, length, 1.0)
+    else:
+        obj = make_registration_key(metamold, point, 6.0, "Add")
+    doc.recompute()
+    return obj
+
+
+def add_dam_through(metamold, points, width=None, touch_mm=1.0):
+    """A sealing dam along the closed loop through ``points`` (picked on the metamold's
+    parting face, in order): a ridge ("Add") on ``metamold`` and the matching groove
+    ("Subtract") on every other Metamold that all the points touch (within ``touch_mm``),
+    so the two still fit together. ``width`` defaults to the mold's dams'. Returns them."""
+    from MetamoldWorkbench.objects.base import find
+    if len(points) < 3:
+        raise ValueError("a dam needs at least 3 points for its loop")
+    doc = metamold.Document
+    dams = find(doc, "SealingDam")
+    width = float(width or (dams[0].Width if dams else 3.0))
+    pts = [FreeCAD.Vector(p) for p in points]
+    made = [make_sealing_dam(metamold, pts, width, "Add")]
+    for other in find(doc, "Metamold"):
+        if other is not metamold and all(other.Shape.isInside(p, touch_mm, True) for p in pts):
+            made.append(make_sealing_dam(other, pts, width, "Subtract"))
+    doc.recompute()
+    return made
+
+
+def write_casting_sheet(doc, folder):
+    """casting_sheet.html (core.workshop.sheet) from the project's Result into ``folder``."""
+    import json
+    from MetamoldWorkbench.core.workshop.sheet import write_casting_sheet as write
+    from MetamoldWorkbench.objects.base import project_of
+    project = project_of(doc)
+    if not project.Result:
+        raise ValueError("the project has no result yet; design or re-solve it first")
+    return write(folder, json.loads(project.Result))

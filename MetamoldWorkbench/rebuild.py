@@ -17,34 +17,11 @@ import tempfile
 import FreeCAD
 
 from MetamoldWorkbench import make
+from MetamoldWorkbench.make import remove_exploded_views
+from MetamoldWorkbench.objects.base import find, project_of, proxy_type  # noqa: F401
 
 MOLD_TYPES = ("Segmentation", "Metamold", "Vent", "PourSpout", "SealingDam", "RegistrationKey",
               "PrintSplit")
-
-
-def proxy_type(obj):
-    return getattr(getattr(obj, "Proxy", None), "Type", "")
-
-
-def find(doc, kind):
-    return [o for o in doc.Objects if proxy_type(o) == kind]
-
-
-def project_of(doc):
-    projects = find(doc, "MoldProject")
-    if not projects:
-        raise ValueError(f"{doc.Label} has no MoldProject; open a document made by "
-                         "'metamold design' or the Design command")
-    return projects[0]
-
-
-def remove_exploded_views(doc):
-    """Remove every ExplodedView with its members (links and copies)."""
-    for ev in find(doc, "ExplodedView"):
-        members = list(ev.Group)
-        doc.removeObject(ev.Name)
-        for o in members:
-            doc.removeObject(o.Name)
 
 
 def invalid_metamolds(objs):
@@ -75,38 +52,40 @@ def build_document(spec_path, out_path):
         FreeCAD.closeDocument(doc.Name)
 
 
+def project_values(project):
+    """The project's design parameters {core.params name: value} in the engine's units
+    (``shrinkage`` in percent; a 0 size or occluded-area bound means none)."""
+    from MetamoldWorkbench.core import params
+    out = {}
+    for p in params.PARAMS:
+        if not p.prop or p.name == "painted":
+            continue
+        v = getattr(project, p.prop)
+        if hasattr(v, "Value"):
+            v = float(v.Value)
+        if p.kind == "vector":
+            v = [(d.x, d.y, d.z) for d in v]
+        elif p.kind == "cone":
+            v = list(v)
+        if p.name in ("size", "max_occluded_area") and not v:
+            v = None
+        out[p.name] = v
+    return out
+
+
 def engine_args(project, out, work=None):
     """`metamold design` arguments that reproduce the project's design into ``out``."""
+    from MetamoldWorkbench.core import params
     src = project.SourceMesh
     if not src or not os.path.isfile(src):
         raise ValueError("the project has no embedded model mesh; set its SourceMesh")
-    args = ["design", src, "-o", out, "--document-spec",
-            "--directions", str(project.Directions), "--max-pieces", str(project.MaxPieces),
-            "--faces", str(project.Faces), "--smoothing", repr(float(project.Lambda)),
-            "--clearance", repr(float(project.Clearance)),
-            "--vent-diameter", repr(float(project.VentDiameter)),
-            "--spout-diameter", repr(float(project.SpoutDiameter)),
-            "--grid-cells", str(project.GridCells)]
-    if float(project.Size) > 0:
-        args += ["--size", repr(float(project.Size))]
-    if project.Largest:
-        args.append("--largest")
-    for d in project.FixedDirections:   # NAME=VALUE: "-0.5,..." would read as an option
-        args.append(f"--fixed-direction={d.x!r},{d.y!r},{d.z!r}")
-    for cone in project.ForbiddenCones:
-        args.append(f"--forbid-cone={cone}")
-    if float(project.MaxOccludedArea) > 0:
-        args += ["--max-occluded-area", repr(float(project.MaxOccludedArea))]
-    args.append(f"--shrinkage={float(project.Shrinkage)!r}")
-    if project.Silicone:
-        args += ["--silicone", project.Silicone]
-    if project.Resin:
-        args += ["--resin", project.Resin]
+    values = project_values(project)
     if getattr(project, "Painted", ""):
         paint = os.path.join(os.path.dirname(os.path.abspath(out)), "paint.json")
         with open(paint, "w") as fh:
             fh.write(project.Painted)
-        args += ["--paint", paint]
+        values["painted"] = paint
+    args = ["design", src, "-o", out, "--document-spec"] + params.cli_arguments(values)
     if work:
         args += ["--work", work]
     return args

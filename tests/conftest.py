@@ -26,12 +26,12 @@ def pytest_collection_modifyitems(config, items):
 
 def assert_mold_contract(V, F, res, regions=None):
     """Every CONTRACT point of a mold (``build_mold``'s result or ``Design.mold``), verified
-    with core.checks from the meshes (manifold3d volumes, Euler genus, ray probes, winding
+    with core.verify.checks from the meshes (manifold3d volumes, Euler genus, ray probes, winding
     numbers), not from the numbers the engine reports. ``regions``: each piece's region
     before its channels (the engine's ``base_pieces``) for the plug test; without it the
     plugs stay out of the other pieces as the files show them."""
-    from MetamoldWorkbench.core import checks as ck
-    from MetamoldWorkbench.core import mesh as mh
+    from MetamoldWorkbench.core.verify import checks as ck
+    from MetamoldWorkbench.core.geometry import mesh as mh
     b = res["box"]
     r = res["resin_pour_direction"]
     P = len(res["pieces"])

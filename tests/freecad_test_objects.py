@@ -325,3 +325,84 @@ class TestPrintSplit(unittest.TestCase):
             self.assertAlmostEqual(sum(after), sum(before), delta=1e-3 * whole)
         finally:
             FreeCAD.closeDocument(doc.Name)
+
+
+class TestParameterTable(unittest.TestCase):
+    """MoldProject's properties and a rebuild's engine arguments come from core.params."""
+
+    def setUp(self):
+        self.doc = FreeCAD.newDocument("ParamTable")
+        self.tmp = tempfile.mkdtemp(prefix="metamold-params-")
+        self.model = os.path.join(self.tmp, "s.stl")
+        _write_sphere_stl(self.model, 10.0)
+
+    def tearDown(self):
+        FreeCAD.closeDocument(self.doc.Name)
+        shutil.rmtree(self.tmp, ignore_errors=True)
+
+    def test_every_project_parameter_is_a_property_with_its_default(self):
+        from MetamoldWorkbench import make
+        from MetamoldWorkbench.core import params
+        from MetamoldWorkbench.objects.project import FIRST_STALE
+        pr = make.make_project(self.doc, self.model)
+        for p in params.PARAMS:
+            if not p.prop:
+                continue
+            self.assertEqual(pr.getTypeIdOfProperty(p.prop), p.prop_type, p.name)
+            v = getattr(pr, p.prop)
+            v = float(v.Value) if hasattr(v, "Value") else v
+            want = params.property_value(p)
+            self.assertEqual(list(v) if isinstance(v, (list, tuple)) else v,
+                             want if want is not None else [], p.name)
+            self.assertEqual(FIRST_STALE[p.prop], p.stage)
+
+    def test_engine_arguments_reproduce_the_project(self):
+        from MetamoldWorkbench import make, rebuild
+        from MetamoldWorkbench.core import cli
+        pr = make.make_project(self.doc, self.model, size=60.0, directions=162,
+                               clearance_mm=12.5, fixed_directions=[(0, 0, 1)],
+                               forbidden_cones=[((1, 0, 0), 25.0)], shrinkage=1.2,
+                               largest=True)
+        args = rebuild.engine_args(pr, os.path.join(self.tmp, "out"))
+        p = cli._params(cli.build_parser().parse_args(args))
+        self.assertEqual((p.size, p.directions, p.clearance_mm, p.largest),
+                         (60.0, 162, 12.5, True))
+        self.assertEqual(p.fixed_directions, [[0.0, 0.0, 1.0]])
+        self.assertEqual(p.forbidden_cones, [[[1.0, 0.0, 0.0], 25.0]])
+        self.assertAlmostEqual(p.shrinkage, 0.012)
+        self.assertEqual((p.max_pieces, p.faces, p.vent_diameter_mm), (3, 60000, 3.0))
+
+
+
+class TestDocumentOfTheVersionBefore(unittest.TestCase):
+    """tests/data/mold-0.2.FCStd was saved by version 0.2.0 (before core/ became packages
+    and the FreeCAD layer's helpers moved): it must open with every proxy, and recompute to
+    the same solid."""
+
+    def test_it_opens_and_recomputes_the_same(self):
+        path = os.path.join(self.tmp, "old.FCStd")
+        shutil.copy(os.path.join(ROOT, "tests", "data", "mold-0.2.FCStd"), path)
+        doc = FreeCAD.openDocument(path)
+        try:
+            types = sorted(_type(o) for o in doc.Objects if _type(o))
+            self.assertEqual(types, ["Metamold", "MoldProject", "RegistrationKey", "Vent"])
+            project = [o for o in doc.Objects if _type(o) == "MoldProject"][0]
+            self.assertTrue(all(s.endswith(": done") for s in project.StageStatus))
+            self.assertEqual((project.Directions, float(project.Clearance)), (40, 8.0))
+            mm = [o for o in doc.Objects if _type(o) == "Metamold"][0]
+            for o in doc.Objects:
+                o.touch()
+            doc.recompute()
+            self.assertTrue(mm.Shape.isValid())
+            self.assertAlmostEqual(mm.Shape.Volume, 32143.98966, delta=0.05)
+            project.Clearance = 9.0          # the staleness of today's parameter table
+            self.assertIn("parting: stale", project.StageStatus)
+            self.assertIn("tubeness: done", project.StageStatus)
+        finally:
+            FreeCAD.closeDocument(doc.Name)
+
+    def setUp(self):
+        self.tmp = tempfile.mkdtemp(prefix="metamold-old-")
+
+    def tearDown(self):
+        shutil.rmtree(self.tmp, ignore_errors=True)

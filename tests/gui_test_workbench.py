@@ -181,12 +181,29 @@ class TestCommandsOnAMold(unittest.TestCase):
             panel = commands.DesignPanel("x.stl")
             self.assertEqual(panel.faces.value(), 12345)
             args = panel.arguments()
-            self.assertEqual(args[args.index("--bed") + 1], "220,220,250")
+            self.assertIn("--bed=220,220,250", args)
+            self.assertIn("--faces=12345", args)
             os.makedirs(ARTIFACTS, exist_ok=True)
             page.form.grab().save(os.path.join(ARTIFACTS, "preferences.png"))
         finally:
             for n, v in old.items():
                 preferences.put(n, v)
+
+    def test_design_panel_fields_come_from_the_parameter_table(self):
+        from MetamoldWorkbench.core import params
+        from MetamoldWorkbench.gui import commands
+        panel = commands.DesignPanel("x.stl")
+        self.assertEqual(set(panel.fields), {p.name for p in params.PARAMS if p.panel})
+        for name, w in panel.fields.items():
+            p = params.BY_NAME[name]
+            self.assertEqual(w.toolTip(), p.help)
+            if hasattr(w, "minimum"):
+                self.assertEqual((w.minimum(), w.maximum()), tuple(p.panel[1:]))
+        panel.fields["max_pieces"].setValue(2)
+        panel.fields["fixed_directions"].setText("0,-1,0")
+        args = panel.arguments()
+        self.assertIn("--max-pieces=2", args)
+        self.assertIn("--fixed-direction=0,-1,0", args)
 
     def test_toolbar_has_every_command(self):
         cmds = FreeCADGui.listCommands()
@@ -202,9 +219,9 @@ class TestCommandsOnAMold(unittest.TestCase):
         bunny."""
         from PySide import QtGui
         from MetamoldWorkbench.gui import commands
-        from MetamoldWorkbench import rebuild
+        from MetamoldWorkbench import make, rebuild
         # Import model, select it, Design mold: the panel starts with the selected object
-        src = commands.import_model(self._model())
+        src = make.import_model(self._model())
         self.assertGreater(src.Mesh.CountFacets, 1000)
         FreeCADGui.Selection.clearSelection()
         FreeCADGui.Selection.addSelection(src)
@@ -228,7 +245,7 @@ class TestCommandsOnAMold(unittest.TestCase):
         doc = panel.job.document
         try:
             self.assertFalse(FreeCADGui.Control.activeDialog())   # the panel closed
-            view, arrows = commands.show_segmentation(doc)
+            view, arrows = make.show_segmentation(doc)
             self.assertEqual(view.Mesh.CountFacets,
                              len(rebuild.find(doc, "Segmentation")[0].Labels))
             self.assertEqual(len(arrows.Shape.Solids), 2)
@@ -266,7 +283,7 @@ class TestCommandsOnAMold(unittest.TestCase):
             import shutil
             shutil.copyfile(job.pictures["moldability"], os.path.join(ARTIFACTS,
                                                                        "moldability.png"))
-            sheet = commands.write_casting_sheet(doc, self.tmp)
+            sheet = make.write_casting_sheet(doc, self.tmp)
             with open(sheet) as fh:
                 text = fh.read()
             self.assertIn("Pour order", text)
@@ -320,8 +337,8 @@ class TestCommandsOnAMold(unittest.TestCase):
             self.assertAlmostEqual(loss / gain, 1.0, delta=0.1)
             # Paint piece: a brush stroke on piece 0 next to piece 1, given to piece 1
             import numpy as np
-            view, _ = commands.show_segmentation(doc)
-            C, pairs = commands.face_graph(view.Mesh)
+            view, _ = make.show_segmentation(doc)
+            C, pairs = make.face_graph(view.Mesh)
             labels = np.array(seg.Labels)
             e = pairs[labels[pairs[:, 0]] != labels[pairs[:, 1]]][len(pairs) % 7]
             f = int(e[0] if labels[e[0]] == 0 else e[1])
@@ -336,11 +353,11 @@ class TestCommandsOnAMold(unittest.TestCase):
             finally:
                 QtGui.QInputDialog.getItem, QtGui.QInputDialog.getDouble = dialogs
                 FreeCADGui.Selection.clearSelection()
-            from MetamoldWorkbench.core.brush import stroke_faces
+            from MetamoldWorkbench.core.segmentation.brush import stroke_faces
             brush = stroke_faces(C, pairs, q, 4.0).tolist()
             self.assertGreater(len(brush), 3)
             self.assertIn("segmentation: stale", project.StageStatus)
-            shown, _ = commands.painted_labels(seg, project)
+            shown, _ = make.painted_labels(seg, project)
             self.assertTrue(all(shown[i] == 1 for i in brush))       # the preview
             self._shot("painted.png")
             d1 = FreeCAD.Vector(seg.Directions[1])

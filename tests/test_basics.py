@@ -2,7 +2,9 @@
 import numpy as np
 import pytest
 
-from MetamoldWorkbench.core import directions, mesh as M, primitives, render
+from MetamoldWorkbench.core.geometry import directions, mesh as M, primitives
+
+from MetamoldWorkbench.core.io import render
 
 
 def test_fibonacci_directions_are_unit_uniform_and_deterministic():
@@ -74,7 +76,8 @@ def test_step_streamed_in_blocks_is_the_same_file(monkeypatch):
     """write_step streams blocks of rows (memory of a 1M-face metamold); the bytes do not
     depend on the block size, including reference lines split across blocks."""
     import hashlib
-    from MetamoldWorkbench.core import primitives, step
+    from MetamoldWorkbench.core.geometry import primitives
+    from MetamoldWorkbench.core.io import step
     V, F = primitives.icosphere(20.0, 4)
     whole = step.step_text(V, F, "x")
     monkeypatch.setattr(step, "CHUNK", 100)
@@ -88,7 +91,8 @@ def test_maxima_finder_large_scan_path_finds_the_same_maxima(monkeypatch):
     """The candidate path (1-ring maxima checked against their balls, for scans whose balls
     do not fit in memory) gives exactly the maxima of the sparse ball graph."""
     import numpy as np
-    from MetamoldWorkbench.core import box, primitives
+    from MetamoldWorkbench.core.mold import box
+    from MetamoldWorkbench.core.geometry import primitives
     V, F = primitives.icosphere(20.0, 4)
     rng = np.random.default_rng(3)
     V = V * (1.0 + 0.04 * rng.standard_normal(len(V)))[:, None]      # bumps: many maxima

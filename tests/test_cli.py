@@ -7,8 +7,11 @@ import sys
 import numpy as np
 import pytest
 
-from MetamoldWorkbench.core import meshio, pipeline, primitives
-from MetamoldWorkbench.core.errors import MetamoldError, StageMissing
+from MetamoldWorkbench.core.io import meshio
+
+from MetamoldWorkbench.core import pipeline
+
+from MetamoldWorkbench.core.geometry import primitives
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 LAUNCHER = os.path.join(ROOT, "metamold")
@@ -131,9 +134,18 @@ def test_too_large_for_memory_is_refused_up_front(tmp_path):
     assert leftovers(tmp_path) == []
 
 
-def test_missing_stage_is_named():
-    with pytest.raises(StageMissing, match="before stage 'nowhere'"):
-        pipeline._require("nowhere", "no_such_module_in_this_version")
+def test_cache_key_covers_code_in_subpackages(tmp_path):
+    """A change anywhere in the engine's source, a subpackage included, changes the digest
+    that every cache key holds; compiled files do not."""
+    (tmp_path / "mold").mkdir()
+    (tmp_path / "cli.py").write_text("x = 1\n")
+    (tmp_path / "mold" / "parting.py").write_text("y = 1\n")
+    d0 = pipeline.source_digest(str(tmp_path))
+    (tmp_path / "mold" / "parting.py").write_text("y = 2\n")
+    d1 = pipeline.source_digest(str(tmp_path))
+    (tmp_path / "mold" / "__pycache__").mkdir()
+    (tmp_path / "mold" / "__pycache__" / "parting.cpython-311.py").write_text("z")
+    assert d1 != d0 and pipeline.source_digest(str(tmp_path)) == d1
 
 
 def test_cache_is_keyed_by_parameters_and_atomic(tmp_path):

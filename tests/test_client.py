@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from MetamoldWorkbench import client
-from MetamoldWorkbench.core import meshio, primitives
+from MetamoldWorkbench.core.io import meshio
+from MetamoldWorkbench.core.geometry import primitives
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 

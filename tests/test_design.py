@@ -10,9 +10,10 @@ import subprocess
 import numpy as np
 import pytest
 
-from MetamoldWorkbench.core import checks as ck
-from MetamoldWorkbench.core import mesh as M
-from MetamoldWorkbench.core import meshio, primitives
+from MetamoldWorkbench.core.verify import checks as ck
+from MetamoldWorkbench.core.geometry import mesh as M
+from MetamoldWorkbench.core.io import meshio
+from MetamoldWorkbench.core.geometry import primitives
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = ["result.json", "segmentation.ply", "mold.FCStd", "preview.png"]
@@ -43,7 +44,7 @@ def sphere_run(tmp_path_factory):
 
 def load(out, name):
     """An STL as a welded mesh (STL stores a triangle soup)."""
-    from MetamoldWorkbench.core.prepare import remove_bad_faces, weld
+    from MetamoldWorkbench.core.prepare.model import remove_bad_faces, weld
     V, F, _ = weld(*meshio.read_mesh(os.path.join(out, name)), rel_tol=1e-9)
     F, _, _ = remove_bad_faces(V, F)  # slivers that float32 rounding collapsed
     return V, F
@@ -167,7 +168,7 @@ def test_fields_pictures(tmp_path, sphere_run):
                         "--work", str(sphere_run[0] / "work"), "--progress", "quiet"],
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
-    from MetamoldWorkbench.core import render
+    from MetamoldWorkbench.core.io import render
     for name in ("visibility.png", "moldability.png", "tubeness.png"):
         img = render.read_png(str(tmp_path / "f" / name))
         assert img.shape[2] == 3 and len(np.unique(img.reshape(-1, 3), axis=0)) > 20

@@ -2,7 +2,7 @@
 
 Each case runs the real pipeline (prepare, visibility, tubeness, moldability, segmentation,
 genus handling, mold) at a reduced resolution (8,000 faces, k = 120, a 80-cell label grid)
-and checks every CONTRACT point on the resulting meshes with core.checks; the model files
+and checks every CONTRACT point on the resulting meshes with core.verify.checks; the model files
 are the public ones in ../shared/models. Known answers: the torus (lying and standing),
 the double torus and the pretzel keep their genus 1, 2, 3 and part into pieces that are
 balls; the tori part along their axis without a membrane cut; every model gives 2..3 pieces.
@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from conftest import SHARED_MODELS, assert_mold_contract
-from MetamoldWorkbench.core import checks as ck
-from MetamoldWorkbench.core import meshio, primitives as pr
+from MetamoldWorkbench.core.verify import checks as ck
+from MetamoldWorkbench.core.io import meshio
+from MetamoldWorkbench.core.geometry import primitives as pr
 from MetamoldWorkbench.core.pipeline import Design, DesignParams
 from MetamoldWorkbench.core.progress import Reporter
 
@@ -94,8 +95,8 @@ def test_standing_torus_pulled_across_its_hole_needs_its_membrane():
     """Pulled up and down, a standing torus's upper half is an arch: the silicone under it
     passes through the hole, so without the membrane each piece has a handle; the membrane
     halves (one label on both sides) are the cuts that make both pieces balls (§4.5)."""
-    from MetamoldWorkbench.core import mesh as mh
-    from MetamoldWorkbench.core import metamold as mm
+    from MetamoldWorkbench.core.geometry import mesh as mh
+    from MetamoldWorkbench.core.mold import metamold as mm
     from MetamoldWorkbench.core import topology as topo
     V, F = pr.torus(30.0, 10.0, nu=96, nv=40, axis="x")
     D = np.array([[0, 0, 1.0], [0, 0, -1.0]])

@@ -1,6 +1,6 @@
 """Mold geometry (paper §5): parting surfaces, box, silicone pieces, metamolds, features.
 
-Every CONTRACT point is verified with core.checks (manifold3d volumes, Euler genus, ray
+Every CONTRACT point is verified with core.verify.checks (manifold3d volumes, Euler genus, ray
 probes, winding numbers), never by trusting build_mold's own numbers.
 """
 import os
@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from conftest import SHARED_MODELS, assert_mold_contract
-from MetamoldWorkbench.core import checks as ck
-from MetamoldWorkbench.core import mesh as mh
-from MetamoldWorkbench.core import metamold as mm
-from MetamoldWorkbench.core import primitives as pr
+from MetamoldWorkbench.core.verify import checks as ck
+from MetamoldWorkbench.core.geometry import mesh as mh
+from MetamoldWorkbench.core.mold import metamold as mm
+from MetamoldWorkbench.core.geometry import primitives as pr
 
 
 def _sphere_case():

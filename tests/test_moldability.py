@@ -3,9 +3,13 @@ import igl
 import numpy as np
 import pytest
 
-from MetamoldWorkbench.core import directions, mesh, meshlab, primitives, render
-from MetamoldWorkbench.core import moldability as M
-from MetamoldWorkbench.core import tubeness as T
+from MetamoldWorkbench.core.geometry import directions, mesh, primitives
+
+from MetamoldWorkbench.core.prepare import meshlab
+
+from MetamoldWorkbench.core.io import render
+from MetamoldWorkbench.core.fields import moldability as M
+from MetamoldWorkbench.core.fields import tubeness as T
 
 
 def ray_visibility(V, F, D):

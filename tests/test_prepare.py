@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 from conftest import SHARED_MODELS
 
-from MetamoldWorkbench.core import mesh as M
-from MetamoldWorkbench.core import meshio, prepare, primitives
+from MetamoldWorkbench.core.geometry import mesh as M
+from MetamoldWorkbench.core.io import meshio
+from MetamoldWorkbench.core.prepare import model as prepare
+from MetamoldWorkbench.core.geometry import primitives
 from MetamoldWorkbench.core.errors import MetamoldError
 
 

@@ -7,15 +7,17 @@ import numpy as np
 import pytest
 from scipy.sparse.csgraph import dijkstra
 
-from MetamoldWorkbench.core import mesh as M
-from MetamoldWorkbench.core import primitives as P
-from MetamoldWorkbench.core.clustering import cluster_faces, cluster_sums
-from MetamoldWorkbench.core.directions import fibonacci_directions
+from MetamoldWorkbench.core.geometry import mesh as M
+from MetamoldWorkbench.core.geometry import primitives as P
+from MetamoldWorkbench.core.segmentation.clustering import cluster_faces, cluster_sums
+from MetamoldWorkbench.core.geometry.directions import fibonacci_directions
 from MetamoldWorkbench.core.errors import MetamoldError
-from MetamoldWorkbench.core.segmentation import (energy, label_weight_mu, segment,
-                                                 transfer_labels, _pair_areas_and_moldability,
-                                                 _stage1, _binary_min_cut, _stage2_bound,
-                                                 _labeling_energy, _ufl_model, _highs_solve)
+from MetamoldWorkbench.core.segmentation import energy, label_weight_mu, segment, transfer_labels
+from MetamoldWorkbench.core.segmentation.energy import _pair_areas_and_moldability
+from MetamoldWorkbench.core.segmentation.solvers import (_binary_min_cut, _highs_solve,
+                                                         _labeling_energy)
+from MetamoldWorkbench.core.segmentation.stage1 import _stage1, _ufl_model
+from MetamoldWorkbench.core.segmentation.stage2 import _stage2_bound
 
 
 def reference_moldability(V, F, D):

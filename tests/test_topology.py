@@ -7,7 +7,9 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from conftest import SHARED_MODELS
-from MetamoldWorkbench.core import mesh as M, primitives as P, topology as T
+from MetamoldWorkbench.core.geometry import mesh as M, primitives as P
+from MetamoldWorkbench.core.topology import loops as TL
+from MetamoldWorkbench.core import topology as T
 from MetamoldWorkbench.core.errors import MetamoldError
 
 igl = pytest.importorskip("igl")
@@ -162,13 +164,13 @@ def test_tunnel_loops_pushed_out_do_not_link_the_solid(name):
     # Alexander duality: a tunnel loop is null outside, so pushed outwards it links no loop
     # pushed inwards; a handle loop pushed outwards links some loop pushed inwards.
     V, F, loops, handles, _ = solved(name)
-    topo = T._Topo(V, F)
-    inside = [T._push(topo, lp, -1.0) for lp in loops + handles]
+    topo = TL._Topo(V, F)
+    inside = [TL._push(topo, lp, -1.0) for lp in loops + handles]
     for lp in loops:
-        out = T._push(topo, lp, +1.0)
+        out = TL._push(topo, lp, +1.0)
         assert all(abs(T.linking_number(out, q)) < 0.5 for q in inside)
     for lp in handles:
-        out = T._push(topo, lp, +1.0)
+        out = TL._push(topo, lp, +1.0)
         assert max(abs(T.linking_number(out, q)) for q in inside) > 0.5
 
 
@@ -176,9 +178,9 @@ def test_loops_without_candidate_pool_agree():
     # the fall-back path (trees recomputed on the mesh minus the chosen loops) finds loops of
     # the same kind and about the same length as the default candidate pool
     V, F, loops, _, _ = solved("pretzel")
-    alt = T._loops_single(V, F, "tunnel", tries=0)
+    alt = TL._loops_single(V, F, "tunnel", tries=0)
     assert len(alt) == 3 and _non_separating(F, alt)
-    topo = T._Topo(V, F)
+    topo = TL._Topo(V, F)
     a = sorted(topo.loop_length(lp) for lp in loops)
     b = sorted(topo.loop_length(lp) for lp in alt)
     assert np.allclose(a, b, rtol=0.05)
@@ -301,7 +303,7 @@ def test_resolve_membranes_hand_made_labelings():
 # ------------------------------------------------------------------------------------------
 
 def test_render_loops_png(tmp_path):
-    from MetamoldWorkbench.core import render
+    from MetamoldWorkbench.core.io import render
     V, F, loops, _, mem = solved("torus_lying")
     path = str(tmp_path / "loops.png")
     img = T.render_loops_png(path, V, F, loops, mem, view_dir=(0.3, -0.5, 1.0), size=(200, 150))

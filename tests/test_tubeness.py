@@ -2,8 +2,12 @@
 import numpy as np
 import pytest
 
-from MetamoldWorkbench.core import mesh, meshlab, primitives, render
-from MetamoldWorkbench.core import tubeness as T
+from MetamoldWorkbench.core.geometry import mesh, primitives
+
+from MetamoldWorkbench.core.prepare import meshlab
+
+from MetamoldWorkbench.core.io import render
+from MetamoldWorkbench.core.fields import tubeness as T
 
 
 @pytest.fixture(scope="module")

@@ -10,11 +10,11 @@ import math
 import numpy as np
 import pytest
 
-from MetamoldWorkbench.core import primitives as pr
-from MetamoldWorkbench.core import visibility as vz
-from MetamoldWorkbench.core.directions import fibonacci_directions
+from MetamoldWorkbench.core.geometry import primitives as pr
+from MetamoldWorkbench.core.fields import visibility as vz
+from MetamoldWorkbench.core.geometry.directions import fibonacci_directions
 from MetamoldWorkbench.core.errors import MetamoldError
-from MetamoldWorkbench.core.mesh import face_areas, face_centroids, face_normals
+from MetamoldWorkbench.core.geometry.mesh import face_areas, face_centroids, face_normals
 
 
 def unit(*v):
@@ -209,7 +209,7 @@ def test_device_choice(monkeypatch):
 
 
 def test_picture(tmp_path):
-    from MetamoldWorkbench.core import render
+    from MetamoldWorkbench.core.io import render
     V, F = pr.mushroom(n=2)
     vis = vz.compute_visibility(V, F, np.array([[0.0, 0.0, 1.0]]))[:, 0]
     path = vz.render_visibility_png(str(tmp_path / "vis.png"), V, F, vis)

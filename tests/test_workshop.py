@@ -17,12 +17,13 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, SHARED_MODELS, assert_mold_contract
-from MetamoldWorkbench.core import materials as mat
-from MetamoldWorkbench.core import meshio, primitives as pr
+from MetamoldWorkbench.core.workshop import materials as mat
+from MetamoldWorkbench.core.io import meshio
+from MetamoldWorkbench.core.geometry import primitives as pr
 from MetamoldWorkbench.core.errors import MetamoldError
-from MetamoldWorkbench.core.mesh import signed_volume
+from MetamoldWorkbench.core.geometry.mesh import signed_volume
 from MetamoldWorkbench.core.pipeline import Design, DesignParams
-from MetamoldWorkbench.core.prepare import prepare_model, shrinkage_factor
+from MetamoldWorkbench.core.prepare.model import prepare_model, shrinkage_factor
 from MetamoldWorkbench.core.progress import Reporter
 
 SMALL = ["--faces", "2000", "--directions", "40", "--grid-cells", "50"]
@@ -165,7 +166,7 @@ def test_batch_on_a_dask_local_cluster(tmp_path):
     """The same jobs as tasks on a LocalCluster give the local pool's result.json; they share
     its stage cache (the uncached equality with single runs is the test above)."""
     distributed = pytest.importorskip("dask.distributed")
-    from MetamoldWorkbench.core import batch
+    from MetamoldWorkbench.core.workshop import batch
     models = _models(tmp_path)[:2]
     work = ["--work", str(tmp_path / "w")]
     local = batch.run_batch(models, str(tmp_path / "local"), SMALL + work, jobs=2)
@@ -259,7 +260,7 @@ def test_batch_of_the_four_shared_models(tmp_path):
                 _result_without_timings(tmp_path / "single" / names[i])
     # the same jobs as tasks on a Dask LocalCluster
     distributed = pytest.importorskip("dask.distributed")
-    from MetamoldWorkbench.core import batch
+    from MetamoldWorkbench.core.workshop import batch
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                        dashboard_address=None)
     try:
@@ -280,8 +281,8 @@ def test_batch_of_the_four_shared_models(tmp_path):
 def test_large_mold_is_split_to_fit_the_bed_with_aligned_dowels(tmp_path):
     """A 300 mm sphere on a 220 x 220 x 250 bed: split metamolds that fit, whose parts
     add up to the unsplit metamold, with dowel holes on both sides of every cut."""
-    from MetamoldWorkbench.core import output
-    from MetamoldWorkbench.core.metamold import to_manifold
+    from MetamoldWorkbench.core.io import outdir as output
+    from MetamoldWorkbench.core.mold.metamold import to_manifold
     import manifold3d as m3
     V, F = pr.icosphere(150.0, 4)
     path = str(tmp_path / "big.stl")
@@ -295,13 +296,13 @@ def test_large_mold_is_split_to_fit_the_bed_with_aligned_dowels(tmp_path):
     assert split, "a 320 mm metamold cannot fit a 220 mm bed without a cut"
     for e in plan["parts"]:
         for f in e["files"]:
-            from MetamoldWorkbench.core.prepare import weld
+            from MetamoldWorkbench.core.prepare.model import weld
             Vp, Fp = weld(*meshio.read_mesh(str(tmp_path / "print" / f["file"])))[:2]
             assert np.all(np.ptp(Vp, axis=0) <= np.asarray(bed) + 1e-6), f["file"]
             assert np.all(Vp.min(axis=0) > -1e-6)          # placed on the bed
             to_manifold(Vp, Fp)                            # each a closed manifold
     R = np.asarray(d.mold["box"]["axes"])
-    from MetamoldWorkbench.core import printfit
+    from MetamoldWorkbench.core.workshop import printfit
     box = d.mold["box"]
     q = d.r["prepare"][0]["V_full"] @ R.T
     span = list(zip(q.min(axis=0), q.max(axis=0)))
@@ -338,7 +339,7 @@ def _inside(mesh, point):
 
 
 def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
-    from MetamoldWorkbench.core.sheet import casting_sheet_html, pour_order
+    from MetamoldWorkbench.core.workshop.sheet import casting_sheet_html, pour_order
     data = mat.load()
     m = mat.masses([10000.0, 20000.0], 5000.0, [1e5, 2e5], 3e4,
                    silicone=mat.pick(data, "silicones", "platinum-10to1"),

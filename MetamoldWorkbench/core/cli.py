@@ -14,7 +14,7 @@ import time
 import traceback
 
 # Determinism (issue #9): OpenBLAS splits long dot products between its threads, so the
-# parting field's conjugate gradients (core/parting.py) ended a few ulps apart with one
+# parting field's conjugate gradients (core/mold/parting.py) ended a few ulps apart with one
 # thread and with two, and a tie in the pieces could fall the other way (a Dask worker sets
 # OMP_NUM_THREADS=1). The engine's BLAS work is small; one thread everywhere costs nothing
 # measurable and makes the result independent of the machine's thread settings. Set before
@@ -22,6 +22,7 @@ import traceback
 os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 from .errors import MetamoldError  # noqa: E402
+from .params import BY_NAME, FIELDS, PARAMS  # noqa: E402
 
 
 def _default_work():
@@ -80,11 +81,31 @@ class _Parser(argparse.ArgumentParser):
                   if " " in self.prog else f"metamold: error: {message}; see 'metamold --help'\n")
 
 
-BATCH_DESIGN_OPTIONS = ("--size", "--directions", "--max-pieces", "--faces", "--largest",
-                        "--clearance", "--vent-diameter", "--spout-diameter", "--grid-cells",
-                        "--smoothing", "--shrinkage", "--silicone", "--resin", "--materials",
-                        "--bed",
-                        "--device", "--work", "--no-cache")
+def _dest(p):
+    """argparse's attribute for a parameter's option (--max-pieces -> max_pieces)."""
+    return p.flag[2:].replace("-", "_")
+
+
+def _add_param(parser, p):
+    """One design parameter of core.params as an option of ``parser``."""
+    kinds = {"int": dict(type=_positive(int)), "float": dict(type=_positive(float)),
+             "real": dict(type=float), "flag": dict(action="store_true"),
+             "vector": dict(type=_unit_vector, action="append"),
+             "cone": dict(type=_cone, action="append"), "name": {}, "file": {},
+             "bed": dict(type=_bed)}
+    kw = dict(kinds[p.kind])
+    default = list(p.default) if isinstance(p.default, tuple) else p.default
+    shown = "" if p.default in (None, False, ()) else f" (default {p.default:g})" \
+        if isinstance(p.default, (int, float)) else ""
+    kw.update(default=default, help=p.help[0].lower() + p.help[1:] + shown)
+    if p.kind != "flag":
+        kw["metavar"] = p.metavar
+    parser.add_argument(p.flag, dest=_dest(p), **kw)
+
+
+def batch_options():
+    """The design options `metamold batch` passes on to each model's design."""
+    return [p.flag for p in PARAMS if p.batch] + ["--materials", "--work", "--no-cache"]
 
 
 def build_parser():
@@ -94,53 +115,13 @@ def build_parser():
     d = sub.add_parser("design", help="design the mold of a model (CONTRACT.md)")
     d.add_argument("model", help="STL, OBJ, OFF or PLY file")
     d.add_argument("-o", "--out", required=True, metavar="OUTDIR", help="result folder")
-    d.add_argument("--size", type=_positive(float), metavar="MM",
-                   help="scale so the longest side is MM millimetres (default: file units are mm)")
-    d.add_argument("--directions", type=_positive(int), default=650, metavar="K",
-                   help="candidate parting directions (default 650)")
-    d.add_argument("--max-pieces", type=_positive(int), default=3, metavar="T",
-                   help="upper bound T on the number of mold pieces (default 3)")
-    d.add_argument("--faces", type=_positive(int), default=60000, metavar="N",
-                   help="segmentation resolution in triangles (default 60000)")
-    d.add_argument("--largest", action="store_true",
-                   help="keep only the largest body of a file with several")
-    d.add_argument("--fixed-direction", type=_unit_vector, action="append", default=[],
-                   metavar="X,Y,Z", help="a direction that must be one of the pieces' (repeatable)")
-    d.add_argument("--forbid-cone", type=_cone, action="append", default=[],
-                   metavar="X,Y,Z:DEG", help="forbid directions within DEG of X,Y,Z (repeatable)")
-    d.add_argument("--max-occluded-area", type=_positive(float), metavar="MM2",
-                   help="largest area of a piece that is not directly visible from its direction")
-    d.add_argument("--clearance", type=_positive(float), default=10.0, metavar="MM",
-                   help="distance from the model to the mold box wall (default 10)")
-    d.add_argument("--vent-diameter", type=_positive(float), default=3.0, metavar="MM")
-    d.add_argument("--spout-diameter", type=_positive(float), default=8.0, metavar="MM")
-    d.add_argument("--shrinkage", type=float, default=None, metavar="PCT",
-                   help="the resin's linear shrinkage in percent: the cavity is scaled by "
-                   "1/(1-PCT/100) so the cast comes out at the model's size (default: the "
-                   "--resin preset's, else 0)")
-    d.add_argument("--silicone", metavar="NAME", default=None,
-                   help="mold silicone preset for the masses in result.json (default "
-                   "platinum-1to1; Resources/materials.json lists them)")
-    d.add_argument("--resin", metavar="NAME", default=None,
-                   help="casting resin preset: its density and shrinkage")
+    for p in PARAMS:
+        _add_param(d, p)
     d.add_argument("--materials", metavar="FILE", default=None,
                    help="a JSON file of your own presets, shaped like Resources/materials.json")
-    d.add_argument("--bed", type=_bed, default=None, metavar="X,Y,Z",
-                   help="printer build volume in mm: metamolds and walls that do not fit are "
-                   "turned, else split with dowel holes, into OUTDIR/print/")
-    d.add_argument("--paint", metavar="FILE", default=None,
-                   help="JSON of faces you assigned to pieces: [{\"direction\": [x,y,z], "
-                   "\"points\": [[x,y,z], ...]}, ...] in mm; each point's face is forced "
-                   "to that direction's piece (the GUI's Paint piece command writes it)")
-    d.add_argument("--smoothing", type=_positive(float), default=0.1, metavar="LAMBDA",
-                   help="smoothing weight lambda of the segmentation (default 0.1, §4.1)")
     d.add_argument("--document-spec", action="store_true",
                    help="write document/build.json (what 'metamold rebuild' turns into the "
                    "document's objects) instead of mold.FCStd")
-    d.add_argument("--grid-cells", type=_positive(int), default=110, metavar="N",
-                   help="cells on the mold box's longest side for the parting field (default 110)")
-    d.add_argument("--device", metavar="NAME",
-                   help="OpenCL device: 'gpu', 'cpu' or part of its name (default: first GPU, else CPU)")
     d.add_argument("--work", metavar="DIR", default=None,
                    help=f"stage cache folder (default {_default_work()})")
     d.add_argument("--no-cache", action="store_true", help="recompute every stage")
@@ -156,10 +137,7 @@ def build_parser():
                        "preview.png (the paper's Fig. 14)")
     g.add_argument("model", help="STL, OBJ, OFF or PLY file")
     g.add_argument("-o", "--out", required=True, metavar="DIR", help="result folder")
-    for a in ("--size", "--faces", "--directions", "--max-pieces", "--largest", "--smoothing",
-              "--fixed-direction", "--forbid-cone", "--max-occluded-area", "--paint", "--device",
-              "--work",
-              "--no-cache", "--progress"):
+    for a in [p.flag for p in PARAMS if p.segment] + ["--work", "--no-cache", "--progress"]:
         g._add_action(next(x for x in d._actions if a in x.option_strings))
     x = sub.add_parser("export", help="export the Metamolds of a mold.FCStd (after edits) as "
                        "STEP or STL")
@@ -175,7 +153,7 @@ def build_parser():
                    help="engine processes at a time (default 1)")
     b.add_argument("--dask", metavar="ADDRESS", default=None,
                    help="run the jobs on this dask.distributed scheduler instead")
-    for a in BATCH_DESIGN_OPTIONS:
+    for a in batch_options():
         b._add_action(next(x for x in d._actions if a in x.option_strings))
     r = sub.add_parser("rebuild", help="re-run the engine for a mold.FCStd whose parameters "
                        "changed (only the stale stages are recomputed)")
@@ -186,10 +164,8 @@ def build_parser():
     r.add_argument("--work", metavar="DIR", default=None,
                    help=f"stage cache folder (default {_default_work()})")
     r.add_argument("--progress", choices=("bar", "json", "quiet"), default="bar")
-    for a in ("--size", "--faces", "--directions", "--largest", "--device", "--work",
-              "--no-cache", "--progress"):
-        src = next(x for x in d._actions if a in x.option_strings)
-        f._add_action(src)
+    for a in [BY_NAME[n].flag for n in FIELDS] + ["--work", "--no-cache", "--progress"]:
+        f._add_action(next(x for x in d._actions if a in x.option_strings))
     return ap
 
 
@@ -198,8 +174,8 @@ def cmd_fields(args):
     import numpy as np
     from .pipeline import Design
     from .progress import Reporter
-    from .moldability import render_moldability_png
-    from .tubeness import render_tubeness_png
+    from .fields.moldability import render_moldability_png
+    from .fields.tubeness import render_tubeness_png
     if not os.path.isfile(args.model):
         raise MetamoldError(f"model file not found: {args.model}; check the path")
     os.makedirs(args.out, exist_ok=True)
@@ -219,7 +195,7 @@ def cmd_fields(args):
     render_moldability_png(os.path.join(args.out, "moldability.png"), V, F, m[:, j],
                            visible_column=design.visible[:, j], direction=design.D[j])
     render_tubeness_png(os.path.join(args.out, "tubeness.png"), V, F, t)
-    from .visibility import render_visibility_png
+    from .fields.visibility import render_visibility_png
     render_visibility_png(os.path.join(args.out, "visibility.png"), V, F, design.visible[:, j],
                           direction=design.D[j])
     reporter.info(f"direction {j} ({', '.join(f'{x:.3f}' for x in design.D[j])}): "
@@ -232,7 +208,7 @@ def cmd_segment(args):
     import json as _json
     from .pipeline import Design
     from .progress import Reporter
-    from . import meshio
+    from .io import meshio
     from .segmentation import render_segmentation_png
     if not os.path.isfile(args.model):
         raise MetamoldError(f"model file not found: {args.model}; check the path")
@@ -275,8 +251,8 @@ def _headless(script, env, reporter=None):
     its stderr go to ``reporter``; its one-line error becomes a MetamoldError."""
     import re
     import subprocess
-    from .output import freecadcmd
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from .io.outdir import freecadcmd
+    from . import ROOT as root
     env = dict(os.environ, METAMOLD_ROOT=root, **env)
     proc = subprocess.Popen([freecadcmd(), os.path.join(root, "MetamoldWorkbench", "headless",
                                                         script)],
@@ -326,11 +302,11 @@ def cmd_export(args):
 
 
 def cmd_batch(args):
-    """Each model through `metamold design` in its own process; see core.batch."""
-    from . import batch
+    """Each model through `metamold design` in its own process; see core.workshop.batch."""
+    from .workshop import batch
     d = build_parser()._subparsers._group_actions[0].choices["design"]
     design_args = []
-    for opt in BATCH_DESIGN_OPTIONS:
+    for opt in batch_options():
         action = next(x for x in d._actions if opt in x.option_strings)
         value = getattr(args, action.dest)
         if value == action.default:
@@ -379,7 +355,7 @@ def cmd_rebuild(args):
 
 def _materials(args):
     """(shrinkage fraction, silicone preset, resin preset) from the design arguments."""
-    from . import materials as mat
+    from .workshop import materials as mat
     data = mat.load(getattr(args, "materials", None))
     silicone = mat.pick(data, "silicones", getattr(args, "silicone", None) or
                         mat.DEFAULT_SILICONE)
@@ -389,7 +365,7 @@ def _materials(args):
         shrink = pct / 100.0
     else:
         shrink = float(resin.get("linear_shrinkage", 0.0)) if resin else 0.0
-    from .prepare import shrinkage_factor
+    from .prepare.model import shrinkage_factor
     shrinkage_factor(shrink)    # a bad value fails here, before any work
     return shrink, silicone, resin, data
 
@@ -429,19 +405,17 @@ def load_painted(path):
 
 
 def _params(args):
+    """DesignParams from the parsed options (core.params names them); the shrinkage in
+    percent becomes a fraction, presets their names, --paint its strokes."""
     from .pipeline import DesignParams
     shrink, silicone, resin, _ = _materials(args)
-    return DesignParams(shrinkage=shrink, silicone=silicone["name"],
-                        painted=load_painted(getattr(args, "paint", None)),
-                        bed=getattr(args, "bed", None),
-                        resin=resin["name"] if resin else None,size=args.size, directions=args.directions, max_pieces=args.max_pieces,
-                        faces=args.faces, largest=args.largest, device=args.device,
-                        lam=getattr(args, "smoothing", 0.1),
-                        clearance_mm=args.clearance, vent_diameter_mm=args.vent_diameter,
-                        spout_diameter_mm=args.spout_diameter,
-                        grid_cells=getattr(args, "grid_cells", 110),
-                        fixed_directions=args.fixed_direction, forbidden_cones=args.forbid_cone,
-                        max_occluded_area=args.max_occluded_area)
+    values = {p.name: getattr(args, _dest(p), p.default) for p in PARAMS}
+    values.update(shrinkage=shrink, silicone=silicone["name"],
+                  resin=resin["name"] if resin else None,
+                  painted=load_painted(getattr(args, "paint", None)))
+    for name in ("fixed_directions", "forbidden_cones"):
+        values[name] = list(values[name] or [])
+    return DesignParams(**values)
 
 
 def memory_estimate(faces, k, model_bytes):
@@ -468,7 +442,7 @@ def available_memory():
 def cmd_design(args):
     from .pipeline import Design
     from .progress import Reporter
-    from . import output
+    from .io import outdir as output
     if args.max_pieces < 2:
         raise MetamoldError("--max-pieces must be at least 2: a mold has two pieces or more")
     if args.directions < 6:

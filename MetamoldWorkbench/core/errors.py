@@ -25,16 +25,6 @@ class MetamoldError(Exception):
         self.exit_code = int(exit_code)
 
 
-class StageMissing(MetamoldError):
-    """The pipeline reached a stage that is not implemented in this version."""
-
-    def __init__(self, stage):
-        super().__init__(
-            f"pipeline stopped before stage '{stage}': it is not implemented in this version "
-            f"of the engine; no result files were written", exit_code=3)
-        self.stage = stage
-
-
 class LinkedPiece(MetamoldError):
     """A silicone piece has a handle, so it would lock onto the cast (CONTRACT: every piece
     a topological ball once its channels are plugged). The pipeline retries it on a finer

@@ -12,7 +12,6 @@ so a killed run never leaves a half-written entry and changing a late parameter 
 diameter) never recomputes an early stage (visibility).
 """
 import hashlib
-import importlib.util
 import json
 import os
 import time
@@ -20,57 +19,69 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import LinkedPiece, MetamoldError, StageMissing
+from .errors import LinkedPiece
+from .params import BY_NAME
 
 STAGES = ("prepare", "visibility", "tubeness", "moldability", "segmentation", "topology",
           "parting", "metamold", "export")
 
 
+def _default(name):
+    d = BY_NAME[name].default
+    return field(default_factory=list) if isinstance(d, tuple) else d
+
+
 @dataclass
 class DesignParams:
-    """Everything that decides a design; defaults are the paper's (§4, §6)."""
-    size: float = None
-    directions: int = 650
-    max_pieces: int = 3
-    faces: int = 60000
-    largest: bool = False
-    lam: float = 0.1
-    cap_deg: float = 5.0
-    phi_deg: float = 7.0
-    device: str = None
-    clearance_mm: float = 10.0
-    vent_diameter_mm: float = 3.0
-    spout_diameter_mm: float = 8.0
-    grid_cells: int = 110
-    time_limit_s: float = 60.0
-    fixed_directions: list = field(default_factory=list)
-    forbidden_cones: list = field(default_factory=list)
-    max_occluded_area: float = None
-    shrinkage: float = 0.0          # resin linear shrinkage (0.02 = 2%): cavity scaled up
-    bed: list = None                # printer build volume (mm): parts turned or split to fit
-    painted: list = None            # [{"direction": [x,y,z], "points": [[x,y,z], ...]}] (mm)
-    silicone: str = None            # materials.json preset names (result.json's masses)
-    resin: str = None
+    """Everything that decides a design. The user's parameters and their defaults (the
+    paper's, §4, §6) come from core.params; the rest are the paper's fixed constants."""
+    size: float = _default("size")
+    directions: int = _default("directions")
+    max_pieces: int = _default("max_pieces")
+    faces: int = _default("faces")
+    largest: bool = _default("largest")
+    lam: float = _default("lam")
+    device: str = _default("device")
+    clearance_mm: float = _default("clearance_mm")
+    vent_diameter_mm: float = _default("vent_diameter_mm")
+    spout_diameter_mm: float = _default("spout_diameter_mm")
+    grid_cells: int = _default("grid_cells")
+    fixed_directions: list = _default("fixed_directions")
+    forbidden_cones: list = _default("forbidden_cones")
+    max_occluded_area: float = _default("max_occluded_area")
+    shrinkage: float = 0.0          # a fraction here (0.02 = 2%); --shrinkage is in percent
+    bed: list = _default("bed")
+    painted: list = _default("painted")      # the --paint file's strokes
+    silicone: str = _default("silicone")     # materials.json preset names
+    resin: str = _default("resin")
+    cap_deg: float = 5.0            # §4.2.1: the relaxed visibility cap
+    phi_deg: float = 7.0            # §4.2.1: the Lipschitz depth threshold
+    time_limit_s: float = 60.0      # HiGHS, per solve
 
 
 _CODE_DIGEST = []
 
 
+def source_digest(root):
+    """Digest of every .py file under ``root`` (subpackages included), by relative path."""
+    h = hashlib.sha256()
+    for dirpath, dirs, files in os.walk(root):     # top-down, dirs pruned and sorted in place
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(files):
+            if name.endswith(".py"):
+                rel = os.path.relpath(os.path.join(dirpath, name), root)
+                with open(os.path.join(dirpath, name), "rb") as fh:
+                    h.update(rel.encode() + b"\0" + fh.read())
+    return h.hexdigest()
+
+
 def code_digest():
-    """Digest of the engine's source and of its libraries' versions: an updated engine, or
-    one that runs on other releases (manifold3d 4 meshes booleans differently from 3.x),
-    never reuses an old cache entry."""
+    """Digest of the engine's source (all of core/) and of its libraries' versions: an
+    updated engine, or one that runs on other releases (manifold3d 4 meshes booleans
+    differently from 3.x), never reuses an old cache entry."""
     if not _CODE_DIGEST:
         from .libraries import versions
-        h = hashlib.sha256()
-        here = os.path.dirname(os.path.abspath(__file__))
-        for dirpath, dirs, files in sorted(os.walk(here)):
-            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
-            for name in sorted(files):
-                if name.endswith(".py"):
-                    rel = os.path.relpath(os.path.join(dirpath, name), here)
-                    with open(os.path.join(dirpath, name), "rb") as fh:
-                        h.update(rel.encode() + b"\0" + fh.read())
+        h = hashlib.sha256(source_digest(os.path.dirname(os.path.abspath(__file__))).encode())
         h.update(json.dumps(versions(), sort_keys=True).encode())
         _CODE_DIGEST.append(h.hexdigest()[:16])
     return _CODE_DIGEST[0]
@@ -130,14 +141,6 @@ class StageCache:
         os.replace(base + ".json" + tag, base + ".json")
 
 
-def _require(stage, module):
-    """Import a stage module, or stop with StageMissing when it is not in this version."""
-    name = f"{__package__}.{module}"
-    if importlib.util.find_spec(name) is None:
-        raise StageMissing(stage)
-    return importlib.import_module(name)
-
-
 class Design:
     """One run of the pipeline on one model; holds every stage's result.
 
@@ -189,7 +192,7 @@ class Design:
             params["shrinkage"] = p.shrinkage
 
         def compute(progress):
-            from .prepare import prepare_model
+            from .prepare.model import prepare_model
             P = prepare_model(self.path, size=p.size, faces=p.faces, largest=p.largest,
                               log=self.report.info, shrinkage=p.shrinkage)
             return ({"V_full": P.V_full, "F_full": P.F_full, "V": P.V, "F": P.F},
@@ -203,7 +206,7 @@ class Design:
         return arrays, meta
 
     def run(self, until=None):
-        """Run every stage that exists, in order; raise StageMissing at the first absent one."""
+        """Run the stages in order (``until``: stop after that one)."""
         self.prepare()
         if until == "prepare":
             return
@@ -221,7 +224,7 @@ class Design:
                                    "membrane_id": np.full(len(arrays["F"]), -1, np.int64)},
                                   {"loops": 0})
             return
-        topo = _require("topology", "topology")
+        from . import topology as topo
 
         def compute(progress):
             V, F = arrays["V"], arrays["F"]
@@ -233,8 +236,8 @@ class Design:
         self._run("topology", "topology", {}, ["prepare"], compute)
 
     def stage_visibility(self):
-        vis = _require("visibility", "visibility")
-        from .directions import fibonacci_directions
+        from .fields import visibility as vis
+        from .geometry.directions import fibonacci_directions
         p = self.params
         D = fibonacci_directions(p.directions)
         self.D = D
@@ -253,7 +256,7 @@ class Design:
         self.visible = np.unpackbits(a["visible"], axis=1, count=meta["k"]).astype(bool)
 
     def stage_tubeness(self):
-        tub = _require("tubeness", "tubeness")
+        from .fields import tubeness as tub
         arrays, _ = self.r["topology"]
 
         def compute(progress):
@@ -265,7 +268,7 @@ class Design:
         self._run("tubeness", "tubeness", {}, ["topology"], compute)
 
     def stage_moldability(self):
-        mold = _require("moldability", "moldability")
+        from .fields import moldability as mold
         arrays, _ = self.r["topology"]
         t = self.r["tubeness"][0]["t"]
 
@@ -277,7 +280,7 @@ class Design:
         self._run("moldability", "moldability", {}, ["visibility", "tubeness"], compute)
 
     def stage_segmentation(self):
-        seg = _require("segmentation", "segmentation")
+        from . import segmentation as seg
         p = self.params
         arrays, _ = self.r["topology"]
         m = self.r["moldability"][0]["m"]
@@ -308,7 +311,7 @@ class Design:
 
     def stage_mold(self):
         """Parting surfaces, box, silicone pieces, metamolds and features (§5)."""
-        mm = _require("parting", "metamold")
+        from .mold import metamold as mm
         p = self.params
         prep = self.r["prepare"][0]
         seg = self.r["segmentation"][0]
@@ -316,10 +319,10 @@ class Design:
         membranes = sheets = None
         if topo_m.get("loops", 0):
             sel = topo_a["membrane_id"] >= 0
-            from .mesh import compact
+            from .geometry.mesh import compact
             Vs, Fs, _ = compact(topo_a["V"], topo_a["F"][sel])
             sheets = (Vs, Fs, np.asarray(seg["labels"], np.int64)[sel])
-            topo = _require("topology", "topology")
+            from . import topology as topo
             cuts = topo.membrane_cuts(topo_a["V"], topo_a["F"], topo_a["membrane_id"],
                                       seg["labels"])
             membranes = cuts or None
@@ -388,11 +391,11 @@ class Design:
 
 def painted_faces(V, F, painted):
     """Painted strokes (mm, the prepared model's frame) to faces of the model mesh, each
-    point grown by its stroke's ``radius`` (core.brush, the GUI preview's code too).
+    point grown by its stroke's ``radius`` (core.segmentation.brush, the GUI preview's code too).
     Returns [(direction, faces), ...]."""
     if not painted:
         return []
-    from .brush import face_pairs, stroke_faces
+    from .segmentation.brush import face_pairs, stroke_faces
     C = V[F].mean(axis=1)
     pairs = face_pairs(F)
     out = []
@@ -411,7 +414,7 @@ def _refuse_linked_pieces(res, V, F):
 
     A silicone piece with a handle, its channels plugged, would lock onto the cast.
     """
-    from . import checks
+    from .verify import checks
     pieces = res["pieces"]
     regions = res.get("base_pieces")
     for i, piece in enumerate(pieces):

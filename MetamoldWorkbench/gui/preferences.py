@@ -13,14 +13,17 @@ import FreeCAD
 from PySide import QtCore, QtGui
 
 from MetamoldWorkbench import paths
+from MetamoldWorkbench.core import params as _params
 
 translate = FreeCAD.Qt.translate if hasattr(FreeCAD, "Qt") else (lambda ctx, txt: txt)
 PARAMS = "User parameter:BaseApp/Preferences/Mod/Metamold"
 #: name -> (kind, default)
-DEFAULTS = {"EnginePython": ("string", ""), "Device": ("string", ""),
-            "Directions": ("int", 650), "Faces": ("int", 60000), "MaxPieces": ("int", 3),
-            "Clearance": ("float", 10.0), "BedX": ("float", 0.0), "BedY": ("float", 0.0),
-            "BedZ": ("float", 0.0)}
+#: the Design panel's defaults kept here, their engine defaults from core.params
+PANEL_DEFAULTS = ("Directions", "Faces", "MaxPieces", "Clearance")
+DEFAULTS = dict({"EnginePython": ("string", ""), "Device": ("string", ""),
+                 "BedX": ("float", 0.0), "BedY": ("float", 0.0), "BedZ": ("float", 0.0)},
+                **{name: ({"int": "int"}.get(_params.BY_PROP[name].kind, "float"),
+                          _params.BY_PROP[name].default) for name in PANEL_DEFAULTS})
 
 
 def get(name):

@@ -3,7 +3,8 @@
 Collected from the sources' syntax trees: every ``translate(context, "text")`` and
 ``QT_TRANSLATE_NOOP(context, "text")`` call with literal arguments, and the description of
 every property in the objects' ``PROPERTIES`` tables (context ``App::Property``, as
-objects.base passes them). ``python -m MetamoldWorkbench.gui.translations`` (``make
+objects.base passes them), and the design parameters' descriptions, labels and tooltips of
+core.params. ``python -m MetamoldWorkbench.gui.translations`` (``make
 translations``) rewrites ``Resources/translations/Metamold.ts`` for Qt Linguist; a test keeps
 it in step with the sources.
 """
@@ -54,6 +55,20 @@ def collect(package=PACKAGE):
                         if isinstance(row, ast.Tuple) and len(row.elts) >= 4 and \
                                 isinstance(row.elts[3], ast.Constant):
                             add("App::Property", row.elts[3].value)
+    # the design parameters' texts (core.params): property descriptions, panel labels and
+    # tooltips
+    sys.path.insert(0, os.path.dirname(package))
+    try:
+        from MetamoldWorkbench.core import params
+    finally:
+        sys.path.pop(0)
+    for p in params.PARAMS:
+        if p.prop:
+            unit = f" ({p.unit})" if p.unit and p.prop_type != "App::PropertyLength" else ""
+            add("App::Property", p.help + unit)
+        if p.panel:
+            add("Metamold", p.panel[0])
+            add("Metamold", p.help)
     return out
 
 

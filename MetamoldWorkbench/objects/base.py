@@ -52,3 +52,22 @@ class BaseProxy:
 
     def execute(self, obj):
         pass
+
+
+def proxy_type(obj):
+    """The ``Type`` tag of an object's proxy ("" for objects that are not ours)."""
+    return getattr(getattr(obj, "Proxy", None), "Type", "")
+
+
+def find(doc, kind):
+    """The objects of ``doc`` whose proxy Type is ``kind``, in document order."""
+    return [o for o in doc.Objects if proxy_type(o) == kind]
+
+
+def project_of(doc):
+    """The document's MoldProject; ValueError with what to do when it has none."""
+    projects = find(doc, "MoldProject")
+    if not projects:
+        raise ValueError(f"{doc.Label} has no MoldProject; open a document made by "
+                         "'metamold design' or the Design command")
+    return projects[0]

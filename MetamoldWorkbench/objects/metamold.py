@@ -9,7 +9,7 @@ import os
 import FreeCAD
 import Part
 
-from MetamoldWorkbench.objects.base import BaseProxy
+from MetamoldWorkbench.objects.base import BaseProxy, proxy_type
 
 V = FreeCAD.Vector
 OPERATIONS = ["Add", "Subtract"]
@@ -51,7 +51,7 @@ class Metamold(BaseProxy):
         obj.setEditorMode("WallIndices", 1)
 
     def execute(self, obj):
-        dams = [f for f in obj.Features if _type(f) == "SealingDam"]
+        dams = [f for f in obj.Features if proxy_type(f) == "SealingDam"]
         key = dam_key(dams)
         if obj.BaseMesh.CountFacets > 0 and (key != obj.BaseShapeKey or obj.BaseShape.isNull()):
             obj.BaseShape = body_with_dams(obj.BaseMesh, dams)
@@ -59,7 +59,7 @@ class Metamold(BaseProxy):
         shape = obj.BaseShape
         if shape.isNull():
             raise ValueError(f"{obj.Label}: its base body is empty; rebuild the mold")
-        others = [f for f in obj.Features if _type(f) != "SealingDam" and not f.Shape.isNull()]
+        others = [f for f in obj.Features if proxy_type(f) != "SealingDam" and not f.Shape.isNull()]
         adds = [f.Shape for f in others if getattr(f, "Operation", "Add") == "Add"]
         subs = [f.Shape for f in others if getattr(f, "Operation", "") == "Subtract"]
         if adds:
@@ -70,10 +70,6 @@ class Metamold(BaseProxy):
         if len(solids) == 1:
             shape = solids[0]
         obj.Shape = shape
-
-
-def _type(obj):
-    return getattr(getattr(obj, "Proxy", None), "Type", "")
 
 
 def dam_key(dams):
@@ -88,9 +84,9 @@ def dam_key(dams):
 def body_with_dams(base_mesh, dams):
     """BaseMesh with its dams fused ("Add") or cut ("Subtract") by manifold3d, as a solid."""
     import numpy as np
-    from MetamoldWorkbench.core.primitives import closed_tube
+    from MetamoldWorkbench.core.geometry.primitives import closed_tube
     from MetamoldWorkbench.paths import import_manifold3d
-    from MetamoldWorkbench.core.booleans import NotManifold, to_manifold as manifold
+    from MetamoldWorkbench.core.geometry.booleans import NotManifold, to_manifold as manifold
     if not dams:
         return mesh_solid(base_mesh.Topology)
     import_manifold3d()     # the engine's copy on sys.path when FreeCAD has none
@@ -114,7 +110,7 @@ def body_with_dams(base_mesh, dams):
 
 
 def _engine_decimated(topology, target):
-    """The engine's decimation (core.decimate: pymeshlab, topology kept, checked) in its own
+    """The engine's decimation (core.prepare.decimate: pymeshlab, topology kept, checked) in its own
     process; None when the engine is not there or fails."""
     import subprocess
     import tempfile
@@ -130,7 +126,7 @@ def _engine_decimated(topology, target):
                    [tuple(t) for t in F.tolist()])).write(src)
         env = dict(os.environ, PYTHONPATH=paths.ROOT)
         try:
-            r = subprocess.run([py, "-m", "MetamoldWorkbench.core.decimate", src, dst,
+            r = subprocess.run([py, "-m", "MetamoldWorkbench.core.prepare.decimate", src, dst,
                                 str(int(target))], env=env, capture_output=True, timeout=120)
         except (OSError, subprocess.TimeoutExpired):
             return None
@@ -262,15 +258,15 @@ class SealingDam(_Feature):
 
 
 def _closed_tube(pts, r):
-    """The dam's ring (core.primitives.closed_tube, as in the engine) as one Part solid."""
-    from MetamoldWorkbench.core.primitives import closed_tube
+    """The dam's ring (core.geometry.primitives.closed_tube, as in the engine) as one Part solid."""
+    from MetamoldWorkbench.core.geometry.primitives import closed_tube
     return mesh_solid(closed_tube([tuple(p) for p in pts], 2.0 * r))
 
 
 class PrintSplit(BaseProxy):
     """A Metamold, or one of its side walls (``Wall`` >= 0: the wall with that number in
     ``Source.WallIndices``), cut to fit the printer's bed, with dowel holes at each cut
-    (issue 10, core.printfit). Its Shape is the compound of the printable parts; move a cut
+    (issue 10, core.workshop.printfit). Its Shape is the compound of the printable parts; move a cut
     by editing ``CutOffsets`` (its dowel holes follow the plane) and recompute.
     """
 

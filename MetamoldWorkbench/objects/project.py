@@ -1,25 +1,28 @@
 """MoldProject and Segmentation: the design's inputs and the paper's labels (§4)."""
 from MetamoldWorkbench.objects.base import BaseProxy
 
-#: the engine's stages in the order they run (core.pipeline.STAGES without importing it)
-STAGES = ("prepare", "visibility", "tubeness", "moldability", "segmentation", "topology",
-          "parting", "metamold", "export")
-#: property -> first stage it changes; that stage and every later one become stale
-FIRST_STALE = {
-    "SourceMesh": "prepare", "Size": "prepare", "Faces": "prepare", "Largest": "prepare",
-    "Directions": "visibility",
-    "MaxPieces": "segmentation", "Lambda": "segmentation", "FixedDirections": "segmentation",
-    "ForbiddenCones": "segmentation", "MaxOccludedArea": "segmentation",
-    "Painted": "segmentation",
-    "Clearance": "parting", "VentDiameter": "parting", "SpoutDiameter": "parting",
-    "GridCells": "parting", "Shrinkage": "prepare", "Silicone": "export", "Resin": "export",
-}
+from MetamoldWorkbench.core import params as _params
+
+#: the engine's stages as they run (core.params.STAGE_PARENTS)
+STAGES = tuple(_params.STAGE_PARENTS)
+#: property -> first stage it changes; that stage and every stage that reads it become stale
+FIRST_STALE = dict({"SourceMesh": "prepare"},
+                   **{p.prop: p.stage for p in _params.PARAMS if p.prop})
 
 
 def stale_stages(changed):
-    """Stages a change of the properties ``changed`` invalidates, in pipeline order."""
-    firsts = [STAGES.index(FIRST_STALE[c]) for c in changed if c in FIRST_STALE]
-    return list(STAGES[min(firsts):]) if firsts else []
+    """Stages a change of the properties ``changed`` invalidates, in run order."""
+    return _params.stale_stages(changed)
+
+
+def _parameter_properties():
+    """MoldProject's properties of the design parameters, from core.params."""
+    out = []
+    for p in _params.PARAMS:
+        if p.prop:
+            unit = f" ({p.unit})" if p.unit and p.prop_type != "App::PropertyLength" else ""
+            out.append((p.prop_type, p.prop, p.group, p.help + unit, _params.property_value(p)))
+    return tuple(out)
 
 
 class MoldProject(BaseProxy):
@@ -27,40 +30,15 @@ class MoldProject(BaseProxy):
 
     ``StageStatus`` holds ``"<stage>: done|stale"`` per engine stage. A parameter that
     differs from ``BuiltWith`` (the values of the last build) makes its first stage and every
-    later one stale (FIRST_STALE); ``rebuild.rebuild`` re-runs the engine, whose stage cache
-    recomputes exactly the stale stages. Comparing values, not edit events, keeps a restored
-    or re-saved document done.
+    stage that reads it stale (FIRST_STALE, from core.params); ``rebuild.rebuild`` re-runs
+    the engine, whose stage cache recomputes exactly the stale stages. Comparing values, not
+    edit events, keeps a restored or re-saved document done.
     """
 
     Type = "MoldProject"
     PROPERTIES = (
         ("App::PropertyFileIncluded", "SourceMesh", "Model", "The model mesh, embedded", None),
-        ("App::PropertyLength", "Size", "Model", "Longest side in mm (0: file units are mm)", 0.0),
-        ("App::PropertyBool", "Largest", "Model", "Keep only the largest body of the file",
-         False),
-        ("App::PropertyInteger", "Directions", "Segmentation", "Candidate directions k", 650),
-        ("App::PropertyInteger", "MaxPieces", "Segmentation", "Upper bound T on pieces", 3),
-        ("App::PropertyInteger", "Faces", "Segmentation", "Segmentation resolution", 60000),
-        ("App::PropertyFloat", "Lambda", "Segmentation", "Smoothing weight lambda", 0.1),
-        ("App::PropertyVectorList", "FixedDirections", "Segmentation",
-         "Directions that must be among the pieces'", None),
-        ("App::PropertyStringList", "ForbiddenCones", "Segmentation",
-         "Forbidden direction cones, each 'x,y,z:degrees'", None),
-        ("App::PropertyFloat", "MaxOccludedArea", "Segmentation",
-         "Largest area (mm2) of a piece not visible from its direction; 0: no bound", 0.0),
-        ("App::PropertyString", "Painted", "Segmentation",
-         "Faces assigned to pieces (Paint piece), as JSON strokes of 'metamold design "
-         "--paint'; empty: none", ""),
-        ("App::PropertyLength", "Clearance", "Mold", "Model to box wall distance", 10.0),
-        ("App::PropertyLength", "VentDiameter", "Mold", "Default air vent diameter", 3.0),
-        ("App::PropertyLength", "SpoutDiameter", "Mold", "Default pour spout diameter", 8.0),
-        ("App::PropertyInteger", "GridCells", "Mold",
-         "Cells on the box's longest side for the parting surfaces", 110),
-        ("App::PropertyFloat", "Shrinkage", "Materials",
-         "Resin linear shrinkage in percent: the cavity is scaled by 1/(1 - s)", 0.0),
-        ("App::PropertyString", "Silicone", "Materials", "Mold silicone preset",
-         "platinum-1to1"),
-        ("App::PropertyString", "Resin", "Materials", "Casting resin preset (may be empty)", ""),
+    ) + _parameter_properties() + (
         ("App::PropertyStringList", "StageStatus", "Engine", "State of each engine stage", None),
         ("App::PropertyString", "Result", "Engine", "The engine's result.json", None),
         ("App::PropertyString", "LastError", "Engine", "The engine's last error, if any", ""),

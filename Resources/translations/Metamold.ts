@@ -132,98 +132,6 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>The model mesh, embedded</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Longest side in mm (0: file units are mm)</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Keep only the largest body of the file</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Candidate directions k</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Upper bound T on pieces</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Segmentation resolution</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Smoothing weight lambda</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Directions that must be among the pieces'</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Forbidden direction cones, each 'x,y,z:degrees'</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Largest area (mm2) of a piece not visible from its direction; 0: no bound</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Faces assigned to pieces (Paint piece), as JSON strokes of 'metamold design --paint'; empty: none</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Model to box wall distance</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Default air vent diameter</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Default pour spout diameter</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Cells on the box's longest side for the parting surfaces</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Resin linear shrinkage in percent: the cavity is scaled by 1/(1 - s)</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Mold silicone preset</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Casting resin preset (may be empty)</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>State of each engine stage</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>The engine's result.json</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>The engine's last error, if any</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>SHA-1 of the embedded mesh</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Parameters of the last build (JSON)</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
         <source>segmentation.ply: the segmented surface with a label per face</source>
         <translation type="unfinished"></translation>
     </message>
@@ -251,6 +159,74 @@
         <source>Silicone volume of each piece (mm3, full resolution)</source>
         <translation type="unfinished"></translation>
     </message>
+    <message>
+        <source>Scale the model so that its longest side is this long (none: the file's units are mm)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Segmentation resolution in triangles</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Keep only the largest body of a file with several</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Candidate parting directions k (§4.1)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Upper bound T on the number of mold pieces</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Smoothing weight lambda of the segmentation (§4.1)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>A direction that must be one of the pieces' (repeatable)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Forbid the directions within DEG of X,Y,Z (repeatable)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Largest area of a piece that is not directly visible from its direction (none: no bound) (mm^2)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Distance from the model to the mold box wall</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Diameter of the air vents</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Diameter of the pour spout</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Cells on the mold box's longest side for the parting field</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The resin's linear shrinkage in percent: the cavity is scaled by 1/(1 - s) so the cast comes out at the model's size (none: the resin preset's, else 0) (%)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Mold silicone preset for the masses (Resources/materials.json; none: platinum-1to1)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Casting resin preset: its density and shrinkage</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>JSON of faces assigned to pieces: [{"direction": [x,y,z], "points": [[x,y,z], ...], "radius": mm}] in mm (Paint piece writes it)</source>
+        <translation type="unfinished"></translation>
+    </message>
 </context>
 <context>
     <name>Metamold</name>
@@ -263,55 +239,7 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Design mold</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Browse...</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Model</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Longest side (mm, 0: file units)</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Candidate directions</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Max pieces</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Resolution (faces)</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Clearance (mm)</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Fixed direction</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Forbidden cone</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Ready</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
         <source>Model to mold</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Done</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -347,26 +275,6 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Cancel</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Metamold</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Designing the mold...</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Choose a mesh file first.</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Stopped</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
         <source>Piece {0} (pulled along {1:.2f}, {2:.2f}, {3:.2f})</source>
         <translation type="unfinished"></translation>
     </message>
@@ -380,6 +288,46 @@
     </message>
     <message>
         <source>Re-solving...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Cancel</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Metamold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Designing the mold...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Design mold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Browse...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Model</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Ready</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Done</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Choose a mesh file first.</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Stopped</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -419,6 +367,18 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Resolution (faces)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Max pieces</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Clearance (mm)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Printer bed X (mm, 0: none)</source>
         <translation type="unfinished"></translation>
     </message>
@@ -444,6 +404,54 @@
     </message>
     <message>
         <source>{0} could not be started: install Python 3 (the Debian package python3-venv)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Longest side (0: file units)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Scale the model so that its longest side is this long (none: the file's units are mm)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Segmentation resolution in triangles</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Candidate directions</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Candidate parting directions k (§4.1)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Upper bound T on the number of mold pieces</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Fixed direction</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>A direction that must be one of the pieces' (repeatable)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Forbidden cone</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Forbid the directions within DEG of X,Y,Z (repeatable)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Clearance</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Distance from the model to the mold box wall</source>
         <translation type="unfinished"></translation>
     </message>
 </context>

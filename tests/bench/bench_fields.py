@@ -7,7 +7,7 @@ moldability <= 10 s, peak memory <= 3 GB.
 Usage: .venv/bin/python tests/bench/bench_fields.py [--faces 60000] [--k 650] [--png DIR]
                                               [--visibility auto|opencl|facing]
 
-The moldability stage needs a visibility array; ``auto`` uses ``core.visibility`` and falls
+The moldability stage needs a visibility array; ``auto`` uses ``core.fields.visibility`` and falls
 back to back-face culling (n . d > 0) when that stage is unavailable or fails. The Dijkstra
 cost depends on how many vertices are hidden, so the JSON says which one was used.
 """
@@ -24,21 +24,21 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, ROOT)
 
-from MetamoldWorkbench.core import directions, mesh  # noqa: E402
-from MetamoldWorkbench.core import moldability as MO  # noqa: E402
-from MetamoldWorkbench.core import tubeness as TU  # noqa: E402
+from MetamoldWorkbench.core.geometry import directions, mesh  # noqa: E402
+from MetamoldWorkbench.core.fields import moldability as MO  # noqa: E402
+from MetamoldWorkbench.core.fields import tubeness as TU  # noqa: E402
 
 MODEL = os.path.join(os.path.dirname(ROOT), "shared", "models", "armadillo.obj")
 
 
 def load(faces):
     try:
-        from MetamoldWorkbench.core.prepare import prepare_model
+        from MetamoldWorkbench.core.prepare.model import prepare_model
         p = prepare_model(MODEL, size=150.0, faces=faces)   # longest side 150 mm
         return p.V, p.F, "prepare_model"
     except Exception as exc:  # the prepare stage is someone else's; do not depend on it
         import igl
-        from MetamoldWorkbench.core import meshlab
+        from MetamoldWorkbench.core.prepare import meshlab
         V, F = igl.read_triangle_mesh(MODEL)
         F = F.astype(np.int64)
         area = mesh.face_areas(V, F).sum()
@@ -49,14 +49,14 @@ def load(faces):
 def visibility(V, F, D, how):
     if how in ("auto", "opencl"):
         try:
-            from MetamoldWorkbench.core.visibility import compute_visibility
+            from MetamoldWorkbench.core.fields.visibility import compute_visibility
             t0 = time.perf_counter()
             vis = compute_visibility(V, F, D)
-            return vis, "core.visibility", time.perf_counter() - t0
+            return vis, "core.fields.visibility", time.perf_counter() - t0
         except Exception as exc:
             if how == "opencl":
                 raise
-            note = f"facing (core.visibility failed: {type(exc).__name__}: {exc})"
+            note = f"facing (core.fields.visibility failed: {type(exc).__name__}: {exc})"
     else:
         note = "facing"
     t0 = time.perf_counter()

@@ -13,8 +13,8 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, ROOT)
-from MetamoldWorkbench.core import mesh as mh  # noqa: E402
-from MetamoldWorkbench.core import metamold as mm  # noqa: E402
+from MetamoldWorkbench.core.geometry import mesh as mh  # noqa: E402
+from MetamoldWorkbench.core.mold import metamold as mm  # noqa: E402
 
 
 def load(path):

@@ -25,10 +25,10 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, ROOT)
 
-from MetamoldWorkbench.core import mesh as M                       # noqa: E402
-from MetamoldWorkbench.core.directions import fibonacci_directions  # noqa: E402
+from MetamoldWorkbench.core.geometry import mesh as M                       # noqa: E402
+from MetamoldWorkbench.core.geometry.directions import fibonacci_directions  # noqa: E402
 from MetamoldWorkbench.core.segmentation import segment, transfer_labels, energy  # noqa: E402
-from MetamoldWorkbench.core.clustering import cluster_faces         # noqa: E402
+from MetamoldWorkbench.core.segmentation.clustering import cluster_faces         # noqa: E402
 
 MODELS = os.path.join(os.path.dirname(ROOT), "shared", "models")
 
@@ -66,7 +66,7 @@ def _fields(a, out):
         d = np.load(path)
         out.update(fields="cache " + path, moldability=str(d["src"]))
         return d["V"], d["F"], d["V_full"], d["F_full"], d["D"], d["m"], d["vis"]
-    from MetamoldWorkbench.core.prepare import prepare_model
+    from MetamoldWorkbench.core.prepare.model import prepare_model
     t = time.perf_counter()
     prep = prepare_model(os.path.join(MODELS, a.model), size=a.size, faces=a.faces)
     out["prepare_s"] = time.perf_counter() - t
@@ -76,9 +76,9 @@ def _fields(a, out):
     src = "reference"
     if not a.reference:
         try:
-            from MetamoldWorkbench.core.visibility import compute_visibility
-            from MetamoldWorkbench.core.tubeness import compute_tubeness
-            from MetamoldWorkbench.core.moldability import compute_moldability
+            from MetamoldWorkbench.core.fields.visibility import compute_visibility
+            from MetamoldWorkbench.core.fields.tubeness import compute_tubeness
+            from MetamoldWorkbench.core.fields.moldability import compute_moldability
             vis = compute_visibility(V, F, D)
             m = compute_moldability(V, F, vis, compute_tubeness(V, F))
             src = "engine"

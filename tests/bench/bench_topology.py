@@ -12,8 +12,10 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, ROOT)
 
-from MetamoldWorkbench.core import mesh as M, topology as T  # noqa: E402
-from MetamoldWorkbench.core import meshlab  # noqa: E402
+from MetamoldWorkbench.core.geometry import mesh as M
+
+from MetamoldWorkbench.core import topology as T  # noqa: E402
+from MetamoldWorkbench.core.prepare import meshlab  # noqa: E402
 
 
 def remeshed_fertility(faces):
@@ -42,7 +44,7 @@ def main():
     V2, F2, mid = T.add_membranes(V, F, loops)
     t_mem = time.perf_counter() - t0
     t0 = time.perf_counter()
-    T.tunnel_loops(*__import__("MetamoldWorkbench.core.primitives", fromlist=["x"]).icosphere(1, 5))
+    T.tunnel_loops(*__import__("MetamoldWorkbench.core.geometry.primitives", fromlist=["x"]).icosphere(1, 5))
     t_g0 = time.perf_counter() - t0
     try:
         import igl

@@ -19,9 +19,9 @@ sys.path.insert(0, ROOT)
 
 import numpy as np  # noqa: E402
 
-from MetamoldWorkbench.core import visibility as vz  # noqa: E402
-from MetamoldWorkbench.core.directions import fibonacci_directions  # noqa: E402
-from MetamoldWorkbench.core.prepare import prepare_model  # noqa: E402
+from MetamoldWorkbench.core.fields import visibility as vz  # noqa: E402
+from MetamoldWorkbench.core.geometry.directions import fibonacci_directions  # noqa: E402
+from MetamoldWorkbench.core.prepare.model import prepare_model  # noqa: E402
 
 
 def timed(fn):

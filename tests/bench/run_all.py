@@ -25,7 +25,7 @@ STAGES = ["prepare", "topology", "visibility", "tubeness", "moldability", "segme
 
 
 def machine():
-    from MetamoldWorkbench.core import visibility
+    from MetamoldWorkbench.core.fields import visibility
     cpu = platform.processor() or "unknown CPU"
     try:
         with open("/proc/cpuinfo") as fh:
@@ -270,7 +270,7 @@ def run_fullres(work):
     """Issue 9: armadillo subdivided to about 1.5M faces, designed at the paper's settings.
     The segmentation runs on the 60,000-face remesh as always; the label transfer, parting
     surfaces, pieces and metamolds (the cavity) use every one of the input's faces."""
-    from MetamoldWorkbench.core import meshio
+    from MetamoldWorkbench.core.io import meshio
     V, F = meshio.read_mesh(os.path.join(MODELS, "armadillo.obj"))
     while len(F) * 4 <= FULLRES_TARGET * 1.1:
         V, F = midpoint_subdivide(V, F)

@@ -15,9 +15,9 @@ import subprocess
 import sys
 import time
 
-from .errors import MetamoldError
+from .. import ROOT
+from ..errors import MetamoldError
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def job_names(models):

@@ -33,8 +33,8 @@ def clean_for_step(V, F, weld_mm=WELD_MM):
     tolerance; as planar faces they would break the closed shell. Merging their corners
     removes them the way a reader would, and keeps the shell closed.
     """
-    from .prepare import remove_bad_faces, weld
-    from .mesh import bbox_diagonal
+    from ..prepare.model import remove_bad_faces, weld
+    from ..geometry.mesh import bbox_diagonal
     diag = max(bbox_diagonal(V), 1e-300)
     V2, F2, _ = weld(V, F, rel_tol=weld_mm / diag)
     F2, _, _ = remove_bad_faces(V2, F2)

@@ -19,7 +19,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree, ConvexHull
 
-from . import mesh as _mesh
+from ..geometry import mesh as _mesh
 
 
 def cone_directions(axis, half_angle_deg=20.0, k=24):

@@ -5,7 +5,7 @@ region visible from d_j (the paper says "to the boundary of the visible region":
 thing for a hidden vertex; the sources are the vertices of the visible faces) under the
 shape-aware metric s: every edge e = (v_a, v_b) is ``l(e) * (1 + w(e))`` long, with l(e) its
 Euclidean length and w(e) = (t(v_a) + t(v_b)) / 2 the mean tubeness of its ends
-(``core/tubeness.py``). Travelling across tubes is thereby longer, so
+(``core/fields/tubeness.py``). Travelling across tubes is thereby longer, so
 small costs do not wrap around protrusions. The per-face cost is the mean over the face's three
 vertices.
 
@@ -18,7 +18,7 @@ dist is measured in bounding-box diagonals by default (``unit_mm`` to override):
   inches instead of mm, gets the same m (tested);
 - m has a readable scale: a hidden point one diagonal of plain (flat, t = 0) surface away from
   the visible region costs e - 1 = 1.72; half-way around a thin tube costs about one more
-  diagonal (see ``core/tubeness.py``: t ~ 1/R in the same unit);
+  diagonal (see ``core/fields/tubeness.py``: t ~ 1/R in the same unit);
 - the tubeness stage measures R in the same unit, so w(e) and l(e) are consistent. In mm,
   dist on a 120 mm model reaches tens to hundreds, and exp(89) already overflows float32.
 
@@ -42,7 +42,7 @@ Approximations (README-ready)
 import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
-from . import mesh as _mesh
+from ..geometry import mesh as _mesh
 from .tubeness import edge_list, symmetric_graph
 
 #: Saturation of dist (in units): m <= exp(DIST_CAP) - 1.
@@ -95,7 +95,7 @@ def compute_moldability(V, F, visible, tubeness, unit_mm=None, progress=None,
     V : (n, 3) float64, F : (m, 3) int64
         Closed mesh (mm).
     visible : (m, k) bool
-        Face i visible from direction j (``core/visibility.py``).
+        Face i visible from direction j (``core/fields/visibility.py``).
     tubeness : (n,) float64
         Per-vertex t(v) from ``compute_tubeness`` (zeros for plain geodesics).
     unit_mm : float, optional
@@ -175,7 +175,7 @@ def render_moldability_png(path, V, F, m_column, visible_column=None,
     -------
     (H, W, 3) uint8, the picture written.
     """
-    from . import render
+    from ..io import render
     V = np.asarray(V, dtype=np.float64)
     F = np.asarray(F, dtype=np.int64)
     val = np.log1p(np.asarray(m_column, dtype=np.float64))

@@ -3,7 +3,7 @@
 R_v is the smallest geodesic radius at which the geodesic disk around v stops being a
 topological disk and becomes a disk with holes: on a tube of radius rho the disk wraps around
 the tube and meets itself at R = pi * rho (half the circumference). t is computed once per mesh
-and weights the moldability metric (``core/moldability.py``): edge length * (1 + w(e)).
+and weights the moldability metric (``core/fields/moldability.py``): edge length * (1 + w(e)).
 
 How R_v is measured
 -------------------
@@ -55,7 +55,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 from scipy.sparse.linalg import spsolve
 
-from . import mesh as _mesh
+from ..geometry import mesh as _mesh
 
 #: Sweep cap, in bounding-box diagonals.
 MAX_RADIUS = 0.35
@@ -394,7 +394,7 @@ def render_tubeness_png(path, V, F, t, view_dir=(1.0, -1.5, 0.8), up=(0.0, 0.0, 
     -------
     (H, W, 3) uint8, the picture written.
     """
-    from . import render
+    from ..io import render
     F = np.asarray(F, dtype=np.int64)
     tf = np.asarray(t, dtype=np.float64)[F].mean(axis=1)
     hi = float(tf.max()) if len(tf) and tf.max() > 0 else 1.0

@@ -9,10 +9,10 @@ plastic of each metamold and of the walls printed solid.
 import json
 import os
 
-from .errors import MetamoldError
+from .. import ROOT
+from ..errors import MetamoldError
 
-PRESETS = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(
-    os.path.abspath(__file__)))), "Resources", "materials.json")
+PRESETS = os.path.join(ROOT, "Resources", "materials.json")
 DEFAULT_SILICONE = "platinum-1to1"
 
 

@@ -67,9 +67,9 @@ import os
 
 import numpy as np
 
-from .directions import orthonormal_frame
-from .errors import MetamoldError
-from .mesh import as_mesh, face_areas, face_centroids, face_normals
+from ..geometry.directions import orthonormal_frame
+from ..errors import MetamoldError
+from ..geometry.mesh import as_mesh, face_areas, face_centroids, face_normals
 
 ENV_DEVICE = "METAMOLD_OPENCL_DEVICE"
 MIN_RES, MAX_RES = 64, 1024
@@ -621,7 +621,7 @@ def render_visibility_png(path, V, F, visible_column, direction=None,
     str
         ``path``.
     """
-    from . import render
+    from ..io import render
     V, F = as_mesh(V, F)
     vis = np.asarray(visible_column, dtype=bool).reshape(-1)
     if len(vis) != len(F):

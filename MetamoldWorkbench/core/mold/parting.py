@@ -35,8 +35,8 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from . import mesh as _mesh
-from .errors import MetamoldError
+from ..geometry import mesh as _mesh
+from ..errors import MetamoldError
 
 
 # ----------------------------------------------------------------------------- loops and planes

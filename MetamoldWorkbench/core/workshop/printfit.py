@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from .errors import MetamoldError
+from ..errors import MetamoldError
 
 
 def _rotations():
@@ -109,7 +109,7 @@ def _dowel_points(M, normal, offset, dowel_d, depth):
     solid with one dowel diameter of wall: inside the intersection of the cross-sections at
     offset - depth, offset and offset + depth, inset by ``dowel_d``. Fewer when too small."""
     import manifold3d as m3
-    from .directions import orthonormal_frame
+    from ..geometry.directions import orthonormal_frame
     fr = orthonormal_frame(np.asarray(normal, float))     # rows e1, e2, n
     T = np.hstack([fr, np.zeros((3, 1))])                   # world -> (e1, e2, n)
     Mt = M.transform(T)
@@ -137,7 +137,7 @@ def fit_part(V, F, R, bed, box_min, box_max, model_span, up=None, margin=1.0, do
     [(V, F) on the bed], ``cuts`` [{"axis", "offset_mm", "normal", "dowels": [[x, y, z]]}],
     ``dowel`` (V, F) of one printed dowel (design frame, along +z) or None.
     """
-    from .metamold import from_manifold, to_manifold, _cylinder
+    from ..mold.metamold import from_manifold, to_manifold, _cylinder
     R = np.asarray(R, float)
     Q = orientation(V, R, bed, up=up, margin=margin, up_sign=up_sign)
     if Q is not None:

@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import mesh as M
-from . import meshio
-from .errors import MetamoldError
+from ..geometry import mesh as M
+from ..io import meshio
+from ..errors import MetamoldError
 
 MIN_SIDE_MM = 1.0
 MAX_SIDE_MM = 2000.0

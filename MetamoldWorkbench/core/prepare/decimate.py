@@ -1,4 +1,4 @@
-"""`python -m MetamoldWorkbench.core.decimate IN.stl OUT.stl N`: a closed mesh decimated to
+"""`python -m MetamoldWorkbench.core.prepare.decimate IN.stl OUT.stl N`: a closed mesh decimated to
 about N triangles (pymeshlab's quadric edge collapse, topology kept), checked to be a closed
 manifold of the same genus, written then renamed. The FreeCAD layer calls it after a sealing
 dam edit (objects.metamold.body_with_dams), since pymeshlab cannot load inside FreeCAD.
@@ -9,9 +9,10 @@ import sys
 
 
 def main(argv):
-    from . import meshio, meshlab
-    from .metamold import from_manifold, to_manifold
-    from .prepare import weld
+    from ..io import meshio
+    from . import meshlab
+    from ..mold.metamold import from_manifold, to_manifold
+    from .model import weld
     src, dst, n = argv[0], argv[1], int(argv[2])
     V, F = weld(*meshio.read_mesh(src))[:2]
     M0 = to_manifold(V, F)

@@ -31,12 +31,12 @@ import time
 import numpy as np
 from scipy.spatial import cKDTree
 
-from . import mesh as _mesh
+from ..geometry import mesh as _mesh
 from . import box as _box
-from . import booleans as _booleans
-from .directions import orthonormal_frame
+from ..geometry import booleans as _booleans
+from ..geometry.directions import orthonormal_frame
 from . import parting as _parting
-from .errors import LinkedPiece, MetamoldError
+from ..errors import LinkedPiece, MetamoldError
 
 
 # ----------------------------------------------------------------------------- manifold adapter
@@ -87,7 +87,7 @@ def _cylinder(p0, axis, length, diameter, segments=24):
 
 def _tube(path, diameter, segments=12):
     """Closed tube (torus-like) of given diameter along a closed polyline path (k, 3)."""
-    from .primitives import closed_tube
+    from ..geometry.primitives import closed_tube
     return to_manifold(*closed_tube(path, diameter, segments))
 
 

@@ -24,7 +24,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra, connected_components
 
-from . import mesh as M
+from ..geometry import mesh as M
 
 
 def _face_graph(X, pairs, m):

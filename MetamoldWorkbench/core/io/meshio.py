@@ -11,7 +11,7 @@ import struct
 
 import numpy as np
 
-from .errors import MetamoldError
+from ..errors import MetamoldError
 
 FORMATS = (".stl", ".obj", ".off", ".ply")
 

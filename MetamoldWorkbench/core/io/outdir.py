@@ -4,10 +4,11 @@ import os
 
 import numpy as np
 
-from . import libraries, meshio, step
-from .errors import MetamoldError
-from .pipeline import STAGES
-from .prepare import shrinkage_factor
+from .. import libraries
+from . import meshio, step
+from ..errors import MetamoldError
+from ..pipeline import STAGES
+from ..prepare.model import shrinkage_factor
 
 RESULT_VERSION = 1
 FCSTD_TOLERANCE_MM = 0.05
@@ -23,7 +24,7 @@ def write_outdir(design, folder, reporter):
     labels = seg_a["labels"][:nmodel]
     meshio.write_ply(os.path.join(folder, "segmentation.ply"), prep_a["V"], prep_a["F"],
                      {"label": labels})
-    from .segmentation import render_segmentation_png
+    from ..segmentation import render_segmentation_png
     render_segmentation_png(os.path.join(folder, "preview.png"), prep_a["V"], prep_a["F"],
                             labels, seg_a["directions"])
     mold = design.mold
@@ -87,8 +88,8 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
 
 def write_print(design, folder):
     """OUTDIR/print/: every metamold and wall placed on the bed, turned or split to fit
-    (core.printfit), the dowels, and print.json; returns result.json's ``print``."""
-    from . import printfit
+    (core.workshop.printfit), the dowels, and print.json; returns result.json's ``print``."""
+    from ..workshop import printfit
     mold = design.mold
     seg_a = design.r["segmentation"][0]
     V_model = design.r["prepare"][0]["V_full"]
@@ -130,7 +131,7 @@ def write_print(design, folder):
 
 
 def _volume(V, F):
-    from .mesh import signed_volume
+    from ..geometry.mesh import signed_volume
     return signed_volume(V, F)
 
 
@@ -154,10 +155,10 @@ def fcstd_base(V, F):
     took over ten minutes. The document is the editable design; metamold_<i>.stl and .step
     keep every triangle of the exact body.
     """
-    from .metamold import from_manifold, to_manifold
+    from ..mold.metamold import from_manifold, to_manifold
     Vb, Fb = from_manifold(to_manifold(V, F).simplify(FCSTD_TOLERANCE_MM))
     if len(Fb) > FCSTD_MAX_FACES:
-        from . import meshlab
+        from ..prepare import meshlab
         try:
             Vd, Fd = meshlab.decimate(Vb, Fb, FCSTD_MAX_FACES)
             Vb, Fb = from_manifold(to_manifold(Vd, Fd))
@@ -185,7 +186,7 @@ def write_document_spec(design, build, labels, segmentation_ply):
     plan = getattr(design, "print_plan", None) or {}
 
     def print_cuts(part):
-        """The bed split of one printed part (core.printfit), if it is split."""
+        """The bed split of one printed part (core.workshop.printfit), if it is split."""
         split = [e for e in plan.get("parts", []) if e["part"] == part and e["cuts"]]
         return {"print_cuts": split[0]["cuts"],
                 "print_frame": [list(map(float, a)) for a in mold["box"]["axes"]]} if split else {}
@@ -197,7 +198,7 @@ def write_document_spec(design, build, labels, segmentation_ply):
         entry = {}
         dams = [f for f in mold["features"][i] if f["type"] == "dam"]
         if dams:
-            from .metamold import apply_features
+            from ..mold.metamold import apply_features
             Vd, Fd = fcstd_base(*apply_features((V, F), dams))
             meshio.write_stl(os.path.join(build, f"base_with_dams_{i}.stl"), Vd, Fd)
             entry["base_with_dams"] = f"base_with_dams_{i}.stl"
@@ -240,7 +241,7 @@ def write_fcstd(design, folder, labels):
     build = os.path.join(design.cache.root, "fcbuild", design.keys["mold"])
     spec_path = write_document_spec(design, build, labels,
                                     os.path.join(folder, "segmentation.ply"))
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from .. import ROOT as root
     script = os.path.join(root, "MetamoldWorkbench", "headless", "build_document.py")
     env = dict(os.environ, METAMOLD_BUILD=spec_path, METAMOLD_ROOT=root,
                METAMOLD_FCSTD=os.path.join(folder, "mold.FCStd"))
@@ -259,7 +260,7 @@ def result_dict(design):
     seg_a, seg_m = design.r["segmentation"]
     mold = getattr(design, "mold", {})
     labels = seg_a["labels"][:len(prep_a["F"])]
-    from .mesh import face_areas
+    from ..geometry.mesh import face_areas
     areas = face_areas(prep_a["V"], prep_a["F"])
     pieces = []
     for i, d in enumerate(seg_a["directions"]):
@@ -297,8 +298,8 @@ def result_dict(design):
 
 def _masses(design, mold):
     """result.json's ``materials``: grams of silicone (A and B), resin and plastic."""
-    from . import materials as mat
-    from .mesh import signed_volume
+    from ..workshop import materials as mat
+    from ..geometry.mesh import signed_volume
     if not mold:
         return None
     data = getattr(design, "materials", None) or mat.load()
@@ -316,8 +317,8 @@ def _masses(design, mold):
 
 
 def write_result_json(design, folder):
-    """result.json, then casting_sheet.html made from it (core.sheet)."""
-    from .sheet import write_casting_sheet
+    """result.json, then casting_sheet.html made from it (core.workshop.sheet)."""
+    from ..workshop.sheet import write_casting_sheet
     path = os.path.join(folder, "result.json")
     tmp = path + ".part"
     result = result_dict(design)

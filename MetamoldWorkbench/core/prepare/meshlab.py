@@ -6,7 +6,7 @@ into FreeCAD's process (it clashes with FreeCAD's Qt), which is why the engine r
 """
 import numpy as np
 
-from .errors import MetamoldError
+from ..errors import MetamoldError
 
 
 def _ml():

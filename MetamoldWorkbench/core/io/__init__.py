@@ -1,0 +1,1 @@
+"""Files in and out: mesh formats, STEP, pictures, and OUTDIR (CONTRACT.md)."""

@@ -1,0 +1,1 @@
+"""Paper §6: from a file on disk to the meshes the pipeline works on."""

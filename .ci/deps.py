@@ -29,7 +29,7 @@ EXTRAS = ["dask", "test"]
 #: suites are left to make test)
 FAST_TESTS = ["tests/test_basics.py", "tests/test_cli.py", "tests/test_mold.py",
               "tests/test_design.py", "tests/test_prepare.py", "tests/test_client.py",
-              "tests/test_core_isolation.py", "tests/test_env.py"]
+              "tests/test_core_isolation.py", "tests/test_env.py", "tests/test_params.py"]
 
 
 def say(msg):

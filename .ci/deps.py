@@ -113,6 +113,24 @@ def lower_bounds():
     return out
 
 
+def _version_key(v):
+    return tuple(int(x) for x in re.findall(r"\d+", v)[:4])
+
+
+def lowest_release(py, name, bound):
+    """The oldest final release of ``name`` at or above ``bound`` that this Python can
+    install (highspy has no 1.7.0: a bound of 1.7 means 1.7.1)."""
+    r = subprocess.run([py, "-m", "pip", "index", "versions", name], capture_output=True,
+                       text=True)
+    m = re.search(r"Available versions: (.*)", r.stdout)
+    if not m:
+        return bound
+    finals = [v.strip() for v in m.group(1).split(",") if re.fullmatch(r"[\d.]+(post\d+)?",
+                                                                        v.strip())]
+    ok = [v for v in finals if _version_key(v) >= _version_key(bound)]
+    return min(ok, key=_version_key) if ok else bound
+
+
 def run_step(name, cmd, env, log):
     """Run one check step; returns (ok, last meaningful line)."""
     say(f"{name}: {' '.join(cmd)}")
@@ -151,7 +169,7 @@ def cmd_check(tag):
         return code
     py = engine_env.venv_python(venv)
     if tag == "oldest":
-        bounds = lower_bounds()
+        bounds = {k: lowest_release(py, k, v) for k, v in lower_bounds().items()}
         say("putting every engine package at its lower bound: " +
             ", ".join(f"{k}=={v}" for k, v in sorted(bounds.items())))
         if subprocess.call([py, "-m", "pip", "install", "--progress-bar", "off"] +

@@ -7,9 +7,9 @@
                                            and the fast tests; names the package that broke
     python3 .ci/deps.py check-oldest       the same with every engine package at its lower bound
 
-A check prints which packages differ from the lock, then, when a step fails, tries that step
-again with each differing engine package put back to its locked version, and names each one
-whose return makes the step pass. Environments go into .venv-latest / .venv-oldest; the
+A check prints which packages differ from the lock, then, when a step fails, runs that step
+again with the locked versions and only one changed engine package at a time, and names
+each one that makes it fail on its own. Environments go into .venv-latest / .venv-oldest; the
 design into out/check-*/. Stdlib only; run it with Debian's python3 (the Makefile does).
 """
 import os
@@ -198,26 +198,30 @@ def cmd_check(tag):
     suspects = [k for k in sorted(differ) if k in {canonical(n) for n in
                                                    engine_env.ENGINE_MODULES} and
                 differ[k][0]]
+    changed = [f"{k}=={differ[k][1]}" for k in suspects]
     for name, cmd, last in failed:
         blamed = []
+        # each changed engine package alone, the others at their tested (locked) versions,
+        # so that two packages that both break a step are both named
         for pkg in suspects:
             old, new = differ[pkg]
-            say(f"{name}: trying again with {pkg}=={old} (locked) instead of {new}")
-            if subprocess.call([py, "-m", "pip", "install", "-q", "--progress-bar", "off",
-                                f"{pkg}=={old}"]) != 0:
+            pins = [f"{k}=={differ[k][0]}" for k in suspects if k != pkg] + [f"{pkg}=={new}"]
+            say(f"{name}: trying the locked versions with only {pkg} at {new}")
+            if subprocess.call([py, "-m", "pip", "install", "-q", "--progress-bar", "off"]
+                               + pins) != 0:
                 continue
-            ok, _ = run_step(f"{name} with {pkg} {old}", cmd, env,
+            ok, _ = run_step(f"{name} with only {pkg} {new}", cmd, env,
                              os.path.join(out, f"{name.replace(' ', '-')}-{pkg}.log"))
-            subprocess.call([py, "-m", "pip", "install", "-q", "--progress-bar", "off",
-                             f"{pkg}=={new}"])
-            if ok:
+            if not ok:
                 blamed.append(f"{pkg} {new}")
+        subprocess.call([py, "-m", "pip", "install", "-q", "--progress-bar", "off"] + changed)
         if blamed:
-            say(f"check-{tag}: {name} fails with {', '.join(blamed)} (passes with the locked "
-                f"version): {last}")
+            say(f"check-{tag}: {name} fails with {', '.join(blamed)} (each alone, the other "
+                f"packages at their locked versions): {last}")
         else:
-            say(f"check-{tag}: {name} fails, and no single package put back to its locked "
-                f"version fixes it: {last} (logs in {os.path.relpath(out, ROOT)})")
+            say(f"check-{tag}: {name} fails, though with any one of the changed packages "
+                f"alone it passes (they break it together): {last} (logs in "
+                f"{os.path.relpath(out, ROOT)})")
     return 1
 
 

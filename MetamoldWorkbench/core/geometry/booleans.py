@@ -1,4 +1,4 @@
-"""The one adapter between the engine's (V, F) arrays and manifold3d, for manifold3d 3.1-4.x.
+"""The one adapter between the engine's (V, F) arrays and manifold3d, for manifold3d 3.5-4.x.
 
 manifold3d 4.0 changed two things the engine relies on:
 

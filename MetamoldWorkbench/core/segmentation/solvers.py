@@ -154,7 +154,9 @@ def _binary_min_cut(U0, U1, pu, pv, A, B, C, Dd, hard0=None, hard1=None):
     cols = np.concatenate([nodes, np.full(nf, t), ev])
     vals = np.concatenate([cs, ct, cw])
     keep = vals > 0
-    G = sp.csr_array((vals[keep].astype(np.int32), (rows[keep], cols[keep])),
+    # int32 indices: maximum_flow of scipy 1.11 refuses int64 ones
+    G = sp.csr_array((vals[keep].astype(np.int32), (rows[keep].astype(np.int32),
+                                                    cols[keep].astype(np.int32))),
                      shape=(nf + 2, nf + 2))
     G.sum_duplicates()
     res = maximum_flow(G, s, t)

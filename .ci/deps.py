@@ -192,8 +192,9 @@ def cmd_check(tag):
         if not ok:
             failed.append((name, cmd, last))
     if not failed:
-        say(f"check-{tag}: passed; to adopt these versions, run 'make lock' and commit "
-            "requirements/lock-*.txt")
+        say(f"check-{tag}: passed" + ("; to adopt these versions, run 'make lock' and commit "
+                                      "requirements/lock-*.txt" if tag == "latest" else
+                                      ": the lower bounds of requirements/engine.txt hold"))
         return 0
     suspects = [k for k in sorted(differ) if k in {canonical(n) for n in
                                                    engine_env.ENGINE_MODULES} and

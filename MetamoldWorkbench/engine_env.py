@@ -26,14 +26,13 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+if ROOT not in sys.path:           # run as a script: python3 MetamoldWorkbench/engine_env.py
+    sys.path.insert(0, ROOT)
+from MetamoldWorkbench.core.libraries import LIBRARIES as ENGINE_MODULES  # noqa: E402
 REQUIREMENTS = os.path.join(ROOT, "requirements")
 DEFAULT_VENV = os.path.join(ROOT, ".venv")
 STAMP = "metamold-env.json"
 EXTRAS = ("dask", "test")
-#: distribution name -> module the engine imports
-ENGINE_MODULES = {"numpy": "numpy", "scipy": "scipy", "pymeshlab": "pymeshlab",
-                  "pyopencl": "pyopencl", "highspy": "highspy", "libigl": "igl",
-                  "networkx": "networkx", "manifold3d": "manifold3d"}
 POCL_WHEEL = "pocl-binary-distribution"
 
 
@@ -138,11 +137,10 @@ def _pip(py, args):
 
 
 def _versions(py):
-    code = ("import json\nfrom importlib import metadata\nout = {}\n"
-            f"for d in {sorted(ENGINE_MODULES)!r}:\n"
-            "    try:\n        out[d] = metadata.version(d)\n"
-            "    except metadata.PackageNotFoundError:\n        pass\nprint(json.dumps(out))")
-    r = subprocess.run([py, "-c", code], capture_output=True, text=True)
+    """core.libraries.versions() as the environment's Python sees it."""
+    r = subprocess.run([py, "-c", "import json\nfrom MetamoldWorkbench.core.libraries import "
+                        "versions\nprint(json.dumps(versions()))"], capture_output=True,
+                       text=True, env=dict(os.environ, PYTHONPATH=ROOT))
     return json.loads(r.stdout) if r.returncode == 0 else {}
 
 

@@ -46,11 +46,11 @@ def make_project(doc, source_mesh, **values):
     for name, value in values.items():
         p = params.BY_NAME[name]
         if p.prop and value is not None:
-            setattr(obj, p.prop, property_value(p, value))
+            setattr(obj, p.prop, as_property(p, value))
     return obj
 
 
-def property_value(p, value):
+def as_property(p, value):
     """A design parameter's value (engine units) as its MoldProject property holds it."""
     import json
     if p.kind == "vector":

@@ -1,9 +1,11 @@
 """The engine's libraries and the versions it runs with: result.json's ``libraries``, and part
-of every stage's cache key (core.pipeline.code_digest)."""
+of every stage's cache key (core.pipeline.code_digest), and what engine_env.py checks a new
+environment imports. Standard library only: engine_env.py runs it outside the environment."""
 
-#: distribution names, as pip knows them
-LIBRARIES = ("numpy", "scipy", "pymeshlab", "pyopencl", "highspy", "libigl", "networkx",
-             "manifold3d")
+#: distribution name, as pip knows it -> the module the engine imports
+LIBRARIES = {"numpy": "numpy", "scipy": "scipy", "pymeshlab": "pymeshlab",
+             "pyopencl": "pyopencl", "highspy": "highspy", "libigl": "igl",
+             "networkx": "networkx", "manifold3d": "manifold3d"}
 
 
 def versions():

@@ -138,6 +138,13 @@ def stale_stages(changed_props):
     return [s for s in STAGE_PARENTS if s in stale]
 
 
+def property_doc(p):
+    """The MoldProject property's description: the help, with the unit where the property
+    type does not carry it (a Length does)."""
+    unit = f" ({p.unit})" if p.unit and p.prop_type != "App::PropertyLength" else ""
+    return p.help + unit
+
+
 def property_value(p):
     """The MoldProject property's default for a parameter."""
     if p.prop_default is not None:

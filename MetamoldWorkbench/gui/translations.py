@@ -64,8 +64,7 @@ def collect(package=PACKAGE):
         sys.path.pop(0)
     for p in params.PARAMS:
         if p.prop:
-            unit = f" ({p.unit})" if p.unit and p.prop_type != "App::PropertyLength" else ""
-            add("App::Property", p.help + unit)
+            add("App::Property", params.property_doc(p))
         if p.panel:
             add("Metamold", p.panel[0])
             add("Metamold", p.help)

@@ -20,8 +20,8 @@ def _parameter_properties():
     out = []
     for p in _params.PARAMS:
         if p.prop:
-            unit = f" ({p.unit})" if p.unit and p.prop_type != "App::PropertyLength" else ""
-            out.append((p.prop_type, p.prop, p.group, p.help + unit, _params.property_value(p)))
+            out.append((p.prop_type, p.prop, p.group, _params.property_doc(p),
+                        _params.property_value(p)))
     return tuple(out)
 
 

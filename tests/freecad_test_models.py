@@ -111,7 +111,7 @@ class _ModelDocument:
         for mm in self.metamolds():
             self.assertTrue(any(_type(f) == "SealingDam" for f in mm.Features), mm.Label)
             stl = Mesh.Mesh(os.path.join(self.out, f"metamold_{mm.PieceIndex}.stl"))
-            # the document's base is decimated to 8,000 triangles (output.fcstd_base)
+            # the document's base is decimated to 8,000 triangles (core.mold.document)
             self.assertAlmostEqual(mm.Shape.Volume / stl.Volume, 1.0, delta=0.005)
 
     # -- each feature type's main dimension ------------------------------------------------

@@ -282,7 +282,7 @@ def test_large_mold_is_split_to_fit_the_bed_with_aligned_dowels(tmp_path):
     """A 300 mm sphere on a 220 x 220 x 250 bed: split metamolds that fit, whose parts
     add up to the unsplit metamold, with dowel holes on both sides of every cut."""
     from MetamoldWorkbench.core.io import outdir as output
-    from MetamoldWorkbench.core.mold.metamold import to_manifold
+    from MetamoldWorkbench.core.mold.solids import to_manifold
     import manifold3d as m3
     V, F = pr.icosphere(150.0, 4)
     path = str(tmp_path / "big.stl")

@@ -22,6 +22,7 @@ import traceback
 os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 from .errors import MetamoldError  # noqa: E402
+from .io.freecad import run_headless  # noqa: E402
 from .params import BY_NAME, FIELDS, PARAMS  # noqa: E402
 
 
@@ -246,50 +247,12 @@ def _setting(text):
         return name, value
 
 
-def _headless(script, env, reporter=None):
-    """Run a headless/ script under freecadcmd; returns its stdout. Progress JSON lines on
-    its stderr go to ``reporter``; its one-line error becomes a MetamoldError."""
-    import re
-    import subprocess
-    from .io.outdir import freecadcmd
-    from . import ROOT as root
-    env = dict(os.environ, METAMOLD_ROOT=root, **env)
-    proc = subprocess.Popen([freecadcmd(), os.path.join(root, "MetamoldWorkbench", "headless",
-                                                        script)],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    import threading
-    out = []
-    t = threading.Thread(target=lambda: out.append(proc.stdout.read()), daemon=True)
-    t.start()
-    err = []
-    for line in proc.stderr:
-        if line.startswith("{") and reporter is not None:
-            try:
-                ev = json.loads(line)
-                if ev.get("stage") and reporter.stage_name != ev["stage"]:
-                    reporter.stage(ev["stage"])
-                reporter.update(float(ev.get("fraction") or 0.0), ev.get("message", ""))
-                continue
-            except (ValueError, TypeError):
-                pass
-        err.append(line)
-    code = proc.wait()
-    t.join()
-    stdout = "".join(out)
-    errors = re.findall(r"metamold: error: (.*)", "".join(err) + "\n" + stdout)
-    if code != 0 or errors:
-        raise MetamoldError(errors[-1].strip() if errors else
-                            f"freecadcmd exited with status {code} running {script}",
-                            exit_code=3)
-    return stdout
-
-
 def cmd_export(args):
     """Run headless/export_document.py under freecadcmd."""
     import re
     if not os.path.isfile(args.fcstd):
         raise MetamoldError(f"document not found: {args.fcstd}; check the path")
-    stdout = _headless("export_document.py", {
+    stdout = run_headless("export_document.py", {
         "METAMOLD_FCSTD": os.path.abspath(args.fcstd),
         "METAMOLD_EXPORT_DIR": os.path.abspath(args.out), "METAMOLD_FORMAT": args.format})
     wrote = re.findall(r"METAMOLD_WROTE (\S+)", stdout)
@@ -341,7 +304,7 @@ def cmd_rebuild(args):
            "METAMOLD_SET": json.dumps(dict(args.set)),
            "METAMOLD_WORK": os.path.abspath(args.work or _default_work()),
            "METAMOLD_FORCE": "1" if args.force else "0"}
-    stdout = _headless("rebuild_document.py", env, reporter)
+    stdout = run_headless("rebuild_document.py", env, reporter)
     if "METAMOLD_REBUILT" in stdout:
         reporter.info(f"rebuilt {args.fcstd}")
     elif "METAMOLD_UNCHANGED" in stdout:

@@ -3,8 +3,8 @@
 Stage order (names are the CONTRACT's ``timings_s`` keys):
 
     prepare -> topology (membranes, §4.5) -> visibility (§4.2.1) -> tubeness (§4.2.2)
-    -> moldability (§4.2.2) -> segmentation (§4.1, §4.3, §4.4) -> parting, metamold (§5)
-    -> export
+    -> moldability (§4.2.2) -> segmentation (§4.1, §4.3, §4.4)
+    -> parting, pieces, features, metamolds (§5; timed as parting and metamold) -> export
 
 Every stage result is stored in the work folder under a key that hashes the stage's version,
 its parameters and the keys of the stages it reads, written to a temporary file and renamed,
@@ -164,12 +164,13 @@ class Design:
         self.keys = {}
         self.r = {}
         self.last_hit = False
+        self.ran = []       # (stage, "cached" or "computed", seconds), in order
 
     def _run(self, stage, timing, params, parents, compute):
         """Fetch a stage from the cache or compute it; returns (arrays, meta)."""
         key = self.cache.key(stage, params, [self.keys[p] for p in parents])
         self.keys[stage] = key
-        self.report.stage(timing)
+        self.report.stage(stage)
         t0 = time.perf_counter()
         hit = self.cache.get(stage, key)
         self.last_hit = hit is not None
@@ -181,6 +182,8 @@ class Design:
         self.timings[timing] += time.perf_counter() - t0
         self.report.update(1.0, "cached" if hit is not None else "done")
         self.r[stage] = (arrays, meta)
+        self.ran.append((stage, "cached" if hit is not None else "computed",
+                         time.perf_counter() - t0))
         return arrays, meta
 
     # -- stages ---------------------------------------------------------------------------
@@ -309,13 +312,26 @@ class Design:
                    "tl": p.time_limit_s, "painted": p.painted or []}, ["moldability"],
                   compute)
 
+    def _typed(self, stage, timing, params, parents, compute, result_type):
+        """:meth:`_run` for a stage whose result is a dataclass with ``to_cache`` /
+        ``from_cache`` (the §5 stages); returns that result."""
+        def wrapped(progress):
+            arrays, meta = compute(progress).to_cache()
+            return arrays, _jsonable(meta)
+        arrays, meta = self._run(stage, timing, params, parents, wrapped)
+        return result_type.from_cache(arrays, meta)
+
     def stage_mold(self):
-        """Parting surfaces, box, silicone pieces, metamolds and features (§5)."""
-        from .mold import metamold as mm
+        """§5 as four cached stages (``mold.metamold``'s module doc): parting, pieces,
+        features, metamolds. A vent or spout change recomputes the last two only."""
+        from .mold import features as mf, metamold as mm, parting as mp, pieces as mpc
+        from .mold.box import box_mesh_manifold
+        from .mold.solids import to_manifold
         p = self.params
         prep = self.r["prepare"][0]
         seg = self.r["segmentation"][0]
         topo_a, topo_m = self.r["topology"]
+        V, F = prep["V_full"], prep["F_full"]
         membranes = sheets = None
         if topo_m.get("loops", 0):
             sel = topo_a["membrane_id"] >= 0
@@ -326,67 +342,68 @@ class Design:
             cuts = topo.membrane_cuts(topo_a["V"], topo_a["F"], topo_a["membrane_id"],
                                       seg["labels"])
             membranes = cuts or None
+        model = []
 
-        def compute(progress):
-            # a level set can close a handle at the scale of its grid: if a piece comes out
-            # linked (build_mold stops as soon as a piece has a handle, before the
-            # metamolds), the parting surfaces are rebuilt on a finer grid (twice at most)
-            cells = p.grid_cells
-            for attempt in range(3):
-                try:
-                    res = mm.build_mold(prep["V_full"], prep["F_full"], seg["labels_full"],
-                                        seg["directions"], membranes=membranes, sheets=sheets,
-                                        label_surface=(prep["V"], prep["F"],
-                                                       seg["labels"][:len(prep["F"])]),
-                                        clearance_mm=p.clearance_mm,
-                                        vent_diameter_mm=p.vent_diameter_mm,
-                                        spout_diameter_mm=p.spout_diameter_mm,
-                                        grid_cells=cells, progress=progress)
-                    _refuse_linked_pieces(res, prep["V_full"], prep["F_full"])
-                    break
-                except LinkedPiece:
-                    if attempt == 2:
-                        raise
-                    cells = int(round(cells * 1.3))
-                    self.report.info("a silicone piece came out with a handle; rebuilding the "
-                                     f"parting surfaces on a finer grid ({cells} cells)")
-            arrays, meta = {}, {"timings": res.get("timings", {})}
-            for key in ("pieces", "base_pieces", "metamolds", "metamold_bases", "walls",
-                        "parting_surfaces"):
-                meshes = res.get(key, [])
-                meta[f"n_{key}"] = len(meshes)
-                for i, (V, F) in enumerate(meshes):
-                    arrays[f"{key}_{i}_V"] = np.asarray(V, np.float64)
-                    arrays[f"{key}_{i}_F"] = np.asarray(F, np.int64)
-            for key in ("box", "resin_pour_direction", "vents", "spout", "registration_keys",
-                        "dams", "silicone_volumes_mm3", "resin_volume_mm3", "features",
-                        "channels", "metamold_volumes_mm3", "skipped_features",
-                        "repaired_handles", "blade_volume_mm3", "slit_area_mm2", "wall_owner"):
-                if key in res:
-                    meta[key] = _jsonable(res[key])
-            meta["membranes"] = int(res.get("membranes", 0))
-            return arrays, meta
-
-        self._run("mold", "parting", {"clearance": p.clearance_mm, "vent": p.vent_diameter_mm,
-                                      "spout": p.spout_diameter_mm, "grid": p.grid_cells},
-                  ["segmentation"], compute)
-        arrays, meta = self.r["mold"]
-        for line in meta.get("skipped_features", []):
+        def M():
+            if not model:
+                model.append(to_manifold(V, F))
+            return model[0]
+        directions = seg["directions"]
+        # a level set can close a handle at the scale of its grid: if a piece comes out
+        # linked, the parting surfaces are rebuilt on a finer grid (twice at most)
+        cells = p.grid_cells
+        for attempt in range(3):
+            parting = self._typed(
+                "parting", "parting", {"clearance": p.clearance_mm, "grid": cells},
+                ["segmentation"], lambda progress: mp.solve_parting(
+                    V, F, seg["labels_full"], directions,
+                    label_surface=(prep["V"], prep["F"], seg["labels"][:len(prep["F"])]),
+                    sheets=sheets, clearance_mm=p.clearance_mm, grid_cells=cells,
+                    model_manifold=M(), progress=progress), mp.Parting)
+            pieces = self._typed(
+                "pieces", "parting", {}, ["parting"], lambda progress: mpc.build_pieces(
+                    V, F, directions, parting, membranes=membranes, M=M(),
+                    progress=progress), mpc.SiliconePieces)
+            linked = pieces.linked
+            if linked is None:
+                def features(progress):
+                    res = mf.build_features(V, M(), box_mesh_manifold(parting.box), parting,
+                                            pieces, clearance_mm=p.clearance_mm,
+                                            vent_diameter_mm=p.vent_diameter_mm,
+                                            spout_diameter_mm=p.spout_diameter_mm,
+                                            progress=progress)
+                    res.linked = mf.linked_when_plugged(res, parting.box["resin"], (V, F))
+                    return res
+                feats = self._typed("features", "metamold",
+                                    {"vent": p.vent_diameter_mm, "spout": p.spout_diameter_mm},
+                                    ["pieces"], features, mf.Features)
+                linked = feats.linked
+            if linked is None:
+                break
+            if attempt == 2:
+                raise LinkedPiece(linked)
+            cells = int(round(cells * 1.3))
+            self.report.info("a silicone piece came out with a handle; rebuilding the "
+                             f"parting surfaces on a finer grid ({cells} cells)")
+        mms = self._typed("metamolds", "metamold", {}, ["features"],
+                          lambda progress: mm.build_metamolds(V, parting, pieces, feats,
+                                                              progress=progress),
+                          mm.Metamolds)
+        self.mold = mm.assemble(V, M(), parting, pieces, feats, mms)
+        for line in self.mold["skipped_features"]:
             self.report.info(line)
-        if meta.get("repaired_handles"):
-            self.report.info(f"{meta['repaired_handles']} handle(s) smaller than the label grid "
-                             "removed by moving a few cells of silicone between pieces")
-        split = meta.get("timings") or {}
-        if not self.last_hit and "metamold" in split:
-            # build_mold times its two halves; report them under the CONTRACT's keys.
-            self.timings["metamold"] = float(split["metamold"])
-            self.timings["parting"] = max(0.0, self.timings["parting"] - self.timings["metamold"])
-        mold = dict(meta)
-        for key in ("pieces", "base_pieces", "metamolds", "metamold_bases", "walls",
-                        "parting_surfaces"):
-            mold[key] = [(arrays[f"{key}_{i}_V"], arrays[f"{key}_{i}_F"])
-                         for i in range(meta[f"n_{key}"])]
-        self.mold = mold
+        if self.mold["repaired_handles"]:
+            self.report.info(f"{self.mold['repaired_handles']} handle(s) smaller than the "
+                             "label grid removed by moving a few cells of silicone between "
+                             "pieces")
+
+    def document_bodies(self):
+        """The coarsened bodies mold.FCStd is built from (``mold.document``), cached after
+        the metamolds and timed as export."""
+        from .mold import document as md
+        return self._typed("document", "export", {"tol": md.TOLERANCE_MM,
+                                                  "faces": md.MAX_FACES}, ["metamolds"],
+                           lambda progress: md.document_bodies(self.mold), md.DocumentBodies)
 
 
 def painted_faces(V, F, painted):
@@ -407,24 +424,6 @@ def painted_faces(V, F, painted):
                     np.unique(np.concatenate(faces)).astype(np.int64) if faces
                     else np.zeros(0, np.int64)))
     return out
-
-
-def _refuse_linked_pieces(res, V, F):
-    """Stop rather than write a piece that is not a topological ball (CONTRACT).
-
-    A silicone piece with a handle, its channels plugged, would lock onto the cast.
-    """
-    from .verify import checks
-    pieces = res["pieces"]
-    regions = res.get("base_pieces")
-    for i, piece in enumerate(pieces):
-        others = [q for j, q in enumerate(pieces) if j != i]
-        # a plug fills this piece's own channels: the cylinders within its region before
-        # they were cut (a channel split by a parting surface is a groove in both pieces)
-        if not checks.piece_is_ball_when_plugged(piece, res["vents"], res["spout"],
-                                                 res["resin_pour_direction"], (V, F), others,
-                                                 region=regions[i] if regions else None):
-            raise LinkedPiece(i)
 
 
 def _jsonable(obj):

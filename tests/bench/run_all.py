@@ -83,7 +83,8 @@ STAGE_BENCHES = [("visibility (issue 3)", "bench_visibility.py", []),
                  ("tubeness and moldability (issue 3)", "bench_fields.py", []),
                  ("segmentation (issue 4)", "bench_segmentation.py", []),
                  ("tunnel loops and membranes (issue 5)", "bench_topology.py", []),
-                 ("mold geometry (issue 6)", "bench_mold.py", [])]
+                 ("mold geometry (issue 6)", "bench_mold.py", []),
+                 ("a vent change on a warm cache (issue 20)", "bench_rerun.py", [])]
 
 
 def run_stage_bench(script, args):

@@ -11,8 +11,6 @@ from ..pipeline import STAGES
 from ..prepare.model import shrinkage_factor
 
 RESULT_VERSION = 1
-FCSTD_TOLERANCE_MM = 0.05
-FCSTD_MAX_FACES = 8000
 
 
 def write_outdir(design, folder, reporter):
@@ -135,38 +133,6 @@ def _volume(V, F):
     return signed_volume(V, F)
 
 
-def freecadcmd():
-    """The freecadcmd executable, or a MetamoldError that says how to get it."""
-    import shutil
-    for name in ("freecadcmd", "FreeCADCmd", "freecadcmd-daily"):
-        path = shutil.which(name)
-        if path:
-            return path
-    raise MetamoldError("freecadcmd was not found, so mold.FCStd cannot be written; install "
-                        "FreeCAD (Debian: apt-get install freecad-python3)", exit_code=4)
-
-
-def fcstd_base(V, F):
-    """The metamold base body for mold.FCStd: simplified within FCSTD_TOLERANCE_MM, then
-    decimated (quadric edge collapse, topology kept) to at most FCSTD_MAX_FACES triangles.
-
-    FreeCAD's mesh-to-B-rep step grows as n^1.75 and its booleans with the dam and key
-    features as the product of the faces they meet; on a 130,000-triangle base the document
-    took over ten minutes. The document is the editable design; metamold_<i>.stl and .step
-    keep every triangle of the exact body.
-    """
-    from ..mold.metamold import from_manifold, to_manifold
-    Vb, Fb = from_manifold(to_manifold(V, F).simplify(FCSTD_TOLERANCE_MM))
-    if len(Fb) > FCSTD_MAX_FACES:
-        from ..prepare import meshlab
-        try:
-            Vd, Fd = meshlab.decimate(Vb, Fb, FCSTD_MAX_FACES)
-            Vb, Fb = from_manifold(to_manifold(Vd, Fd))
-        except MetamoldError:
-            pass    # decimation broke the solid: keep the finer body
-    return Vb, Fb
-
-
 def write_document_spec(design, build, labels, segmentation_ply):
     """Write ``build/build.json`` and the files it names: what the FreeCAD layer needs to
     make the document's objects (make.populate). Paths in it are relative to ``build``.
@@ -191,16 +157,14 @@ def write_document_spec(design, build, labels, segmentation_ply):
         return {"print_cuts": split[0]["cuts"],
                 "print_frame": [list(map(float, a)) for a in mold["box"]["axes"]]} if split else {}
 
+    bodies = design.document_bodies()
     metamolds = []
-    for i, (V, F) in enumerate(mold["metamold_bases"]):
-        Vb, Fb = fcstd_base(V, F)
+    for i, (Vb, Fb) in enumerate(bodies.bases):
         meshio.write_stl(os.path.join(build, f"base_{i}.stl"), Vb, Fb)
         entry = {}
-        dams = [f for f in mold["features"][i] if f["type"] == "dam"]
-        if dams:
-            from ..mold.metamold import apply_features
-            Vd, Fd = fcstd_base(*apply_features((V, F), dams))
-            meshio.write_stl(os.path.join(build, f"base_with_dams_{i}.stl"), Vd, Fd)
+        if bodies.bases_with_dams[i] is not None:
+            meshio.write_stl(os.path.join(build, f"base_with_dams_{i}.stl"),
+                             *bodies.bases_with_dams[i])
             entry["base_with_dams"] = f"base_with_dams_{i}.stl"
         metamolds.append({**entry, **print_cuts(f"metamold_{i}"), "base": f"base_{i}.stl",
                           "index": i,
@@ -214,7 +178,7 @@ def write_document_spec(design, build, labels, segmentation_ply):
                       "metamold": int(mold["wall_owner"][j]), **print_cuts(f"wall_{j}")})
     pieces = []
     for i, (V, F) in enumerate(mold["pieces"]):    # for the exploded view: decimated
-        Vp, Fp = fcstd_base(V, F)
+        Vp, Fp = bodies.pieces[i]
         meshio.write_stl(os.path.join(build, f"piece_{i}.stl"), Vp, Fp)
         pieces.append({"mesh": f"piece_{i}.stl", "index": i,
                        "direction": [float(x) for x in
@@ -237,21 +201,14 @@ def write_document_spec(design, build, labels, segmentation_ply):
 
 def write_fcstd(design, folder, labels):
     """Build mold.FCStd with the headless FreeCAD script (objects stay parametric)."""
-    import subprocess
-    build = os.path.join(design.cache.root, "fcbuild", design.keys["mold"])
+    from .freecad import run_headless
+    build = os.path.join(design.cache.root, "fcbuild", design.keys["metamolds"])
     spec_path = write_document_spec(design, build, labels,
                                     os.path.join(folder, "segmentation.ply"))
-    from .. import ROOT as root
-    script = os.path.join(root, "MetamoldWorkbench", "headless", "build_document.py")
-    env = dict(os.environ, METAMOLD_BUILD=spec_path, METAMOLD_ROOT=root,
-               METAMOLD_FCSTD=os.path.join(folder, "mold.FCStd"))
-    r = subprocess.run([freecadcmd(), script], env=env, capture_output=True, text=True)
-    import re
-    errors = re.findall(r"metamold: error: (.*)", r.stderr + "\n" + r.stdout)
-    if r.returncode != 0 or not os.path.isfile(env["METAMOLD_FCSTD"]):
-        msg = errors[-1].strip() if errors else \
-            f"freecadcmd exited with status {r.returncode} while building mold.FCStd"
-        raise MetamoldError(msg, exit_code=3)
+    fcstd = os.path.join(folder, "mold.FCStd")
+    run_headless("build_document.py", {"METAMOLD_BUILD": spec_path, "METAMOLD_FCSTD": fcstd})
+    if not os.path.isfile(fcstd):
+        raise MetamoldError("freecadcmd wrote no mold.FCStd", exit_code=3)
 
 
 def result_dict(design):

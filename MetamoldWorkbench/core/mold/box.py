@@ -20,6 +20,7 @@ import scipy.sparse as sp
 from scipy.spatial import cKDTree, ConvexHull
 
 from ..geometry import mesh as _mesh
+from ..geometry.directions import orthonormal_frame
 
 
 def cone_directions(axis, half_angle_deg=20.0, k=24):
@@ -31,10 +32,7 @@ def cone_directions(axis, half_angle_deg=20.0, k=24):
     phi = 2 * np.pi * np.mod(i / ((1 + 5 ** 0.5) / 2), 1.0)
     r = np.sqrt(np.clip(1 - z * z, 0, None))
     D = np.stack([r * np.cos(phi), r * np.sin(phi), z], 1)
-    a = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(a, axis)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
+    e1, e2, _ = orthonormal_frame(axis)
     return np.vstack([axis, D @ np.stack([e1, e2, axis])])
 
 
@@ -129,10 +127,7 @@ class MaximaFinder:
         keep = np.ones(len(base), bool)
         # tilts to the cone's rim
         up = np.asarray(up, np.float64) / np.linalg.norm(up)
-        a = np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0])
-        e1 = np.cross(a, up)
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(up, e1)
+        e1, e2, _ = orthonormal_frame(up)
         t = np.radians(tilt_deg)
         ang = np.linspace(0, 2 * np.pi, n_tilt, endpoint=False)
         ring = np.cos(t) * up + np.sin(t) * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)

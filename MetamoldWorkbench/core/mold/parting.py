@@ -29,6 +29,7 @@ pieces' parting line on the model is where that surface crosses it: within about
 of the segmentation's label boundary, smoother than the staircase of mesh edges.
 """
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
@@ -383,6 +384,30 @@ class PartingField:
             self.phi.append(1.0 - self.phi[0])
         self._values = {}
 
+    def to_arrays(self, arrays, prefix="field"):
+        """Store the solved fields in ``arrays`` (the stage cache); returns their meta."""
+        for i in range(self.P if self.P > 2 else 1):
+            arrays[f"{prefix}_phi_{i}"] = self.phi[i]
+        arrays[f"{prefix}_R"] = self.R
+        arrays[f"{prefix}_origin"] = self.origin
+        return {"h": self.h, "shape": list(self.shape), "P": self.P,
+                "cg_iterations": self.cg_iterations}
+
+    @classmethod
+    def from_arrays(cls, arrays, meta, prefix="field"):
+        """The field :meth:`to_arrays` stored, without solving again."""
+        self = cls.__new__(cls)
+        self.R = np.asarray(arrays[f"{prefix}_R"], np.float64)
+        self.origin = np.asarray(arrays[f"{prefix}_origin"], np.float64)
+        self.h, self.shape, self.P = float(meta["h"]), tuple(meta["shape"]), int(meta["P"])
+        self.cg_iterations = int(meta["cg_iterations"])
+        self.phi = [np.asarray(arrays[f"{prefix}_phi_{i}"], np.float64)
+                    for i in range(self.P if self.P > 2 else 1)]
+        if self.P == 2:
+            self.phi.append(1.0 - self.phi[0])
+        self._values = {}
+        return self
+
     def values(self, i):
         """phi_i - max_{j != i} phi_j (nx, ny, nz) float64, positive in piece i's region;
         the outer layer is set to -0.5 so every region's surface is closed. Computed once
@@ -429,6 +454,92 @@ class PartingField:
             t = ts[j] + (ts[j + 1] - ts[j]) * a / (a - b)
             out[k] = P[k] + t * np.asarray(n, float)
         return out
+
+
+# ----------------------------------------------------------------------------- the stage
+@dataclass
+class Parting:
+    """The parting stage (§5.1 with the box of §5.2): what the pieces are cut along.
+
+    Attributes
+    ----------
+    labels : (m,) int64, the model's face labels after ``clean_labels``.
+    relabelled_faces : int, faces ``clean_labels`` moved to a neighbouring piece.
+    centers, plane_normals : (P, 3) float64, each piece's parting plane (``piece_planes``).
+    box : dict, ``box.choose_box``'s (axes (3, 3), min/max (3,), pour (P, 3), resin (3,),
+        maxima (k,) int64, blocked (k,) bool, silicone_traps (P,)).
+    field : PartingField, the label fields whose level sets are the parting surfaces.
+    seconds : float, wall-clock time of :func:`solve_parting`.
+    """
+    labels: np.ndarray
+    relabelled_faces: int
+    centers: np.ndarray
+    plane_normals: np.ndarray
+    box: dict
+    field: "PartingField"
+    seconds: float = 0.0
+
+    @property
+    def P(self):
+        return len(self.plane_normals)
+
+    def to_cache(self):
+        arrays = {"labels": self.labels, "centers": self.centers,
+                  "plane_normals": self.plane_normals}
+        for k, v in self.box.items():
+            arrays[f"box_{k}"] = np.asarray(v)
+        meta = {"relabelled_faces": self.relabelled_faces, "box_keys": sorted(self.box),
+                "field": self.field.to_arrays(arrays), "seconds": self.seconds}
+        return arrays, meta
+
+    @classmethod
+    def from_cache(cls, arrays, meta):
+        return cls(labels=arrays["labels"], relabelled_faces=int(meta["relabelled_faces"]),
+                   centers=arrays["centers"], plane_normals=arrays["plane_normals"],
+                   box={k: (arrays[f"box_{k}"].item() if arrays[f"box_{k}"].ndim == 0
+                            else arrays[f"box_{k}"]) for k in meta["box_keys"]},
+                   field=PartingField.from_arrays(arrays, meta["field"]),
+                   seconds=float(meta["seconds"]))
+
+
+def solve_parting(V, F, labels, directions, label_surface=None, sheets=None,
+                  clearance_mm=10.0, tilt_deg=10.0, grid_cells=110, model_manifold=None,
+                  progress=None, clean_islands=True):
+    """Labels cleaned, the box and pouring directions (``box.choose_box``) and the label
+    fields on the box's grid (:class:`PartingField`); see ``metamold.build_mold`` for the
+    parameters. Returns :class:`Parting`."""
+    import time
+    from . import box as _box
+    from .solids import to_manifold
+    t0 = time.perf_counter()
+    prog = progress or (lambda f, msg: None)
+    P = len(directions)
+    prog(0.02, "parting lines")
+    flipped = 0
+    if clean_islands:
+        labels, flipped = clean_labels(V, F, labels)
+    if len(np.unique(labels)) != P:
+        raise MetamoldError("a piece vanished when cleaning the segmentation's small islands; "
+                            "try fewer pieces (--max-pieces)", 3)
+    centers, pn = piece_planes(V, F, labels, directions)
+    prog(0.1, "mold box and pouring directions")
+    M = model_manifold if model_manifold is not None else to_manifold(V, F)
+    box = _box.choose_box(V, F, labels, pn, clearance=clearance_mm, tilt_deg=tilt_deg,
+                          model_manifold=M)
+    prog(0.2, "parting surfaces: label fields")
+    if label_surface is None:
+        Vl, Fl, Ll = V, F, labels
+    else:
+        Vl, Fl = _mesh.as_mesh(*label_surface[:2])
+        Ll, _ = clean_labels(Vl, Fl, np.asarray(label_surface[2], np.int64).ravel())
+        if len(np.unique(Ll)) != P:
+            raise MetamoldError("a piece vanished when cleaning the segmentation's small "
+                                "islands; try fewer pieces (--max-pieces)", 3)
+    field = PartingField(Vl, Fl, Ll, box, cells=grid_cells, sheets=sheets)
+    return Parting(labels=np.asarray(labels, np.int64), relabelled_faces=int(flipped),
+                   centers=np.asarray(centers, np.float64),
+                   plane_normals=np.asarray(pn, np.float64), box=box, field=field,
+                   seconds=time.perf_counter() - t0)
 
 
 # ----------------------------------------------------------------------------- thin shells

@@ -11,7 +11,7 @@ import sys
 def main(argv):
     from ..io import meshio
     from . import meshlab
-    from ..mold.metamold import from_manifold, to_manifold
+    from ..mold.solids import from_manifold, to_manifold
     from .model import weld
     src, dst, n = argv[0], argv[1], int(argv[2])
     V, F = weld(*meshio.read_mesh(src))[:2]

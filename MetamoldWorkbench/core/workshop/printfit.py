@@ -137,7 +137,7 @@ def fit_part(V, F, R, bed, box_min, box_max, model_span, up=None, margin=1.0, do
     [(V, F) on the bed], ``cuts`` [{"axis", "offset_mm", "normal", "dowels": [[x, y, z]]}],
     ``dowel`` (V, F) of one printed dowel (design frame, along +z) or None.
     """
-    from ..mold.metamold import from_manifold, to_manifold, _cylinder
+    from ..mold.solids import from_manifold, to_manifold, cylinder as _cylinder
     R = np.asarray(R, float)
     Q = orientation(V, R, bed, up=up, margin=margin, up_sign=up_sign)
     if Q is not None:

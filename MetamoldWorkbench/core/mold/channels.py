@@ -1,0 +1,77 @@
+"""Channels (§5.2): the pour spout at the cavity's highest point along the resin direction
+and air vents at the retained maxima (``box.MaximaFinder``), each a straight rod to the box.
+
+A channel is cut from every silicone piece it crosses; the metamold of each piece it
+crosses carries the rod over that stretch as a feature (``metamold.apply_features``).
+
+Approximation (README): vent pipes are modelled fused with their pegs as one rod per piece
+a channel crosses, along the resin pouring direction.
+"""
+import numpy as np
+
+from .solids import box_exit, cylinder, inside, runs
+
+
+def place_channels(V, box, spout_diameter_mm, vent_diameter_mm):
+    """The spout and the vents: list of {type, vertex, diameter, position (3,), length}.
+
+    The spout sits at the model's highest vertex along ``box["resin"]``; a vent at each
+    retained maximum not within reach of the spout or of another vent.
+    """
+    r = np.asarray(box["resin"], np.float64)
+    h = V @ r
+    top = int(np.argmax(h))
+    channels = [dict(type="spout", vertex=top, diameter=float(spout_diameter_mm))]
+    for v in box["maxima"]:
+        if np.linalg.norm(V[v] - V[top]) < 0.5 * spout_diameter_mm + vent_diameter_mm:
+            continue
+        if any(np.linalg.norm(V[v] - V[c["vertex"]]) < 2 * vent_diameter_mm for c in channels):
+            continue
+        channels.append(dict(type="vent", vertex=int(v), diameter=float(vent_diameter_mm)))
+    for ch in channels:
+        p = V[ch["vertex"]]
+        ch["position"] = p
+        ch["length"] = box_exit(box, p, r)
+    return channels
+
+
+def embed_depth(ch):
+    """How far a channel's rod reaches back into the model (mm): it opens the cavity."""
+    return max(ch["diameter"], 2.0)
+
+
+def channel_solid(ch, r, protrude):
+    """The channel's cylinder: from inside the model out past the box by ``protrude``."""
+    embed = embed_depth(ch)
+    p = np.asarray(ch["position"], np.float64)
+    return cylinder(p - embed * r, r, embed + ch["length"] + protrude, ch["diameter"])
+
+
+def channel_features(channels, r, piece_meshes, wall_thickness_mm, protrude, step):
+    """Rod features per metamold: one rod per stretch of a channel inside piece k.
+
+    Returns
+    -------
+    list of P lists of feature dicts (``metamold.apply_features``: type vent/spout,
+    sign +1, channel index, position, axis, diameter, length, embed, extra).
+    """
+    P = len(piece_meshes)
+    features = [[] for _ in range(P)]
+    for ci, ch in enumerate(channels):
+        p = np.asarray(ch["position"], np.float64)
+        embed = embed_depth(ch)
+        L = ch["length"]
+        ts = np.arange(step / 2, L, step)
+        Q = p[None, :] + ts[:, None] * r[None, :]
+        ins = inside(piece_meshes, Q)
+        for k in range(P):
+            for a, b in runs(ins[k]):
+                t0 = 0.0 if a == 0 else ts[a] - step / 2
+                t1 = L if b == len(ts) else ts[b - 1] + step / 2
+                extra = protrude if b == len(ts) else min(embed, wall_thickness_mm)
+                e0 = embed if a == 0 else min(embed, wall_thickness_mm)
+                features[k].append(dict(type=ch["type"], sign=1, channel=ci,
+                                        position=(p + t0 * r).tolist(), axis=r.tolist(),
+                                        diameter=ch["diameter"], length=float(t1 - t0),
+                                        embed=float(e0), extra=float(extra)))
+    return features

@@ -1,0 +1,147 @@
+"""The features stage (§5.2, §5.3): channels, dams and keys, and the silicone pieces they
+shape. What it returns is all a vent or spout change recomputes, with the metamolds."""
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import MetamoldError
+from . import channels as _channels
+from . import seals as _seals
+from .solids import (feature_solid, from_manifold, largest_first, pack_meshes, unpack_meshes)
+
+
+@dataclass
+class Features:
+    """Channels, seals and the finished silicone pieces.
+
+    Attributes
+    ----------
+    features : list of P lists of feature dicts, what each metamold carries
+        (``metamold.apply_features``): channel rods, then dam and key grooves or ridges.
+    channels : list of {type "spout"/"vent", vertex, diameter, position (3,), length}.
+    dams, keys : int. skipped : list of str, what could not be placed and why.
+    pieces : list of P (V (n, 3) float64, F (m, 3) int64), the silicone pieces as cast.
+    featured : list of P (V, F): each piece with its dams and keys, before its channels are
+        cut (what a plug of its own channels must stay within).
+    linked : int or None, the first piece that is not a ball once its channels are plugged
+        (set by the pipeline's check, ``linked_when_plugged``).
+    volumes_mm3 : list of P floats, the pieces' silicone volumes. seconds : float.
+    """
+    features: list
+    channels: list
+    pieces: list
+    featured: list
+    dams: int = 0
+    keys: int = 0
+    skipped: list = field(default_factory=list)
+    volumes_mm3: list = field(default_factory=list)
+    linked: object = None
+    seconds: float = 0.0
+
+    def to_cache(self):
+        arrays = {}
+        n = pack_meshes(arrays, "piece", self.pieces)
+        pack_meshes(arrays, "featured", self.featured)
+        chans = [dict(c, position=np.asarray(c["position"]).tolist()) for c in self.channels]
+        return arrays, {"n": n, "features": self.features, "channels": chans,
+                        "dams": self.dams, "keys": self.keys, "skipped": self.skipped,
+                        "volumes": self.volumes_mm3, "linked": self.linked,
+                        "seconds": self.seconds}
+
+    @classmethod
+    def from_cache(cls, arrays, meta):
+        n = meta["n"]
+        chans = [dict(c, position=np.asarray(c["position"], np.float64))
+                 for c in meta["channels"]]
+        return cls(features=meta["features"], channels=chans,
+                   pieces=unpack_meshes(arrays, "piece", n),
+                   featured=unpack_meshes(arrays, "featured", n), dams=int(meta["dams"]),
+                   keys=int(meta["keys"]), skipped=list(meta["skipped"]),
+                   volumes_mm3=list(meta["volumes"]), linked=meta["linked"],
+                   seconds=float(meta["seconds"]))
+
+    def vents(self):
+        """result.json's ``vents``: [{position, diameter_mm}]."""
+        return [dict(position=np.asarray(c["position"]).tolist(), diameter_mm=c["diameter"])
+                for c in self.channels if c["type"] == "vent"]
+
+    def spout(self):
+        sp = self.channels[0]
+        return dict(position=np.asarray(sp["position"]).tolist(), diameter_mm=sp["diameter"])
+
+
+def build_features(V, M, Box, parting, pieces, clearance_mm=10.0, vent_diameter_mm=3.0,
+                   spout_diameter_mm=8.0, wall_thickness_mm=3.0, progress=None):
+    """Channels, dams and keys, and the silicone pieces they shape.
+
+    Parameters
+    ----------
+    V (n, 3) float64 : the model; M, Box : the model and the mold box as Manifolds.
+    parting : parting.Parting; pieces : pieces.SiliconePieces (``linked`` None).
+    clearance_mm, vent_diameter_mm, spout_diameter_mm, wall_thickness_mm : float.
+
+    Returns
+    -------
+    Features
+    """
+    import manifold3d as m3
+    t0 = time.perf_counter()
+    prog = progress or (lambda f, msg: None)
+    P = parting.P
+    r = np.asarray(parting.box["resin"], np.float64)
+    prog(0.6, "vents and spout")
+    channels = _channels.place_channels(V, parting.box, spout_diameter_mm, vent_diameter_mm)
+    protrude = max(2.0, wall_thickness_mm)
+    step = max(0.2, 0.05 * vent_diameter_mm)
+    features = _channels.channel_features(channels, r, pieces.meshes, wall_thickness_mm,
+                                          protrude, step)
+    channel_solids = [_channels.channel_solid(ch, r, protrude) for ch in channels]
+    prog(0.7, "sealing dams and registration keys")
+    seals = _seals.place_seals(V, M, Box, parting, pieces, clearance_mm, wall_thickness_mm)
+    for k in range(P):
+        features[k] += seals.features[k]
+    prog(0.8, "booleans")
+    out, featured = [], []
+    for i in range(P):
+        pm = pieces.solids[i]
+        if seals.added[i]:
+            # the added ridges and pegs are trimmed first (box, cavity, membrane blades) and
+            # then fused: cutting the piece itself again by a solid it already excludes
+            # would leave zero-volume sheets and spurious handles on the coincident faces
+            extra = m3.Manifold.batch_boolean([feature_solid(f) for f in seals.added[i]],
+                                              m3.OpType.Add) ^ Box
+            blade = pieces.blades[i]
+            extra = m3.Manifold.batch_boolean(
+                [extra, M] + ([blade] if blade is not None else []), m3.OpType.Subtract)
+            pm = pm + extra
+        if seals.cut[i]:
+            pm = m3.Manifold.batch_boolean([pm] + [feature_solid(f) for f in seals.cut[i]],
+                                           m3.OpType.Subtract)
+        featured.append(pm)
+        pm = m3.Manifold.batch_boolean([pm] + channel_solids, m3.OpType.Subtract)
+        bodies = largest_first(pm)
+        if len(bodies) != 1:
+            raise MetamoldError(f"silicone piece {i} falls apart when its channels and "
+                                f"features are cut; try a smaller vent diameter", 3)
+        out.append(bodies[0])
+    return Features(features=features, channels=channels,
+                    pieces=[from_manifold(p) for p in out],
+                    featured=[from_manifold(f) for f in featured], dams=seals.dams,
+                    keys=seals.keys, skipped=seals.skipped,
+                    volumes_mm3=[float(p.volume()) for p in out],
+                    seconds=time.perf_counter() - t0)
+
+
+def linked_when_plugged(feats, resin, model):
+    """The first piece that is not a topological ball once its own channels are plugged
+    (CONTRACT: such a piece would lock onto the cast), or None."""
+    from ..verify import checks
+    for i, piece in enumerate(feats.pieces):
+        others = [q for j, q in enumerate(feats.pieces) if j != i]
+        # a plug fills this piece's own channels: the cylinders within its region before
+        # they were cut (a channel split by a parting surface is a groove in both pieces)
+        if not checks.piece_is_ball_when_plugged(piece, feats.vents(), feats.spout(), resin,
+                                                 model, others, region=feats.featured[i]):
+            return i
+    return None

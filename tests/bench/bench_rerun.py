@@ -1,0 +1,58 @@
+"""Benchmark of a late change on a warm cache (issue 20): which stages a vent-diameter
+change runs again.
+
+`metamold design` on the bundled spot (80 mm) fills a fresh stage cache; the same command
+with `--vent-diameter 4` then runs on that cache. Each run's stages come from its JSON
+progress lines (a stage's last line says "cached" when it came from the cache), with its
+seconds from its first progress line to its last. Prints a JSON dict of figures.
+"""
+import json
+import os
+import subprocess
+import tempfile
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+MODEL = os.path.join(ROOT, "Resources", "examples", "spot.obj")
+
+
+def design(out, work, extra):
+    t0 = time.perf_counter()
+    proc = subprocess.Popen([os.path.join(ROOT, "metamold"), "design", MODEL, "-o", out,
+                             "--size", "80", "--work", work, "--document-spec",
+                             "--progress", "json"] + extra,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # a stage's seconds: from its first progress line to its last, read as they arrive
+    span, last_message, lines = {}, {}, []
+    for line in proc.stderr:
+        lines.append(line)
+        if not line.startswith("{"):
+            continue
+        ev = json.loads(line)
+        st = ev.get("stage")
+        if ev.get("fraction") is None or not st:
+            continue
+        now = time.perf_counter()
+        span[st] = (span.get(st, (now, now))[0], now)
+        last_message[st] = ev.get("message", "")
+    proc.wait()
+    wall = time.perf_counter() - t0
+    if proc.returncode:
+        raise SystemExit(f"design failed: {(''.join(lines).strip().splitlines() or ['?'])[-1]}")
+    return {"wall_s": round(wall, 1),
+            "ran_s": {s: round(b - a, 2) for s, (a, b) in span.items()
+                      if last_message[s] != "cached"},
+            "cached": [s for s in span if last_message[s] == "cached"]}
+
+
+def main():
+    with tempfile.TemporaryDirectory() as tmp:
+        work = os.path.join(tmp, "cache")
+        cold = design(os.path.join(tmp, "a"), work, [])
+        vent = design(os.path.join(tmp, "b"), work, ["--vent-diameter", "4"])
+    print(json.dumps({"model": "spot.obj, 80 mm, defaults", "cold": cold,
+                      "vent_diameter_4_on_warm_cache": vent}))
+
+
+if __name__ == "__main__":
+    main()

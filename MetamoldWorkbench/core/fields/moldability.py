@@ -43,7 +43,7 @@ import numpy as np
 from scipy.sparse.csgraph import dijkstra
 
 from ..geometry import mesh as _mesh
-from .tubeness import edge_list, symmetric_graph
+from .tubeness import symmetric_graph
 
 #: Saturation of dist (in units): m <= exp(DIST_CAP) - 1.
 DIST_CAP = 20.0
@@ -60,7 +60,7 @@ def shape_aware_graph(V, F, tubeness, unit):
     -------
     csr_matrix (n, n) float64, symmetric, strictly positive weights.
     """
-    E = edge_list(F)
+    E = _mesh.edges(F)[0]
     t = np.asarray(tubeness, dtype=np.float64)
     if t.shape != (len(V),):
         raise ValueError(f"tubeness must be ({len(V)},), got {t.shape}")

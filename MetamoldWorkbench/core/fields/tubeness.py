@@ -67,19 +67,6 @@ SAMPLES = 1500
 PERSISTENCE_EDGES = 2.0
 
 
-def edge_list(F):
-    """Unique undirected edges (e, 2) int64, rows sorted (a < b); like ``mesh.edges`` without
-    the face map, by a 1-D unique on a * n + b (several times faster on 60K faces)."""
-    F = np.asarray(F, dtype=np.int64)
-    if not len(F):
-        return np.zeros((0, 2), dtype=np.int64)
-    n = int(F.max()) + 1
-    a = F.ravel()
-    b = F[:, [1, 2, 0]].ravel()
-    key = np.unique(np.minimum(a, b) * n + np.maximum(a, b))
-    return np.stack([key // n, key % n], axis=1)
-
-
 def symmetric_graph(E, w, n):
     """csr (n, n) with w on both (a, b) and (b, a)."""
     return sp.csr_matrix((np.concatenate([w, w]), (np.concatenate([E[:, 0], E[:, 1]]),
@@ -89,7 +76,7 @@ def symmetric_graph(E, w, n):
 
 def _graph(V, F):
     """Edge-length graph (csr, symmetric, positive weights), edges, mean edge length."""
-    E = edge_list(F)
+    E = _mesh.edges(F)[0]
     L = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
     mean_edge = float(L.mean()) if len(L) else 0.0
     # a zero-length edge stays an edge (scipy keeps explicit zeros), but keep weights > 0
@@ -268,7 +255,7 @@ def harmonic_interpolate(V, F, known, values):
     x[known] = values
     free = np.ones(n, dtype=bool)
     free[known] = False
-    E = edge_list(F)
+    E = _mesh.edges(F)[0]
     L = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)
     w = 1.0 / np.maximum(L, 1e-12 * max(float(L.mean()) if len(L) else 1.0, 1e-300))
     W = symmetric_graph(E, w, n)

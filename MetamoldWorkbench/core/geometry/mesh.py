@@ -1,13 +1,15 @@
 """Triangle-mesh basics shared by every stage: (V, F) arrays, adjacency, measures.
 
+The one edge list (:func:`edges`) and face adjacency (:func:`face_adjacency`) of the
+project; numpy at import (scipy inside the graph functions), so the FreeCAD layer uses them
+too (the Paint piece brush).
+
 Conventions (used throughout ``core``):
 
 - ``V``: (n, 3) float64 vertex positions in millimetres.
 - ``F``: (m, 3) int64 vertex indices, counter-clockwise seen from outside (outward normals).
 """
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
 
 def as_mesh(V, F):
@@ -102,7 +104,7 @@ def face_adjacency(F):
     face_of = np.repeat(np.arange(m), 3)
     e = fe.ravel()
     order = np.argsort(e, kind="stable")
-    e_s, f_s = e[order], face_of[order]
+    f_s = face_of[order]
     counts = np.bincount(e, minlength=len(E))
     starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
     two = np.flatnonzero(counts == 2)
@@ -117,6 +119,7 @@ def vertex_adjacency(V, F, weights=None):
 
     Returns (csr_matrix (n, n), E (e, 2)).
     """
+    import scipy.sparse as sp
     E, _ = edges(F)
     w = np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1) if weights is None else weights
     n = len(V)
@@ -140,6 +143,8 @@ def genus(V, F):
 
 def face_components(F):
     """Connected components of faces through shared edges: (count, labels (m,))."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
     pairs, _ = face_adjacency(F)
     m = len(F)
     A = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
@@ -148,6 +153,8 @@ def face_components(F):
 
 def vertex_components(F, n):
     """Connected components of vertices through faces: (count, labels (n,))."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
     E, _ = edges(F)
     A = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n))
     return connected_components(A, directed=False)

@@ -1,6 +1,6 @@
 """Brush strokes of Paint piece (issue 8): the faces one stroke covers.
 
-numpy only, so the FreeCAD layer (its preview, gui.commands) and the engine
+numpy only (with geometry.mesh), so the FreeCAD layer (its preview, gui.commands) and the engine
 (pipeline.painted_faces) run the same code. A stroke at a point with a radius takes the face
 whose centroid is nearest the point and, of the faces whose centroids lie within the
 radius, those connected to it through such faces (a brush that does not jump across a thin
@@ -8,16 +8,12 @@ gap).
 """
 import numpy as np
 
+from ..geometry.mesh import face_adjacency
+
 
 def face_pairs(F):
-    """Edge-adjacent face pairs (p, 2) int64."""
-    F = np.asarray(F, np.int64).reshape(-1, 3)
-    e = np.sort(F[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    key = e[:, 0] * (int(F.max()) + 1 if F.size else 1) + e[:, 1]
-    o = np.argsort(key, kind="stable")
-    same = np.flatnonzero(key[o][1:] == key[o][:-1])
-    face = np.repeat(np.arange(len(F)), 3)[o]
-    return np.stack([face[same], face[same + 1]], axis=1)
+    """Edge-adjacent face pairs (p, 2) int64 (``geometry.mesh.face_adjacency``)."""
+    return face_adjacency(np.asarray(F, np.int64).reshape(-1, 3))[0]
 
 
 def stroke_faces(centroids, pairs, point, radius):

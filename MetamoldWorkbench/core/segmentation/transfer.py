@@ -7,26 +7,6 @@ from ..geometry import mesh as M
 from .solvers import _alpha_expansion
 
 
-def _fast_face_adjacency(F):
-    """Face pairs sharing an edge (manifold edges), with 1-D edge keys: (p, 2) int64."""
-    m = len(F)
-    a = F.ravel()
-    b = np.roll(F, -1, axis=1).ravel()
-    lo, hi = np.minimum(a, b), np.maximum(a, b)
-    key = lo * (int(F.max()) + 1) + hi
-    order = np.argsort(key, kind="stable")
-    ks = key[order]
-    face = order // 3
-    same = np.flatnonzero(ks[1:] == ks[:-1])
-    # keep manifold edges only (exactly two half-edges)
-    ok = np.ones(len(same), bool)
-    if len(same) > 1:
-        ok &= ~np.isin(same, same + 1) & ~np.isin(same + 1, same)   # runs longer than 2
-    same = same[ok]
-    u, v = face[same], face[same + 1]
-    return np.stack([np.minimum(u, v), np.maximum(u, v)], axis=1), (lo[order][same], hi[order][same])
-
-
 def transfer_labels(V, F, labels, V_full, F_full, band=2.0, beta=1.0, island_area=None):
     """Carry piece labels from the segmentation mesh to the full-resolution mesh.
 
@@ -63,7 +43,8 @@ def transfer_labels(V, F, labels, V_full, F_full, band=2.0, beta=1.0, island_are
         return lab
     E, _ = M.edges(F)
     h = float(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1).mean())
-    pairs, (ea, eb) = _fast_face_adjacency(Ff)
+    pairs, pair_edge = M.face_adjacency(Ff)
+    ea, eb = pair_edge[:, 0], pair_edge[:, 1]
     mf = len(Ff)
     Cdist = np.linalg.norm(Cf[pairs[:, 0]] - Cf[pairs[:, 1]], axis=1) + 1e-12 * h
     G = sp.coo_matrix((np.concatenate([Cdist, Cdist]),

@@ -83,18 +83,6 @@ def _bits_of(cls_int, nbits):
     return np.array([(cls_int >> j) & 1 for j in range(nbits)], dtype=np.uint8)
 
 
-def _edges(F):
-    """As ``mesh.edges`` (same order) but keyed on 1-D integers: much faster on big meshes.
-
-    Returns E (e, 2) int64 sorted per row, face->edge map (m, 3) int64.
-    """
-    F = np.asarray(F, dtype=np.int64)
-    n = int(F.max()) + 1 if F.size else 0
-    a, b = F.ravel(), np.roll(F, -1, axis=1).ravel()
-    u, inv = np.unique(np.minimum(a, b) * n + np.maximum(a, b), return_inverse=True)
-    return np.stack([u // n, u % n], 1), inv.reshape(-1, 3)
-
-
 def _edge_faces(fe):
     """The two faces of every edge of a closed manifold, (e, 2) int64."""
     e = fe.ravel()
@@ -168,7 +156,7 @@ class _Topo:
     def __init__(self, V, F):
         self.V, self.F = V, F
         self.n, self.m = len(V), len(F)
-        self.E, fe = _edges(F)
+        self.E, fe = M.edges(F)
         self.ne = len(self.E)
         self.keys = self.E[:, 0] * self.n + self.E[:, 1]          # sorted (np.unique order)
         diag = max(M.bbox_diagonal(V), 1e-12)
@@ -509,7 +497,7 @@ def _shortcut(topo, G, lp, c, max_solves=80):
 def _check_closed(V, F):
     """Coerce; raise unless closed manifold. Returns V, F, E, fe."""
     V, F = M.as_mesh(V, F)
-    E, fe = _edges(F)
+    E, fe = M.edges(F)
     if not len(F) or np.any(np.bincount(fe.ravel(), minlength=len(E)) != 2):
         raise MetamoldError("tunnel loops and membranes need a closed manifold mesh (every edge "
                             "in exactly two faces); repair the mesh first",

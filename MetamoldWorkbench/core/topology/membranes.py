@@ -7,7 +7,7 @@ from scipy.spatial import Delaunay
 
 from ..geometry import mesh as M
 from ..errors import MetamoldError
-from .loops import _check_closed, _edges, _vertex_normals
+from .loops import _check_closed, _vertex_normals
 
 
 def _cotan_laplacian(V, F):
@@ -248,7 +248,7 @@ def add_membranes(V, F, loops, thickness=None, coarsen=2.0):
     V2 = np.vstack(Vs)
     F2 = np.vstack([Fmodel] + Fm) if Fm else Fmodel
     mid = np.concatenate([np.full(m0, -1, dtype=np.int64)] + ids)
-    if loops and np.any(np.bincount(_edges(F2)[1].ravel()) != 2):
+    if loops and np.any(np.bincount(M.edges(F2)[1].ravel()) != 2):
         raise MetamoldError("adding membranes broke manifoldness", exit_code=MetamoldError.ENGINE)
     return V2, F2, mid
 

@@ -8,6 +8,8 @@ air-trap maxima are recomputed with a KD-tree neighbourhood (not the builder's v
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..geometry.directions import orthonormal_frame
+
 
 def _M(mesh):
     import manifold3d as m3
@@ -63,10 +65,7 @@ def _channel_list(vents, spout):
 def _cyl(p0, axis, length, d):
     import manifold3d as m3
     axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    a = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(a, axis)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
+    e1, e2, _ = orthonormal_frame(axis)
     T = np.hstack([np.stack([e1, e2, axis]).T, np.asarray(p0, float).reshape(3, 1)])
     return m3.Manifold.cylinder(float(length), d / 2, d / 2, 32).transform(T)
 
@@ -190,10 +189,7 @@ def vents_open(pieces, vents, spout, resin_dir, box_min=None, box_max=None, box_
     """
     r = np.asarray(resin_dir, float)
     r = r / np.linalg.norm(r)
-    a = np.array([1.0, 0, 0]) if abs(r[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(a, r)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(r, e1)
+    e1, e2, _ = orthonormal_frame(r)
     Ms = [_M(p) for p in pieces]
     blocked = []
     for ci, (p, d) in enumerate(_channel_list(vents, spout)):
@@ -236,10 +232,7 @@ def air_trap_maxima(model, resin_dir, radius, tilt_deg=10.0, n_tilt=8, match_mm=
     np.maximum.at(rv, E[:, 0], el)
     np.maximum.at(rv, E[:, 1], el)
     nbrs = tree.query_ball_point(V, np.maximum(radius, 1.01 * rv))
-    a = np.array([1.0, 0, 0]) if abs(r[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(a, r)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(r, e1)
+    e1, e2, _ = orthonormal_frame(r)
     t = np.radians(tilt_deg)
     dirs = [r] + [np.cos(t) * r + np.sin(t) * (np.cos(u) * e1 + np.sin(u) * e2)
                   for u in np.linspace(0, 2 * np.pi, n_tilt, endpoint=False)]

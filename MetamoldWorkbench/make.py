@@ -10,12 +10,12 @@ import os
 
 import FreeCAD
 
+from MetamoldWorkbench.core.palette import PIECE_RGB8, piece_color
 from MetamoldWorkbench.objects.base import find
 
 V = FreeCAD.Vector
-#: the pieces' colours in the 3D view (piece i: PIECE_COLORS[i % 6])
-PIECE_COLORS = [(0.90, 0.30, 0.25), (0.25, 0.55, 0.90), (0.35, 0.75, 0.35),
-                (0.95, 0.75, 0.20), (0.65, 0.40, 0.80), (0.30, 0.80, 0.80)]
+#: the pieces' colours in the 3D view, the pictures' palette (core.palette)
+PIECE_COLORS = [piece_color(i) for i in range(len(PIECE_RGB8))]
 
 
 def _feature_python(doc, kind, name, proxy_cls, part=True):

@@ -21,15 +21,16 @@ def test_panel_labels_commands_and_property_docs_are_collected():
 
 
 def test_panel_labels_go_through_translate():
-    """No QLabel / addRow / QPushButton in the panels takes a bare string literal."""
-    path = os.path.join(tr.PACKAGE, "gui", "commands.py")
-    tree = ast.parse(open(path).read())
+    """No QLabel / addRow / QPushButton in the GUI takes a bare string literal."""
+    paths = [p for p in tr.sources() if os.sep + "gui" + os.sep in p]
+    assert any(p.endswith(os.path.join("commands", "design.py")) for p in paths)
     bare = []
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(node.func, "id",
-                                                                           "")) in (
-                "QLabel", "QPushButton", "addRow", "setWindowTitle") and node.args:
-            a = node.args[0]
-            if isinstance(a, ast.Constant) and isinstance(a.value, str) and a.value.strip():
-                bare.append((node.lineno, a.value))
+    for path in paths:
+        for node in ast.walk(ast.parse(open(path).read())):
+            if isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(
+                    node.func, "id", "")) in (
+                    "QLabel", "QPushButton", "addRow", "setWindowTitle") and node.args:
+                a = node.args[0]
+                if isinstance(a, ast.Constant) and isinstance(a.value, str) and a.value.strip():
+                    bare.append((os.path.basename(path), node.lineno, a.value))
     assert bare == []

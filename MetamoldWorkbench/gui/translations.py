@@ -27,6 +27,16 @@ def _name(func):
     return None
 
 
+def sources(package=PACKAGE):
+    """The .py files under SOURCES (subpackages included), in a stable order."""
+    out = []
+    for sub in SOURCES:
+        for dirpath, dirs, files in os.walk(os.path.join(package, sub)):
+            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+            out += [os.path.join(dirpath, f) for f in sorted(files) if f.endswith(".py")]
+    return out
+
+
 def collect(package=PACKAGE):
     """{context: [text, ...]} in first-seen order, without duplicates."""
     out = {}
@@ -35,26 +45,22 @@ def collect(package=PACKAGE):
         lst = out.setdefault(ctx, [])
         if text not in lst:
             lst.append(text)
-    for sub in SOURCES:
-        folder = os.path.join(package, sub)
-        for fname in sorted(os.listdir(folder)):
-            if not fname.endswith(".py"):
-                continue
-            with open(os.path.join(folder, fname)) as fh:
-                tree = ast.parse(fh.read(), fname)
-            for node in ast.walk(tree):
-                if isinstance(node, ast.Call) and _name(node.func) in CALLS \
-                        and len(node.args) >= 2 \
-                        and all(isinstance(a, ast.Constant) and isinstance(a.value, str)
-                                for a in node.args[:2]):
-                    add(node.args[0].value, node.args[1].value)
-                elif isinstance(node, ast.Assign) and any(
-                        isinstance(t, ast.Name) and t.id in ("PROPERTIES", "COMMON")
-                        for t in node.targets) and isinstance(node.value, ast.Tuple):
-                    for row in node.value.elts:
-                        if isinstance(row, ast.Tuple) and len(row.elts) >= 4 and \
-                                isinstance(row.elts[3], ast.Constant):
-                            add("App::Property", row.elts[3].value)
+    for path in sources(package):
+        with open(path) as fh:
+            tree = ast.parse(fh.read(), path)
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Call) and _name(node.func) in CALLS \
+                    and len(node.args) >= 2 \
+                    and all(isinstance(a, ast.Constant) and isinstance(a.value, str)
+                            for a in node.args[:2]):
+                add(node.args[0].value, node.args[1].value)
+            elif isinstance(node, ast.Assign) and any(
+                    isinstance(t, ast.Name) and t.id in ("PROPERTIES", "COMMON")
+                    for t in node.targets) and isinstance(node.value, ast.Tuple):
+                for row in node.value.elts:
+                    if isinstance(row, ast.Tuple) and len(row.elts) >= 4 and \
+                            isinstance(row.elts[3], ast.Constant):
+                        add("App::Property", row.elts[3].value)
     # the design parameters' texts (core.params): property descriptions, panel labels and
     # tooltips
     sys.path.insert(0, os.path.dirname(package))

@@ -231,66 +231,6 @@
 <context>
     <name>Metamold</name>
     <message>
-        <source>A new piece pulled toward the viewer</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Clear all painting</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Model to mold</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Paint piece</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Faces go to</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Brush radius (mm)</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Show moldability</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Direction x,y,z (choose or type)</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Export</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Format</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Export folder</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Piece {0} (pulled along {1:.2f}, {2:.2f}, {3:.2f})</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>toward the viewer</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>piece {0}</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
-        <source>Re-solving...</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
         <source>Cancel</source>
         <translation type="unfinished"></translation>
     </message>
@@ -316,6 +256,10 @@
     </message>
     <message>
         <source>Ready</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Model to mold</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -404,6 +348,62 @@
     </message>
     <message>
         <source>{0} could not be started: install Python 3 (the Debian package python3-venv)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>A new piece pulled toward the viewer</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Clear all painting</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Paint piece</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Faces go to</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Brush radius (mm)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Show moldability</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Direction x,y,z (choose or type)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Piece {0} (pulled along {1:.2f}, {2:.2f}, {3:.2f})</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>toward the viewer</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>piece {0}</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Re-solving...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Export</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Format</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Export folder</source>
         <translation type="unfinished"></translation>
     </message>
     <message>

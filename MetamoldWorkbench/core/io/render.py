@@ -10,10 +10,9 @@ import zlib
 
 import numpy as np
 
-PIECE_COLORS = np.array([
-    [230, 97, 1], [94, 60, 153], [27, 158, 119], [231, 41, 138], [102, 166, 30],
-    [230, 171, 2], [31, 120, 180], [166, 118, 29], [200, 200, 200], [120, 120, 120]],
-    dtype=np.uint8)
+from ..palette import PIECE_RGB8
+
+PIECE_COLORS = np.array(PIECE_RGB8, dtype=np.uint8)
 
 _VIRIDIS = np.array([[68, 1, 84], [72, 40, 120], [62, 74, 137], [49, 104, 142],
                      [38, 130, 142], [31, 158, 137], [53, 183, 121], [109, 205, 89],

@@ -1,0 +1,45 @@
+"""What the toolbar commands share: the active document's objects and the picked points."""
+import FreeCAD
+import FreeCADGui
+
+translate = FreeCAD.Qt.translate if hasattr(FreeCAD, "Qt") else (lambda ctx, txt: txt)
+
+
+def _doc_with(kind):
+    """The active document when it holds an object of this Type, else None."""
+    doc = FreeCAD.ActiveDocument
+    if doc is None:
+        return None
+    from MetamoldWorkbench.objects.base import find
+    return doc if find(doc, kind) else None
+
+
+def _picked_points_on(names):
+    """Points picked (Ctrl+click for several) on objects whose Name starts with ``names``;
+    a facet selected without a point gives its centroid."""
+    pts = []
+    for sel in FreeCADGui.Selection.getSelectionEx():
+        if not sel.Object.Name.startswith(names):
+            continue
+        picked = list(sel.PickedPoints)
+        if picked:
+            pts += [FreeCAD.Vector(p) for p in picked]
+            continue
+        for sub in sel.SubElementNames:
+            if sub.startswith("Facet") and sub[5:].isdigit() and hasattr(sel.Object, "Mesh"):
+                f = sel.Object.Mesh.Facets[int(sub[5:])]
+                pts.append(sum((FreeCAD.Vector(*q) for q in f.Points), FreeCAD.Vector()) / 3)
+    return pts
+
+
+def _toward_viewer():
+    """The unit direction from the model toward the viewer of the active 3D view."""
+    try:
+        d = FreeCADGui.ActiveDocument.ActiveView.getViewDirection()
+    except Exception:
+        return None
+    d = FreeCAD.Vector(-d.x, -d.y, -d.z)
+    if d.Length == 0:
+        return None
+    d.normalize()
+    return d

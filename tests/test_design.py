@@ -58,7 +58,24 @@ def test_every_contract_file_is_written(sphere_run):
     want = set(FILES) | {f"piece_{i}.stl" for i in range(P)} | \
         {f"metamold_{i}.{e}" for i in range(P) for e in ("stl", "step")}
     assert want <= names
-    assert res["version"] == 1 and res["input"]["genus"] == 0
+    assert res["version"] == 2 and res["input"]["genus"] == 0
+    # CONTRACT version 2's keys
+    for p in res["pieces"]:
+        up = np.asarray(p["silicone_pour_direction"])
+        assert abs(np.linalg.norm(up) - 1.0) < 1e-9
+    for v in res["vents"] + [res["spout"]]:
+        assert v["pipe"] is False        # every channel is a fused rod in this version
+    assert all(set(s) == {"kind", "reason"} and s["kind"] in ("dam", "key")
+               for s in res["skipped_features"])
+    assert isinstance(res["unvented_pockets"], list)
+    assert len(res["interlock_area_fraction"]) == P - 1
+    # every STL as written (32-bit corners) is closed and oriented, no edge shared by more
+    # than two triangles
+    for name in names:
+        if name.endswith(".stl"):
+            d = ck.stl_defects(ck.read_stl_triangles(os.path.join(out, name)))
+            assert d["nonmanifold_edges"] == d["open_edges"] == d["misoriented_edges"] == 0, \
+                (name, d)
     assert set(res["timings_s"]) == {"prepare", "visibility", "tubeness", "moldability",
                                      "segmentation", "topology", "parting", "metamold",
                                      "export", "total"}

@@ -354,7 +354,19 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     assert len(steps) == 2 + 3 + 1                 # print, 2 pieces, close, pour, open
     assert "9.8 g of part A + 1.0 g of part B" in steps[1]      # 10.8 g at 10:1
     assert "19.6 g of part A + 2.0 g of part B" in steps[2]
+    assert "walls 4 to 7 around metamold_1" in steps[2]
+    assert "model" not in steps[1] + steps[2]      # the metamold's face is the model's shape
+    assert "no registration keys or sealing dams" in steps[3]   # none in this result
     assert "5.8 g of resin" in steps[4] and "2 vents" in steps[4]   # 5 cm3 x 1.15
+    # keys, dams, the silicone's pour direction and a pocket no vent can reach
+    result.update(registration_keys=4, dams=1, unvented_pockets=[
+        {"position": [1.0, 2.0, 3.0], "depth_mm": 2.5, "reason": "under an overhang"}])
+    result["pieces"][0]["silicone_pour_direction"] = [0, 0, -1]
+    steps = pour_order(result)
+    assert len(steps) == 2 + 3 + 2
+    assert "(0.00, 0.00, -1.00) pointing up" in steps[1]
+    assert "4 registration keys and 1 sealing dam locate the pieces" in steps[3]
+    assert "Expect a bubble at (1.00, 2.00, 3.00) (2.5 mm deep, under an overhang)" in steps[5]
     (tmp_path / "preview.png").write_bytes(b"png")
     page = casting_sheet_html(result, str(tmp_path))
     assert "preview.png" in page and "exploded.png" not in page    # only pictures there

@@ -311,6 +311,13 @@ class Design:
                    "forbidden": p.forbidden_cones, "occl": p.max_occluded_area,
                    "tl": p.time_limit_s, "painted": p.painted or []}, ["moldability"],
                   compute)
+        # before any mold is built: a piece that cannot come off its cast is refused
+        from .segmentation.occlusion import refuse_what_cannot_be_pulled
+        seg_a = self.r["segmentation"][0]
+        nmodel = len(prep["F"])
+        refuse_what_cannot_be_pulled(arrays["V"], arrays["F"][:nmodel],
+                                     seg_a["labels"][:nmodel], self.visible[:nmodel],
+                                     seg_a["direction_index"])
 
     def _typed(self, stage, timing, params, parents, compute, result_type):
         """:meth:`_run` for a stage whose result is a dataclass with ``to_cache`` /
@@ -367,10 +374,11 @@ class Design:
             linked = pieces.linked
             if linked is None:
                 def features(progress):
-                    res = mf.build_features(V, M(), box_mesh_manifold(parting.box), parting,
-                                            pieces, clearance_mm=p.clearance_mm,
+                    res = mf.build_features(V, F, M(), box_mesh_manifold(parting.box),
+                                            parting, pieces, clearance_mm=p.clearance_mm,
                                             vent_diameter_mm=p.vent_diameter_mm,
                                             spout_diameter_mm=p.spout_diameter_mm,
+                                            pocket_surface=(prep["V"], prep["F"]),
                                             progress=progress)
                     res.linked = mf.linked_when_plugged(res, parting.box["resin"], (V, F))
                     return res
@@ -390,8 +398,11 @@ class Design:
                                                               progress=progress),
                           mm.Metamolds)
         self.mold = mm.assemble(V, M(), parting, pieces, feats, mms)
-        for line in self.mold["skipped_features"]:
-            self.report.info(line)
+        for s in self.mold["skipped_features"]:
+            self.report.info(s["reason"])
+        for pk in self.mold["unvented_pockets"]:
+            self.report.info(f"expect a bubble at {_fmt_point(pk['position'])} "
+                             f"({pk['depth_mm']:.1f} mm deep): {pk['reason']}")
         if self.mold["repaired_handles"]:
             self.report.info(f"{self.mold['repaired_handles']} handle(s) smaller than the "
                              "label grid removed by moving a few cells of silicone between "
@@ -424,6 +435,10 @@ def painted_faces(V, F, painted):
                     np.unique(np.concatenate(faces)).astype(np.int64) if faces
                     else np.zeros(0, np.int64)))
     return out
+
+
+def _fmt_point(p):
+    return "(" + ", ".join(f"{x:.1f}" for x in p) + ")"
 
 
 def _jsonable(obj):

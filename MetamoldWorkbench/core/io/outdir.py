@@ -10,7 +10,7 @@ from ..errors import MetamoldError
 from ..pipeline import STAGES
 from ..prepare.model import shrinkage_factor
 
-RESULT_VERSION = 1
+RESULT_VERSION = 2
 
 
 def write_outdir(design, folder, reporter):
@@ -223,7 +223,10 @@ def result_dict(design):
     for i, d in enumerate(seg_a["directions"]):
         sel = labels == i
         vol = mold.get("silicone_volumes_mm3", [None] * len(seg_a["directions"]))[i]
-        pieces.append({"index": i, "direction": [float(x) for x in d], "faces": int(sel.sum()),
+        pour = mold.get("pour_directions")
+        pieces.append({"index": i, "direction": [float(x) for x in d],
+                       "silicone_pour_direction": None if pour is None else
+                       [float(x) for x in pour[i]], "faces": int(sel.sum()),
                        "area_mm2": float(areas[sel].sum()),
                        # 0.001 mm3, far below the mesh's accuracy: the digits below it
                        # only follow the order of floating-point sums
@@ -237,10 +240,15 @@ def result_dict(design):
         "membranes": int(mold.get("membranes", 0)),
         "resin_pour_direction": [float(x) for x in mold.get("resin_pour_direction", (0, 0, 1))],
         "vents": [{"position": [float(x) for x in v["position"]],
-                   "diameter_mm": float(v["diameter_mm"])} for v in mold.get("vents", [])],
+                   "diameter_mm": float(v["diameter_mm"]), "pipe": bool(v.get("pipe", False))}
+                  for v in mold.get("vents", [])],
         "spout": mold.get("spout"),
         "registration_keys": int(mold.get("registration_keys", 0)),
         "dams": int(mold.get("dams", 0)),
+        "skipped_features": list(mold.get("skipped_features", [])),
+        "unvented_pockets": list(mold.get("unvented_pockets", [])),
+        "interlock_area_fraction": [round(float(x), 4)
+                                    for x in mold.get("interlock_area_fraction", [])],
         "ilp": {"status": str(ilp.get("status")), "objective": float(ilp.get("objective")),
                 "gap": float(ilp.get("gap"))},
         "timings_s": {k: round(float(design.timings.get(k, 0.0)), 3)

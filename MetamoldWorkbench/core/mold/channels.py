@@ -1,5 +1,9 @@
 """Channels (§5.2): the pour spout at the cavity's highest point along the resin direction
-and air vents at the retained maxima (``box.MaximaFinder``), each a straight rod to the box.
+and air vents at the retained maxima (``box.MaximaFinder``), each a straight rod to the box;
+then every pocket of the CONTRACT's definition (``verify.checks.pockets``: prominence along
+the surface, not within a Euclidean ball) that no channel opens into gets a vent at its peak,
+unless a straight channel from there meets the model again: that pocket is listed as
+unvented (a bubble to expect), and no channel is ever built through the model.
 
 A channel is cut from every silicone piece it crosses; the metamold of each piece it
 crosses carries the rod over that stretch as a feature (``metamold.apply_features``).
@@ -33,6 +37,66 @@ def place_channels(V, box, spout_diameter_mm, vent_diameter_mm):
         ch["position"] = p
         ch["length"] = box_exit(box, p, r)
     return channels
+
+
+def meets_model_again(model, p, r, length, diameter, step=0.5):
+    """Whether a channel of ``diameter`` from p (on the model) along r for ``length`` runs
+    through the model again: its axis and four lines at 0.45 diameter, sampled every ``step``
+    mm past the first diameter (fast winding number of the model)."""
+    import igl
+    from ..geometry.directions import orthonormal_frame
+    V, F = model
+    e1, e2, _ = orthonormal_frame(r)
+    ts = np.arange(diameter, length, step)
+    if not len(ts):
+        return False
+    offs = [np.zeros(3)] + [0.45 * diameter * s * e for e in (e1, e2) for s in (1, -1)]
+    Q = np.vstack([p + o + ts[:, None] * r for o in offs])
+    w = igl.fast_winding_number(np.ascontiguousarray(V, np.float64),
+                                np.ascontiguousarray(F, np.int64), Q)
+    return bool(np.any(np.asarray(w) > 0.5))
+
+
+def vent_pockets(V, F, box, channels, vent_diameter_mm, surface=None):
+    """Vents for the pockets no channel opens into; returns (channels, unvented pockets).
+
+    Parameters
+    ----------
+    V (n, 3) float64, F (m, 3) int64 : the model (channel positions are its vertices).
+    box : ``box.choose_box``'s dict; channels : :func:`place_channels`'s list.
+    surface : (Vs, Fs) or None, where pockets are found (the segmentation mesh: the same
+        surface, lighter; default the model).
+
+    Returns
+    -------
+    channels : the list, vents through the model removed and pocket vents added.
+    unvented : list of {"position": [x, y, z], "depth_mm": float, "reason": str}.
+    """
+    from scipy.spatial import cKDTree
+    from ..verify import checks
+    r = np.asarray(box["resin"], np.float64)
+    kept = [c for c in channels if c["type"] == "spout" or not meets_model_again(
+        (V, F), c["position"], r, c["length"], c["diameter"])]
+    Vs, Fs = surface if surface is not None else (V, F)
+    tree = cKDTree(V)
+    unvented = []
+    for pk in checks.pockets((Vs, Fs), r):
+        def listed(chs):
+            return [dict(position=np.asarray(c["position"]).tolist(), diameter_mm=c["diameter"])
+                    for c in chs]
+        if checks.pocket_vented(pk, (Vs, Fs), listed(kept[1:]), listed(kept[:1])[0]):
+            continue
+        v = int(tree.query(pk["position"])[1])
+        p = V[v]
+        length = box_exit(box, p, r)
+        if meets_model_again((V, F), p, r, length, vent_diameter_mm):
+            unvented.append({"position": p.tolist(), "depth_mm": round(pk["depth_mm"], 2),
+                             "reason": "a straight channel along the resin pouring direction "
+                                       "from here would pass through the model again"})
+            continue
+        kept.append(dict(type="vent", vertex=v, diameter=float(vent_diameter_mm), position=p,
+                         length=length, pocket_depth_mm=float(pk["depth_mm"])))
+    return kept, unvented
 
 
 def embed_depth(ch):

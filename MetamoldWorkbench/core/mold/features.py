@@ -20,7 +20,9 @@ class Features:
     features : list of P lists of feature dicts, what each metamold carries
         (``metamold.apply_features``): channel rods, then dam and key grooves or ridges.
     channels : list of {type "spout"/"vent", vertex, diameter, position (3,), length}.
-    dams, keys : int. skipped : list of str, what could not be placed and why.
+    dams, keys : int. skipped : list of {"kind", "reason"}, what was left out and why.
+    unvented_pockets : list of {"position", "depth_mm", "reason"}, pockets no straight
+        channel can leave without crossing the model (a bubble to expect).
     pieces : list of P (V (n, 3) float64, F (m, 3) int64), the silicone pieces as cast.
     featured : list of P (V, F): each piece with its dams and keys, before its channels are
         cut (what a plug of its own channels must stay within).
@@ -35,6 +37,7 @@ class Features:
     dams: int = 0
     keys: int = 0
     skipped: list = field(default_factory=list)
+    unvented_pockets: list = field(default_factory=list)
     volumes_mm3: list = field(default_factory=list)
     linked: object = None
     seconds: float = 0.0
@@ -43,9 +46,11 @@ class Features:
         arrays = {}
         n = pack_meshes(arrays, "piece", self.pieces)
         pack_meshes(arrays, "featured", self.featured)
-        chans = [dict(c, position=np.asarray(c["position"]).tolist()) for c in self.channels]
+        chans = [dict(c, position=np.asarray(c["position"]).tolist(),
+                      length=float(c["length"])) for c in self.channels]
         return arrays, {"n": n, "features": self.features, "channels": chans,
                         "dams": self.dams, "keys": self.keys, "skipped": self.skipped,
+                        "unvented": self.unvented_pockets,
                         "volumes": self.volumes_mm3, "linked": self.linked,
                         "seconds": self.seconds}
 
@@ -58,28 +63,32 @@ class Features:
                    pieces=unpack_meshes(arrays, "piece", n),
                    featured=unpack_meshes(arrays, "featured", n), dams=int(meta["dams"]),
                    keys=int(meta["keys"]), skipped=list(meta["skipped"]),
+                   unvented_pockets=list(meta["unvented"]),
                    volumes_mm3=list(meta["volumes"]), linked=meta["linked"],
                    seconds=float(meta["seconds"]))
 
     def vents(self):
         """result.json's ``vents``: [{position, diameter_mm}]."""
-        return [dict(position=np.asarray(c["position"]).tolist(), diameter_mm=c["diameter"])
-                for c in self.channels if c["type"] == "vent"]
+        return [dict(position=np.asarray(c["position"]).tolist(), diameter_mm=c["diameter"],
+                     pipe=False) for c in self.channels if c["type"] == "vent"]
 
     def spout(self):
         sp = self.channels[0]
-        return dict(position=np.asarray(sp["position"]).tolist(), diameter_mm=sp["diameter"])
+        return dict(position=np.asarray(sp["position"]).tolist(), diameter_mm=sp["diameter"],
+                    pipe=False)
 
 
-def build_features(V, M, Box, parting, pieces, clearance_mm=10.0, vent_diameter_mm=3.0,
-                   spout_diameter_mm=8.0, wall_thickness_mm=3.0, progress=None):
+def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diameter_mm=3.0,
+                   spout_diameter_mm=8.0, wall_thickness_mm=3.0, pocket_surface=None,
+                   progress=None):
     """Channels, dams and keys, and the silicone pieces they shape.
 
     Parameters
     ----------
-    V (n, 3) float64 : the model; M, Box : the model and the mold box as Manifolds.
-    parting : parting.Parting; pieces : pieces.SiliconePieces (``linked`` None).
+    V (n, 3) float64, F (m, 3) int64 : the model; M, Box : the model and the mold box as
+    Manifolds. parting : parting.Parting; pieces : pieces.SiliconePieces (``linked`` None).
     clearance_mm, vent_diameter_mm, spout_diameter_mm, wall_thickness_mm : float.
+    pocket_surface : (Vs, Fs) or None, where pockets are looked for (``channels``).
 
     Returns
     -------
@@ -92,6 +101,8 @@ def build_features(V, M, Box, parting, pieces, clearance_mm=10.0, vent_diameter_
     r = np.asarray(parting.box["resin"], np.float64)
     prog(0.6, "vents and spout")
     channels = _channels.place_channels(V, parting.box, spout_diameter_mm, vent_diameter_mm)
+    channels, unvented = _channels.vent_pockets(V, F, parting.box, channels, vent_diameter_mm,
+                                                surface=pocket_surface)
     protrude = max(2.0, wall_thickness_mm)
     step = max(0.2, 0.05 * vent_diameter_mm)
     features = _channels.channel_features(channels, r, pieces.meshes, wall_thickness_mm,
@@ -128,7 +139,7 @@ def build_features(V, M, Box, parting, pieces, clearance_mm=10.0, vent_diameter_
     return Features(features=features, channels=channels,
                     pieces=[from_manifold(p) for p in out],
                     featured=[from_manifold(f) for f in featured], dams=seals.dams,
-                    keys=seals.keys, skipped=seals.skipped,
+                    keys=seals.keys, skipped=seals.skipped, unvented_pockets=unvented,
                     volumes_mm3=[float(p.volume()) for p in out],
                     seconds=time.perf_counter() - t0)
 

@@ -175,7 +175,8 @@ def assemble(V, M, parting, pieces, feats, metamolds):
         blade_volume_mm3=float(sum(b.volume() for b in pieces.blades if b is not None)),
         slit_area_mm2=float(pieces.slit_area_mm2),
         relabelled_faces=int(parting.relabelled_faces), labels=parting.labels,
-        skipped_features=feats.skipped, repaired_handles=int(pieces.repaired_handles),
+        skipped_features=feats.skipped, unvented_pockets=feats.unvented_pockets,
+        repaired_handles=int(pieces.repaired_handles),
         grid_mm=float(parting.field.h), interlock_area_fraction=pieces.interlock_area_fraction,
         timings=dict(parting=float(parting.seconds + pieces.seconds),
                      metamold=float(feats.seconds + metamolds.seconds)),
@@ -225,8 +226,8 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     ``resin_volume_mm3``, ``metamold_volumes_mm3``, ``channels``, ``membranes`` (int),
     ``relabelled_faces`` (int), ``slit_area_mm2`` (float: at most this much of the model's
     surface lies bare along the membrane cuts, blade width times cut boundary length),
-    ``skipped_features`` (list of str: dams or keys that could
-    not be placed, and why), ``repaired_handles`` (int, see ``pieces._repair_small_handles``),
+    ``skipped_features`` (list of {"kind", "reason"}: dams or keys that could not be placed,
+    and why), ``unvented_pockets`` (list of {"position", "depth_mm", "reason"}), ``repaired_handles`` (int, see ``pieces._repair_small_handles``),
     ``interlock_area_fraction`` (P-1 floats, ``pieces.SiliconePieces``),
     ``timings`` {"parting": s, "metamold": s} (wall-clock split of this call: parting and
     pieces, then features, metamolds and walls).
@@ -254,7 +255,7 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     if pieces.linked is not None:
         raise LinkedPiece(pieces.linked)
     Box = box_mesh_manifold(parting.box)
-    feats = _features.build_features(V, M, Box, parting, pieces, clearance_mm=clearance_mm,
+    feats = _features.build_features(V, F, M, Box, parting, pieces, clearance_mm=clearance_mm,
                                      vent_diameter_mm=vent_diameter_mm,
                                      spout_diameter_mm=spout_diameter_mm,
                                      wall_thickness_mm=wall_thickness_mm, progress=progress)

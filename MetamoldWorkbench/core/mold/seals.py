@@ -29,7 +29,7 @@ class Seals:
         metamolds: piece i's metamold gets a groove (sign -1) where its silicone has a
         ridge or peg, piece j's a ridge (sign +1) where its silicone has the groove or hole.
     added, cut : list of P lists of feature dicts: the solids fused to / cut from piece k.
-    dams, keys : int. skipped : list of str, what could not be placed and why.
+    dams, keys : int. skipped : list of {"kind": "dam" or "key", "reason": str}.
     """
     features: list
     added: list
@@ -119,8 +119,8 @@ def place_seals(V, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
                 n_dams += 1
                 break
         if path is None:
-            skipped.append(f"no sealing dam on parting surface {i}: no loop around the model "
-                           "stays on it")
+            skipped.append({"kind": "dam", "reason": f"no sealing dam on parting surface {i}: "
+                            "no loop around the model stays on it"})
         # keys between the dam and the box walls: the footprint's corners, then the
         # middles of its sides, at most four, each on the surface with one piece either side
         ax = int(np.argmax(np.abs(R @ n)))
@@ -160,8 +160,9 @@ def place_seals(V, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
             placed_keys.append(kp)
             n_keys += 1
         if len(placed_keys) < 2:
-            skipped.append(f"only {len(placed_keys)} registration keys on parting surface {i}: "
-                           "the surface is too steep or too close to the model at the others")
+            skipped.append({"kind": "key", "reason": f"only {len(placed_keys)} registration "
+                            f"keys on parting surface {i}: the surface is too steep or too "
+                            "close to the model at the others"})
     return Seals(features=features, added=added, cut=cut, dams=n_dams, keys=n_keys,
                  skipped=skipped)
 

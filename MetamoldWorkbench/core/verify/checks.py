@@ -281,3 +281,169 @@ def metamold_not_overlapping(piece, metamold, rel_tol=1e-4):
     ov = float((Mp ^ Mm).volume())
     one = len(Mm.decompose()) == 1 and is_closed_manifold(metamold)
     return one and ov <= rel_tol * Mp.volume(), ov
+
+
+# ----------------------------------------------------------------------------- pockets
+def _vertex_graph(F, n):
+    import scipy.sparse as sp
+    E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    A = sp.coo_matrix((np.ones(len(E)), (E[:, 0], E[:, 1])), shape=(n, n)).tocsr()
+    A = ((A + A.T) > 0).tocsr()
+    return A.indptr, A.indices
+
+
+def _prominent_peaks(h, indptr, indices):
+    """Peaks of the height field h on a vertex graph with their cols: [(peak, col height)].
+
+    Vertices are added from the highest down (union-find); where two parts of the surface
+    above the current height meet, the part with the lower peak ends there, at its col: the
+    highest level from which a path along the surface leads to higher ground. The highest
+    peak has no col (col = -inf).
+    """
+    order = np.argsort(-h, kind="stable")
+    parent = np.full(len(h), -1, np.int64)
+    peak = np.full(len(h), -1, np.int64)
+
+    def find(a):
+        root = a
+        while parent[root] != root:
+            root = parent[root]
+        while parent[a] != root:
+            parent[a], a = root, parent[a]
+        return root
+    out = []
+    for v in order:
+        parent[v] = v
+        peak[v] = v
+        roots = {find(u) for u in indices[indptr[v]:indptr[v + 1]] if parent[u] >= 0}
+        if not roots:
+            continue
+        best = max(roots, key=lambda c: h[peak[c]])
+        for c in roots:
+            if c != best:
+                out.append((int(peak[c]), float(h[v])))
+            parent[c] = best
+        parent[v] = best
+    top = find(order[0])
+    out.append((int(peak[top]), -np.inf))
+    return out
+
+
+def pockets(model, resin_dir, min_depth_mm=1.0, tilt_deg=10.0, n_tilt=8, match_mm=None):
+    """The cavity's air pockets by the CONTRACT's definition.
+
+    A pocket is a local maximum of height along ``resin_dir`` where the model's outward
+    normal points up, at least ``min_depth_mm`` above its col (the lowest point of the best
+    path along the surface to higher ground: its prominence), that is still such a maximum
+    (a pocket within ``match_mm``) under every tilt of the mold by ``tilt_deg``. The highest
+    point is always a pocket (its depth is the model's height).
+
+    Returns
+    -------
+    list of {"vertex": int, "position": [x, y, z], "depth_mm": float, "basin": (k,) int64
+    vertices above the col connected to the peak: where a vent opens into that air}.
+    """
+    V, F = (np.asarray(model[0], float), np.asarray(model[1], np.int64))
+    r = np.asarray(resin_dir, float)
+    r = r / np.linalg.norm(r)
+    N = np.zeros_like(V)
+    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    for k in range(3):
+        np.add.at(N, F[:, k], fn)
+    indptr, indices = _vertex_graph(F, len(V))
+    if match_mm is None:
+        match_mm = 0.07 * float(np.linalg.norm(V.max(0) - V.min(0)))
+
+    def found(d):
+        h = V @ d
+        lo = float(h.min())
+        return [(p, h[p] - (c if np.isfinite(c) else lo), c)
+                for p, c in _prominent_peaks(h, indptr, indices)
+                if N[p] @ d > 0 and h[p] - (c if np.isfinite(c) else lo) >= min_depth_mm]
+    base = found(r)
+    h = V @ r
+    cols = [c for _, _, c in base if np.isfinite(c)]
+    out = []
+    for p, depth, col in base:
+        # the highest point's air reaches down to the highest col of the others
+        level = col if np.isfinite(col) else (max(cols) if cols else -np.inf)
+        above = h > level
+        basin, todo = {p}, [p]
+        while todo:                       # the connected part above the col, from the peak
+            v = todo.pop()
+            for u in indices[indptr[v]:indptr[v + 1]]:
+                if above[u] and u not in basin:
+                    basin.add(u)
+                    todo.append(u)
+        out.append({"vertex": int(p), "position": V[p].tolist(), "depth_mm": float(depth),
+                    "basin": np.fromiter(basin, np.int64)})
+    # a tilt keeps a pocket when one of its pockets peaks in the same air (the basin) or
+    # within match_mm of the peak
+    e1, e2, _ = orthonormal_frame(r)
+    t = np.radians(tilt_deg)
+    for u in np.linspace(0, 2 * np.pi, n_tilt, endpoint=False) if tilt_deg > 0 else []:
+        peaks = np.asarray([p for p, _, _ in
+                            found(np.cos(t) * r + np.sin(t) * (np.cos(u) * e1 + np.sin(u) * e2))],
+                           np.int64)
+        if not len(peaks):
+            return []
+        tree = cKDTree(V[peaks])
+        out = [q for q in out if np.isin(peaks, q["basin"]).any()
+               or tree.query(V[q["vertex"]])[0] <= match_mm]
+    return out
+
+
+def pocket_vented(pocket, model, vents, spout):
+    """Whether a vent or the spout starts in the pocket's basin (within its own radius of
+    a basin vertex), so the pocket's air leaves through it."""
+    V = np.asarray(model[0], float)[pocket["basin"]]
+    tree = cKDTree(V)
+    for p, d in _channel_list(vents, spout):
+        if tree.query(np.asarray(p, float))[0] <= 0.5 * d + 1e-6:
+            return True
+    return False
+
+
+# ----------------------------------------------------------------------------- STL as written
+def stl_defects(triangles, rel_area=1e-12):
+    """What keeps a triangle soup, as an STL stores it (float32 corners), from being a
+    closed oriented 2-manifold: corners that coincide exactly are one vertex.
+
+    Parameters
+    ----------
+    triangles : (m, 3, 3) float32 or float64. rel_area : a triangle whose area is below this
+        times the squared bounding-box diagonal counts as a zero-area sliver.
+
+    Returns
+    -------
+    dict: ``slivers`` (int), ``nonmanifold_edges`` (edges with more than two triangles),
+    ``open_edges`` (edges without a twin of opposite direction), ``misoriented_edges``
+    (a directed edge used twice); all zero for a closed oriented 2-manifold.
+    """
+    T = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
+    P = T.reshape(-1, 3)
+    _, inv = np.unique(P, axis=0, return_inverse=True)
+    F = inv.reshape(-1, 3).astype(np.int64)
+    diag2 = float(np.sum((P.max(0) - P.min(0)) ** 2)) if len(P) else 0.0
+    area = 0.5 * np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1)
+    n = int(F.max()) + 1 if len(F) else 1
+    he = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+    und = np.sort(he, axis=1)
+    _, cnt = np.unique(und[:, 0] * n + und[:, 1], return_counts=True)
+    key = he[:, 0] * n + he[:, 1]
+    rkey = he[:, 1] * n + he[:, 0]
+    uk, kc = np.unique(key, return_counts=True)
+    return {"slivers": int(np.sum(area <= rel_area * diag2)),
+            "nonmanifold_edges": int(np.sum(cnt > 2)),
+            "open_edges": int(np.sum(~np.isin(key, rkey))),
+            "misoriented_edges": int(np.sum(kc > 1))}
+
+
+def read_stl_triangles(path):
+    """(m, 3, 3) float32 corners of a binary STL."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    n = int(np.frombuffer(data[80:84], "<u4")[0])
+    rec = np.frombuffer(data[84:84 + 50 * n], np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)),
+                                                        ("a", "<u2")]))
+    return rec["v"].copy()

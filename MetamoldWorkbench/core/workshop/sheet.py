@@ -2,9 +2,10 @@
 
 Made from result.json alone (so the GUI can make it from a document's ``Result`` too): the
 pictures of OUTDIR, the print list, silicone per piece (parts A and B) and resin in grams,
-and the pour order of the paper's fabrication process (§5.3, Fig. 2): each silicone piece is
-poured into its metamold around the model, the pieces are then closed around the model and
-the resin goes in through the spout with the vents up.
+and the steps of the paper's fabrication process (§5.3, Fig. 2): each silicone piece is
+poured onto its metamold inside its walls (the metamold's face is the model's shape, so no
+model is needed), the pieces are then closed together and the resin goes in through the
+spout with the vents up.
 """
 import html
 import os
@@ -20,33 +21,58 @@ def _fmt(x, unit=""):
 
 
 def pour_order(result):
-    """The fabrication steps, in order, as plain sentences."""
+    """The workshop steps, in the order a person works, as plain sentences; each says only
+    what this mold has (its keys, dams, vents, pipes and expected bubbles)."""
     pieces = result["pieces"]
     mats = result.get("materials") or {}
     sil = {p["index"]: p for p in mats.get("silicone_g", [])}
-    steps = ["Print every metamold and wall of the print list; glue the walls to their "
-             "metamold (Fig. 13)."]
+    steps = ["Print every metamold and wall of the print list."]
+    pipes = [c for c in result.get("vents", []) + [result.get("spout") or {}] if c.get("pipe")]
+    if pipes:
+        steps.append(f"Set the {len(pipes)} printed pipes on their pegs, straight up.")
     for p in pieces:
         i = p["index"]
         grams = sil.get(i)
         amount = (f"{grams['A_g']:.1f} g of part A + {grams['B_g']:.1f} g of part B"
                   if grams else f"{p['silicone_volume_mm3'] / 1000.0:.1f} cm3 of silicone")
-        steps.append(f"Piece {i}: set the model on metamold_{i} (walls on), mix {amount}, "
-                     "degas, pour until the metamold is full, let it cure, and take the "
-                     "metamold off.")
+        up = p.get("silicone_pour_direction")
+        level = f" with {_vec(up)} pointing up" if up else ""
+        steps.append(f"Piece {i}: stand walls {4 * i} to {4 * i + 3} around metamold_{i} and "
+                     f"set it level{level}; mix {amount}, degas, pour it onto the metamold "
+                     "up to the top of the walls and let it cure; then take the walls off "
+                     f"and lift the silicone piece off{level and ' along that direction'}.")
+    if pipes:
+        steps.append("Pull each pipe out of the silicone along its own axis.")
+    keys, dams = int(result.get("registration_keys", 0)), int(result.get("dams", 0))
+    if keys or dams:
+        locate = " and ".join(x for x in (_count(keys, "registration key"),
+                                          _count(dams, "sealing dam")) if x)
+        close = f"{locate} locate the pieces and seal the seams"
+    else:
+        close = "this mold has no registration keys or sealing dams: line the pieces up by " \
+                "their parting surfaces and seal the seams from outside"
+    steps.append(f"Close the silicone pieces ({close}) and strap them together, "
+                 f"{_vec(result.get('resin_pour_direction'))} up.")
     spout = result.get("spout") or {}
     resin = mats.get("resin_g")
     rvol = mats.get("resin_volume_cm3")
     amount = (f"{resin['total_g']:.1f} g of resin" if resin else
               f"{rvol:.1f} cm3 of resin" if rvol is not None else "the resin")
-    steps.append("Take the model out, close the silicone pieces (registration keys and "
-                 "sealing dams engage) and strap them together, pour direction "
-                 f"{_vec(result.get('resin_pour_direction'))} up.")
+    n_vents = len(result.get("vents", []))
+    air = f"the {n_vents} vents let the air out" if n_vents else "the spout lets the air out"
     steps.append(f"Pour {amount} through the spout ({_fmt(spout.get('diameter_mm'), ' mm')})"
-                 f"; the {len(result.get('vents', []))} vents let the air out.")
+                 f"; {air}.")
+    for pk in result.get("unvented_pockets", []):
+        steps.append(f"Expect a bubble at {_vec(pk['position'])} ({pk['depth_mm']:.1f} mm "
+                     f"deep, {pk['reason']}): tilt the mold while the resin is liquid to let "
+                     "it out there, or fill the hollow afterwards.")
     steps.append("After the resin has cured, open the pieces along their extraction "
                  "directions and take the cast out.")
     return steps
+
+
+def _count(n, what):
+    return f"{n} {what}{'' if n == 1 else 's'}" if n else ""
 
 
 def _vec(v):

@@ -1,0 +1,57 @@
+"""Whether each piece can be pulled off along its direction (CONTRACT's first point), from
+the visibility of §4.2.1: a face of piece i that is not visible from d_i (relaxed cap and
+Lipschitz depth included, so shallow undercuts near visible regions count as visible) is
+held by the cast. Scattered small hidden patches (crevices, which silicone's flexibility
+takes) are common: 7-22% of a piece's area on the shared models, in connected regions of at
+most 9%. One large connected hidden region is not: a closed bottle's inside, seen from
+nowhere but its neck, is 35-40% of each piece in one region. The engine refuses a design
+with such a region before any mold is built (the paper: such shapes cannot be molded)."""
+import numpy as np
+
+from ..errors import MetamoldError
+from ..geometry import mesh as _mesh
+
+#: the largest share of a piece's area one connected region hidden from its direction may be
+MAX_HIDDEN_REGION = 0.2
+
+
+def occluded(V, F, labels, visible, direction_index):
+    """Per piece: (fraction of its area hidden from its direction, fraction in the largest
+    connected hidden region, centroid (3,) of that region or None).
+
+    Parameters
+    ----------
+    V (n, 3), F (m, 3) : the segmented surface; labels : (m,) int64 piece per face.
+    visible : (m, k) bool, §4.2.1; direction_index : (P,) int64 column of each piece.
+    """
+    A = _mesh.face_areas(V, F)
+    C = _mesh.face_centroids(V, F)
+    out = []
+    for i, k in enumerate(direction_index):
+        sel = labels == i
+        hid = sel & ~np.asarray(visible[:, int(k)], bool)
+        total = max(A[sel].sum(), 1e-300)
+        frac = float(A[hid].sum() / total)
+        where, largest = None, 0.0
+        if hid.any():
+            faces = np.flatnonzero(hid)
+            _, comp = _mesh.face_components(F[faces])
+            big = np.argmax(np.bincount(comp, weights=A[faces]))
+            f = faces[comp == big]
+            where = (A[f, None] * C[f]).sum(0) / A[f].sum()
+            largest = float(A[f].sum() / total)
+        out.append((frac, largest, where))
+    return out
+
+
+def refuse_what_cannot_be_pulled(V, F, labels, visible, direction_index,
+                                 max_region=MAX_HIDDEN_REGION):
+    """Raise a one-line MetamoldError when a piece cannot come off its cast."""
+    for i, (_, region, where) in enumerate(occluded(V, F, labels, visible, direction_index)):
+        if region > max_region:
+            at = ", ".join(f"{x:.0f}" for x in where)
+            raise MetamoldError(
+                f"silicone piece {i} could not be pulled off the cast: {region:.0%} of its "
+                f"surface, in one region around {at} mm, is hidden from the direction it comes "
+                "off along, as the inside of a closed bottle is from every direction; fill "
+                "such a hollow in the model, or cut the model into parts and mold each", 2)

@@ -1,0 +1,151 @@
+"""Air pockets by the CONTRACT's definition (prominence along the surface, kept under every
+10° tilt) and the vents the engine gives them; the refusal of pieces that cannot be pulled
+off (a closed bottle); on hand-made shapes with known answers."""
+import numpy as np
+
+from MetamoldWorkbench.core.geometry import primitives as pr
+from MetamoldWorkbench.core.mold import channels
+from MetamoldWorkbench.core.verify import checks as ck
+
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def _box_dict(V, clearance=10.0):
+    return {"axes": np.eye(3), "min": V.min(0) - clearance, "max": V.max(0) + clearance,
+            "resin": UP, "maxima": np.zeros(0, np.int64)}
+
+
+def _two_domes(drop=3.0, dx=16.0):
+    """Sphere A (r 10 at the origin) and sphere B (r 10 at x = dx, ``drop`` lower): B's top
+    is a pocket whose col is the highest point of the circle where the spheres meet."""
+    A = pr.icosphere(10.0, 5)
+    B = pr.icosphere(10.0, 5, center=(dx, 0.0, -drop))
+    V, F = pr.union(A, B)
+    c = np.array([dx, 0.0, -drop])
+    # the circle: |p| = |p - c| = 10; its centre c/2, radius sqrt(100 - |c/2|^2), in the
+    # plane normal to c; its highest point lies along the plane's steepest up direction
+    n = c / np.linalg.norm(c)
+    up = UP - (UP @ n) * n
+    col = (c / 2 + np.sqrt(100.0 - (c / 2) @ (c / 2)) * up / np.linalg.norm(up))[2]
+    return V, F, col
+
+
+def test_a_dome_beside_a_higher_one_is_a_pocket_as_deep_as_its_top_above_the_col():
+    V, F, col = _two_domes()
+    found = ck.pockets((V, F), UP)
+    assert len(found) == 2
+    top, side = sorted(found, key=lambda p: -p["position"][2])
+    assert abs(top["position"][2] - 10.0) < 0.05 and abs(top["position"][0]) < 1.0
+    assert abs(side["position"][2] - 7.0) < 0.05 and abs(side["position"][0] - 16.0) < 1.0
+    # depth = B's top above the col, to the mesh's accuracy (edges about 0.5 mm)
+    assert abs(side["depth_mm"] - (7.0 - col)) < 0.15, (side["depth_mm"], 7.0 - col)
+    # the side pocket's air is B's cap above the col, not A
+    Vb = V[side["basin"]]
+    assert Vb[:, 2].min() > col - 1e-9 and np.all(Vb[:, 0] > 8.0)
+
+
+def test_a_pocket_shallower_than_a_millimetre_is_not_a_pocket():
+    # closer together, B's top is 0.88 mm above the col: only A's top is a pocket
+    V, F, col = _two_domes(drop=3.0, dx=12.0)
+    depth = 7.0 - col
+    found = ck.pockets((V, F), UP)
+    assert 0.8 < depth < 1.0 and len(found) == 1, (depth, found)
+    assert abs(found[0]["position"][2] - 10.0) < 0.05
+
+
+def test_every_pocket_gets_a_vent_that_opens_into_its_air():
+    V, F, _ = _two_domes()
+    box = _box_dict(V)
+    chans = channels.place_channels(V, box, 8.0, 3.0)
+    assert [c["type"] for c in chans] == ["spout"]          # no maxima given
+    chans, unvented = channels.vent_pockets(V, F, box, chans, 3.0)
+    assert unvented == []
+    vents = [c for c in chans if c["type"] == "vent"]
+    assert len(vents) == 1 and abs(vents[0]["position"][0] - 16.0) < 1.0
+    spout = dict(position=chans[0]["position"], diameter_mm=8.0)
+    for pk in ck.pockets((V, F), UP):
+        assert ck.pocket_vented(pk, (V, F), [dict(position=v["position"], diameter_mm=3.0)
+                                             for v in vents], spout)
+
+
+def _shelf_under_a_roof():
+    """A slab with a dome on it (a pocket), under a roof held by a wall: a straight vent
+    from the dome would pass through the roof."""
+    slab = pr.box((60.0, 20.0, 10.0), 12, center=(0.0, 0.0, 5.0))
+    dome = pr.icosphere(4.0, 4, center=(15.0, 0.0, 8.0))
+    wall = pr.box((5.0, 20.0, 30.0), 12, center=(-27.5, 0.0, 15.0))
+    roof = pr.box((60.0, 20.0, 5.0), 12, center=(0.0, 0.0, 27.5))
+    return pr.union(slab, dome, wall, roof)
+
+
+def test_a_pocket_under_an_overhang_is_listed_and_never_vented_through_the_model():
+    V, F = _shelf_under_a_roof()
+    box = _box_dict(V)
+    chans = channels.place_channels(V, box, 8.0, 3.0)
+    # a vent someone placed on the dome's top: its channel would cross the roof
+    under = (np.abs(V[:, 0] - 15.0) < 4.0) & (V[:, 2] < 20.0)
+    d = int(np.flatnonzero(under)[np.argmax(V[under, 2])])
+    chans.append(dict(type="vent", vertex=d, diameter=3.0, position=V[d],
+                      length=float(box["max"][2] - V[d, 2])))
+    assert abs(V[d, 2] - 12.0) < 0.1
+    chans, unvented = channels.vent_pockets(V, F, box, chans, 3.0)
+    assert all(np.linalg.norm(np.asarray(c["position"]) - V[d]) > 1.0 for c in chans)
+    assert len(unvented) == 1
+    p = unvented[0]
+    assert abs(p["position"][0] - 15.0) < 1.0 and abs(p["position"][2] - 12.0) < 0.1
+    assert abs(p["depth_mm"] - 2.0) < 0.1     # the dome's top above the slab (col at 10)
+    assert "pass through the model" in p["reason"]
+    for c in chans:      # what is left runs clear of the model
+        assert not channels.meets_model_again((V, F), np.asarray(c["position"]), UP,
+                                              c["length"], c["diameter"])
+
+
+def _bottle():
+    """A closed bottle: a 40 x 60 mm cylinder hollow inside (a 32 mm cavity) that opens
+    through a 10 mm neck at the top; one closed genus-0 surface."""
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    outer = m3.Manifold.cylinder(60.0, 20.0, 20.0, 96)
+    inner = m3.Manifold.cylinder(46.0, 16.0, 16.0, 96).translate([0, 0, 4.0])
+    neck = m3.Manifold.cylinder(20.0, 5.0, 5.0, 48).translate([0, 0, 45.0])
+    V, F = from_manifold(outer - inner - neck)
+    return V, F
+
+
+def test_a_closed_bottle_is_refused_in_one_line_and_nothing_is_written(tmp_path):
+    import subprocess
+    import sys
+    from MetamoldWorkbench.core.geometry import mesh as M
+    from MetamoldWorkbench.core.io import meshio
+    V, F = _bottle()
+    assert M.genus(V, F) == 0 and M.signed_volume(V, F) > 0
+    path = str(tmp_path / "bottle.stl")
+    meshio.write_stl(path, V, F)
+    out = tmp_path / "out"
+    r = subprocess.run([sys.executable, "-m", "MetamoldWorkbench.core.cli", "design", path,
+                        "-o", str(out), "--faces", "6000", "--directions", "120",
+                        "--work", str(tmp_path / "w"), "--progress", "quiet"],
+                       capture_output=True, text=True)
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2, r.stderr
+    assert len(lines) == 1 and "could not be pulled off" in lines[0] and "bottle" in lines[0]
+    assert not out.exists()
+
+
+def test_hidden_area_is_measured_per_piece_and_by_its_largest_region():
+    from MetamoldWorkbench.core.geometry import mesh as M
+    from MetamoldWorkbench.core.segmentation.occlusion import occluded
+    V, F = pr.box((10.0, 10.0, 10.0), 4)          # 6 sides x 32 triangles, 100 mm2 each
+    C = M.face_centroids(V, F)
+    labels = (C[:, 2] < 4.999).astype(np.int64)   # piece 0: the top side, piece 1: the rest
+    visible = np.ones((len(F), 2), bool)
+    # piece 1 (direction column 1): the bottom side hidden, and one triangle of a side wall
+    visible[C[:, 2] < -4.999, 1] = False
+    lone = int(np.flatnonzero((C[:, 0] > 4.999) & (np.abs(C[:, 2]) < 1.0))[0])
+    visible[lone, 1] = False
+    (f0, r0, w0), (f1, r1, w1) = occluded(V, F, labels, visible, np.array([0, 1]))
+    assert f0 == 0.0 and r0 == 0.0 and w0 is None
+    area1 = 500.0
+    assert abs(f1 - (100.0 + 100.0 / 32) / area1) < 1e-9
+    assert abs(r1 - 100.0 / area1) < 1e-9            # the bottom side is the largest region
+    assert np.allclose(w1, [0.0, 0.0, -5.0])

@@ -56,12 +56,9 @@ class EngineRun:
                 raise EngineError(f"{message}: Edit > Preferences > Metamold > Create the "
                                   f"engine's environment (or run 'make setup' in "
                                   f"{paths.ROOT})", 4)
-        env = dict(os.environ)
-        env["PYTHONPATH"] = paths.ROOT + (os.pathsep + env["PYTHONPATH"]
-                                          if env.get("PYTHONPATH") else "")
-        cmd = [self.python, "-m", "MetamoldWorkbench.core.cli"] + self.args
-        if "--progress" not in self.args:
-            cmd += ["--progress", "json"]
+        from MetamoldWorkbench.core.launch import engine_command
+        args = self.args + ([] if "--progress" in self.args else ["--progress", "json"])
+        cmd, env = engine_command(args, self.python)
         self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                      stderr=subprocess.PIPE, text=True, env=env,
                                      start_new_session=True)

@@ -149,3 +149,35 @@ def test_hidden_area_is_measured_per_piece_and_by_its_largest_region():
     assert abs(f1 - (100.0 + 100.0 / 32) / area1) < 1e-9
     assert abs(r1 - 100.0 / area1) < 1e-9            # the bottom side is the largest region
     assert np.allclose(w1, [0.0, 0.0, -5.0])
+
+
+def _bumpy_slab():
+    """A 60 x 40 x 16 slab with three domes on its top and three under it, smooth at its
+    ends: the resin direction with the least air risk runs along the slab (x), across the
+    pieces' pull (z)."""
+    slab = pr.box((60.0, 40.0, 16.0), 16)
+    domes = [pr.icosphere(5.0, 3, center=(x, y, s * 7.0))
+             for s in (1, -1) for x, y in ((-18, -8), (0, 8), (18, -8))]
+    return pr.union(slab, *domes)
+
+
+def test_the_resin_direction_runs_along_the_pull_and_every_channel_with_it():
+    from MetamoldWorkbench.core.geometry import mesh as M
+    from MetamoldWorkbench.core.mold import box as bx
+    from MetamoldWorkbench.core.mold import metamold as mm
+    V, F = _bumpy_slab()
+    labels = (M.face_centroids(V, F)[:, 2] < 0).astype(np.int64)
+    b = bx.choose_box(V, F, labels, np.array([[0, 0, 1.0], [0, 0, -1.0]]), clearance=10.0)
+    assert abs(b["resin"] @ UP) > np.cos(np.radians(10.0))
+    res = mm.build_mold(V, F, labels, np.array([[0, 0, 1.0], [0, 0, -1.0]]), grid_cells=60)
+    pour = res["pour_directions"]
+    rods = [(i, f) for i, fs in enumerate(res["features"]) for f in fs
+            if f["type"] in ("vent", "spout")]
+    tops = sorted(tuple(np.round(f["position"][:2])) for _, f in rods)
+    assert tops == [(-18.0, -8.0), (0.0, 8.0), (18.0, -8.0)]   # one channel per upper dome
+    for i, f in rods:                # a piece slides off every rod its metamold forms
+        assert abs(np.asarray(f["axis"]) @ pour[i]) > np.cos(np.radians(10.0)), (i, f["axis"])
+    assert res["unvented_pockets"] == []
+    r = res["resin_pour_direction"]
+    for pk in ck.pockets((V, F), r):
+        assert ck.pocket_vented(pk, (V, F), res["vents"], res["spout"])

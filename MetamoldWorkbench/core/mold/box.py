@@ -11,9 +11,11 @@
   facing maxima of the piece's model surface).
 - Box-compatible tuples (mutually parallel or orthogonal within ``compat_deg``); the box of
   minimal height (largest extent along the silicone pouring directions), then minimal volume
-  (the free rotation about a parallel tuple's axis is searched), then the least air risk in
-  the resin cavity. The resin pouring direction is the box axis (6 choices) with the fewest
-  retained maxima (maxima whose straight vent would run through the model count 10x).
+  (the free rotation about a parallel tuple's axis is searched), then the fewest pieces whose
+  pouring axis is more than 10 degrees from the resin direction (the channels are rods of the
+  metamolds along it, which a piece must slide off), then the least air risk in the resin
+  cavity. The resin pouring direction is the box axis (6 choices) ranked so; air risk counts
+  the retained maxima (maxima whose straight vent would run through the model count 10x).
 """
 import numpy as np
 import scipy.sparse as sp
@@ -278,11 +280,13 @@ def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_con
         for k in range(3):
             for sgn in (1.0, -1.0):
                 up = sgn * axes[k]
+                # a channel is a rod of the metamold along the resin direction: across a
+                # piece's pouring axis it would hold the silicone on its metamold, so resin
+                # directions along a pouring axis (within 10 degrees) come before air risk
+                across = sum(1 for d in tup if abs(up @ d) < np.cos(np.radians(10.0)))
                 mx, bl = resin_air_risk(finder_all, V, F, up, tilt_deg, model_manifold)
-                # prefer resin directions along a silicone pouring axis (vents in one piece)
-                along = max(abs(up @ d) for d in tup)
                 risk = len(mx) + 10 * int(bl.sum())
-                key = (height, risk, vol, dev, -along)
+                key = (height, across, risk, vol, dev)
                 if best is None or key < best[0]:
                     best = (key, axes, tup, up, mx, bl)
     _, axes, tup, up, mx, bl = best

@@ -15,8 +15,8 @@ import subprocess
 import sys
 import time
 
-from .. import ROOT
 from ..errors import MetamoldError
+from ..launch import engine_command
 
 
 
@@ -33,10 +33,8 @@ def job_names(models):
 def run_one(model, out, design_args, python=None):
     """One `metamold design` process; returns its summary row (never raises)."""
     t0 = time.perf_counter()
-    env = dict(os.environ)
-    env["PYTHONPATH"] = ROOT + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    cmd = [python or sys.executable, "-m", "MetamoldWorkbench.core.cli", "design", model,
-           "-o", out, "--progress", "quiet"] + list(design_args)
+    cmd, env = engine_command(["design", model, "-o", out, "--progress", "quiet"] +
+                              list(design_args), python)
     try:
         r = subprocess.run(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True, env=env)

@@ -409,12 +409,30 @@ class Design:
                              "pieces")
 
     def document_bodies(self):
-        """The coarsened bodies mold.FCStd is built from (``mold.document``), cached after
-        the metamolds and timed as export."""
+        """The coarsened bodies mold.FCStd is built from (``mold.document``), timed as
+        export. Each body is cached by its own content, so after a vent change only the
+        silicone pieces (their channels changed) are coarsened again, not the bases."""
         from .mold import document as md
-        return self._typed("document", "export", {"tol": md.TOLERANCE_MM,
-                                                  "faces": md.MAX_FACES}, ["metamolds"],
-                           lambda progress: md.document_bodies(self.mold), md.DocumentBodies)
+        prev = self.report.stage_name
+
+        def coarsened(V, F):
+            h = hashlib.sha256(np.ascontiguousarray(V, np.float64).tobytes())
+            h.update(np.ascontiguousarray(F, np.int64).tobytes())
+            key = self.cache.key("coarsened", {"mesh": h.hexdigest(), "tol": md.TOLERANCE_MM,
+                                               "faces": md.MAX_FACES})
+            hit = self.cache.get("coarsened", key)
+            if hit is not None:
+                return hit[0]["V"], hit[0]["F"]
+            Vc, Fc = md.coarsened(V, F)
+            self.cache.put("coarsened", key, {"V": Vc, "F": Fc}, {})
+            return Vc, Fc
+        bodies = self._typed("document", "export", {"tol": md.TOLERANCE_MM,
+                                                    "faces": md.MAX_FACES}, ["metamolds"],
+                             lambda progress: md.document_bodies(self.mold, coarsened),
+                             md.DocumentBodies)
+        if prev:
+            self.report.stage(prev, "writing files")
+        return bodies
 
 
 def painted_faces(V, F, painted):

@@ -64,15 +64,17 @@ class DocumentBodies:
                    pieces=unpack_meshes(arrays, "piece", n), seconds=float(meta["seconds"]))
 
 
-def document_bodies(mold):
-    """DocumentBodies of a mold (``metamold.build_mold``'s dict, ``Design.mold``)."""
+def document_bodies(mold, coarsen=None):
+    """DocumentBodies of a mold (``metamold.build_mold``'s dict, ``Design.mold``);
+    ``coarsen`` (default :func:`coarsened`) turns one body into its coarse copy."""
     from .metamold import apply_features
+    coarsened_ = coarsen or coarsened
     t0 = time.perf_counter()
     bases, with_dams = [], []
     for i, (V, F) in enumerate(mold["metamold_bases"]):
-        bases.append(coarsened(V, F))
+        bases.append(coarsened_(V, F))
         dams = [f for f in mold["features"][i] if f["type"] == "dam"]
-        with_dams.append(coarsened(*apply_features((V, F), dams)) if dams else None)
-    pieces = [coarsened(V, F) for V, F in mold["pieces"]]
+        with_dams.append(coarsened_(*apply_features((V, F), dams)) if dams else None)
+    pieces = [coarsened_(V, F) for V, F in mold["pieces"]]
     return DocumentBodies(bases=bases, bases_with_dams=with_dams, pieces=pieces,
                           seconds=time.perf_counter() - t0)

@@ -181,3 +181,36 @@ def test_the_resin_direction_runs_along_the_pull_and_every_channel_with_it():
     r = res["resin_pour_direction"]
     for pk in ck.pockets((V, F), r):
         assert ck.pocket_vented(pk, (V, F), res["vents"], res["spout"])
+
+
+def _disk(radius=10.0, step=0.5):
+    """A flat disk in z = 0, normal +z: grid points inside and a ring on the rim."""
+    from scipy.spatial import Delaunay
+    g = np.arange(-radius, radius + 1e-9, step)
+    X, Y = np.meshgrid(g, g)
+    P = np.stack([X.ravel(), Y.ravel()], 1)
+    P = P[np.linalg.norm(P, axis=1) < radius - 0.5 * step]
+    n = int(np.ceil(2 * np.pi * radius / step))
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    P = np.vstack([P, radius * np.stack([np.cos(t), np.sin(t)], 1)])
+    T = Delaunay(P).simplices
+    V = np.hstack([P, np.zeros((len(P), 1))])
+    up = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])[:, 2] > 0
+    T[~up] = T[~up][:, ::-1]
+    return V, T.astype(np.int64)
+
+
+def test_a_membrane_blade_tapers_to_a_fifth_of_a_millimetre_where_it_meets_the_model():
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.pieces import BLADE_EDGE_MM, membrane_blade
+    V, F = _disk()
+    B = membrane_blade(V, F, 0.6, extend=1.5)
+    assert B.genus() == 0 and len(B.decompose()) == 1
+
+    def thickness(x):           # blade volume in a thin vertical probe at (x, 0), per area
+        probe = m3.Manifold.cylinder(4.0, 0.3, 0.3, 32).translate([x, 0.0, -2.0])
+        return (B ^ probe).volume() / (np.pi * 0.3 ** 2)
+    assert abs(thickness(0.0) - 0.6) < 0.02            # the blade's own thickness inside
+    assert abs(thickness(9.2) - BLADE_EDGE_MM) < 0.02  # within `extend` of the rim
+    assert abs(thickness(10.8) - BLADE_EDGE_MM) < 0.02  # on the extension into the model
+    assert 0.2 < thickness(7.75) < 0.6                 # the ramp between

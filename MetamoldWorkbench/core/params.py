@@ -88,6 +88,10 @@ PARAMS = (
           "parting", "MM", "mm", "VentDiameter", "App::PropertyLength", "Mold"),
     Param("spout_diameter_mm", "--spout-diameter", "float", 8.0, "Diameter of the pour spout",
           "parting", "MM", "mm", "SpoutDiameter", "App::PropertyLength", "Mold"),
+    Param("blade_mm", "--membrane-blade", "float", 0.6, "Thickness of the blades that cut the "
+          "topological membranes of a model with tunnels (genus > 0); they taper to 0.2 mm "
+          "where they meet the model", "parting", "MM", "mm", "MembraneBlade",
+          "App::PropertyLength", "Mold"),
     Param("grid_cells", "--grid-cells", "int", 110, "Cells on the mold box's longest side "
           "for the parting field", "parting", "N", "", "GridCells", "App::PropertyInteger",
           "Mold"),

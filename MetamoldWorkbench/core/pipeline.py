@@ -45,6 +45,7 @@ class DesignParams:
     clearance_mm: float = _default("clearance_mm")
     vent_diameter_mm: float = _default("vent_diameter_mm")
     spout_diameter_mm: float = _default("spout_diameter_mm")
+    blade_mm: float = _default("blade_mm")
     grid_cells: int = _default("grid_cells")
     fixed_directions: list = _default("fixed_directions")
     forbidden_cones: list = _default("forbidden_cones")
@@ -368,9 +369,10 @@ class Design:
                     sheets=sheets, clearance_mm=p.clearance_mm, grid_cells=cells,
                     model_manifold=M(), progress=progress), mp.Parting)
             pieces = self._typed(
-                "pieces", "parting", {}, ["parting"], lambda progress: mpc.build_pieces(
-                    V, F, directions, parting, membranes=membranes, M=M(),
-                    progress=progress), mpc.SiliconePieces)
+                "pieces", "parting", {"blade": p.blade_mm}, ["parting"],
+                lambda progress: mpc.build_pieces(
+                    V, F, directions, parting, membranes=membranes, blade_mm=p.blade_mm,
+                    M=M(), progress=progress), mpc.SiliconePieces)
             linked = pieces.linked
             if linked is None:
                 def features(progress):

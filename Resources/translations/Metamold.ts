@@ -208,6 +208,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Thickness of the blades that cut the topological membranes of a model with tunnels (genus &gt; 0); they taper to 0.2 mm where they meet the model</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Cells on the mold box's longest side for the parting field</source>
         <translation type="unfinished"></translation>
     </message>

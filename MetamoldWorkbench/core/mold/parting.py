@@ -548,7 +548,8 @@ def thin_shell(V, F, delta):
 
     Parameters
     ----------
-    V (n, 3) float64, F (m, 3) int64 : the surface; delta : float, mm.
+    V (n, 3) float64, F (m, 3) int64 : the surface; delta : float or (n,) float64 per
+        vertex, mm.
 
     Returns
     -------
@@ -561,4 +562,5 @@ def thin_shell(V, F, delta):
     b = he[~np.isin(he[:, 0] * n + he[:, 1], he[:, 1] * n + he[:, 0])]
     walls = np.vstack([np.stack([b[:, 0], b[:, 1], b[:, 1] + n], 1),
                        np.stack([b[:, 0], b[:, 1] + n, b[:, 0] + n], 1)])
-    return np.vstack([V, V + delta * N]), np.vstack([F[:, ::-1], F + n, walls]).astype(np.int64)
+    d = np.broadcast_to(np.asarray(delta, np.float64), (n,))[:, None]
+    return np.vstack([V, V + d * N]), np.vstack([F[:, ::-1], F + n, walls]).astype(np.int64)

@@ -8,8 +8,9 @@ the box, so the metamold's slab minus U_i has no face coplanar with a face subtr
 it). Silicone piece i = box ∩ U_i, stray pockets joined to the piece around them, minus the
 membrane blades that remove a handle from it.
 
-Approximation (README): membranes are cut as thin blades (``blade_mm``), not as zero-width
-cuts; the slit they leave is reported as ``slit_area_mm2``.
+Approximation (README): membranes are cut as thin blades (``blade_mm`` thick, tapered to
+``BLADE_EDGE_MM`` where they meet the model), not as zero-width cuts; the slit they leave is
+reported as ``slit_area_mm2``.
 """
 import time
 from dataclasses import dataclass, field
@@ -24,22 +25,30 @@ from .solids import (box_frame, cube, from_manifold, largest_first, pack_meshes,
 
 
 # ----------------------------------------------------------------------------- membranes
-def membrane_blade(Vm, Fm, thickness, extend):
+#: a membrane blade's thickness where it meets the model: the slit it leaves open there
+BLADE_EDGE_MM = 0.2
+
+
+def membrane_blade(Vm, Fm, thickness, extend, edge=BLADE_EDGE_MM):
     """Thin solid blade from an open membrane surface (genus > 0 cuts, §4.5).
 
     The membrane is extended past its boundary by ``extend`` mm (tangentially, so that the
     cut reaches into the model along the tunnel loop whatever the remeshing between the
-    segmentation mesh and the full-resolution model) and thickened by ``thickness``.
+    segmentation mesh and the full-resolution model) and thickened by ``thickness``,
+    tapered to ``edge`` (at most) within ``extend`` of the boundary and beyond it: where the
+    blade crosses the model's surface it leaves a slit no wider than ``edge``, which resin
+    fills as a fin that thin, not as a film across the tunnel.
 
     Parameters
     ----------
     Vm (k, 3) float64, Fm (t, 3) int64 : open membrane (one side).
-    thickness, extend : float, mm.
+    thickness, extend, edge : float, mm.
 
     Returns
     -------
     manifold3d.Manifold
     """
+    from scipy.spatial import cKDTree
     Vm, Fm = _mesh.as_mesh(Vm, Fm)
     Vm, Fm, _ = _mesh.compact(Vm, Fm)
     loops = _parting.boundary_loops(Fm, np.ones(len(Fm), bool))
@@ -68,12 +77,20 @@ def membrane_blade(Vm, Fm, thickness, extend):
     Ve = np.vstack(Vx)
     Fe = np.vstack(Fx).astype(np.int64)
     Ne = _mesh.vertex_normals(Ve, Fe)
-    # thicken: faces reversed at -t/2, copies at +t/2 (along the normals of the moved
-    # surface, the membrane's own normal field), walls along the boundary
-    return to_manifold(*_parting.thin_shell(Ve - 0.5 * thickness * Ne, Fe, thickness))
+    # thickness per vertex: ``edge`` up to ``extend`` inside the boundary (and on the
+    # extension ring), rising to ``thickness`` over the next ``extend``
+    edge = min(edge, thickness)
+    if loops:
+        d = cKDTree(Vm[np.concatenate(loops)]).query(Ve)[0]
+        d[len(Vm):] = 0.0
+    else:
+        d = np.full(len(Ve), np.inf)
+    delta = edge + (thickness - edge) * np.clip((d - extend) / extend, 0.0, 1.0)
+    # thicken: faces reversed at -delta/2, copies at +delta/2 (along the normals of the
+    # moved surface, the membrane's own normal field), walls along the boundary
+    return to_manifold(*_parting.thin_shell(Ve - 0.5 * delta[:, None] * Ne, Fe, delta))
 
 
-# ----------------------------------------------------------------------------- handle repair
 def _handle_boxes(Pm, cell, fill=None, max_boxes=24):
     """Small boxes (about four cells a side) that each hold a part of Pm with genus > 0.
 
@@ -191,7 +208,7 @@ class SiliconePieces:
         normal opposes the relative pull direction by more than 30 degrees from the plane,
         i.e. what silicone flex must absorb when the pieces are pulled apart.
     membranes : int, membrane cuts kept. ``slit_area_mm2`` : float, at most this much of
-        the model's surface lies bare along them (blade width times cut length).
+        the model's surface lies bare along them (the blade's edge width times cut length).
     repaired_handles : int, see ``_repair_small_handles``. ``seconds`` : float.
     """
     solids: list
@@ -296,7 +313,7 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
         trial = largest_first(base_pieces[i] - B)
         if len(trial) == 1 and trial[0].genus() < base_pieces[i].genus():
             lp = _parting.boundary_loops(Fm, np.ones(len(Fm), bool))
-            slit_area += blade_mm * sum(float(np.linalg.norm(
+            slit_area += min(blade_mm, BLADE_EDGE_MM) * sum(float(np.linalg.norm(
                 Vm[np.roll(q, -1)] - Vm[q], axis=1).sum()) for q in lp)
             base_pieces[i] = trial[0]
             unclipped[i] = unclipped[i] - B

@@ -108,10 +108,13 @@ def _handle_boxes(Pm, cell, fill=None, max_boxes=24):
     out = []
     Q = Pm if fill is None else Pm + fill
 
-    def rec(a, b):
+    def rec(a, b, Qp):
+        # a child box lies inside its parent, so Q ^ child == (Q ^ parent) ^ child: each
+        # level cuts only what its parent kept (the whole piece once, not at every node)
         if len(out) >= max_boxes:
             return
-        parts = (Q ^ cube(a, b)).decompose()
+        X = Qp ^ cube(a, b)
+        parts = X.decompose()
         if not any(p.genus() > 0 for p in parts):
             return
         if np.max(b - a) <= 4.0 * cell:
@@ -124,8 +127,8 @@ def _handle_boxes(Pm, cell, fill=None, max_boxes=24):
         mid, q = 0.5 * (a + b), (b - a) / 8.0
         for k in range(8):
             bits = np.array([(k >> 2) & 1, (k >> 1) & 1, k & 1], bool)
-            rec(np.where(bits, mid - q, a), np.where(bits, b, mid + q))
-    rec(lo - 1e-3, hi + 1e-3)
+            rec(np.where(bits, mid - q, a), np.where(bits, b, mid + q), X)
+    rec(lo - 1e-3, hi + 1e-3, Q)
     return out
 
 

@@ -134,3 +134,30 @@ def test_a_piece_with_a_handle_is_refused_before_the_metamolds():
     assert err.value.index in (0, 1) and err.value.exit_code == 3
     assert f"piece {err.value.index} came out with a handle" in str(err.value)
     assert "silicone pieces" in seen and "vents and spout" not in seen
+
+
+def test_a_small_handle_is_found_in_a_small_box_where_it_is_and_moved_away():
+    """A ring 3 mm across fused to a 20 mm ball (a grid-scale handle): the octree search
+    finds it in boxes of at most four cells around the ring, and the repair moves its
+    silicone to the neighbouring piece, leaving both pieces balls."""
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.pieces import _handle_boxes, _repair_small_handles
+    ball = m3.Manifold.sphere(10.0, 64)
+    ring = m3.Manifold.revolve(m3.CrossSection.circle(0.35, 16).translate([1.0, 0.0]), 32)
+    ring = ring.rotate([90.0, 0.0, 0.0]).translate([0.0, 0.0, 10.9])
+    piece = ball + ring
+    assert piece.genus() == 1
+    cell = 1.0
+    boxes = _handle_boxes(piece, cell)
+    assert boxes
+    for a, b in boxes:
+        assert np.max(b - a) <= 4.0 * cell + 1e-9
+        assert np.all(a <= [0.0, 0.0, 10.9]) and np.all(b >= [0.0, 0.0, 10.9])
+    # the neighbouring piece: a box over the ball's top (the ball pokes out of its
+    # underside), so its silicone runs through the ring too; the repair leaves two balls
+    other = m3.Manifold.cube([30.0, 30.0, 25.0], True).translate([0.0, 0.0, 7.5]) - piece
+    assert other.genus() == 1
+    pieces, unclipped = [piece, other], [piece, other]
+    assert _repair_small_handles(pieces, unclipped, cell, ball) == 1
+    assert pieces[0].genus() == 0 and len(pieces[0].decompose()) == 1
+    assert pieces[1].genus() == 0 and len(pieces[1].decompose()) == 1

@@ -478,9 +478,12 @@ def paint_piece(doc, points, direction, radius):
     return show_segmentation(doc)
 
 
-def add_feature_at(metamold, point, kind):
-    """A Vent (along the resin pour direction, out past the metamold) or a RegistrationKey
-    peg at ``point``, with the project's default sizes; returns the new feature."""
+def add_feature_at(metamold, point, kind, touch_mm=1.0):
+    """A Vent (along the resin pour direction, out past the metamold) or a registration key
+    at ``point``, with the project's default sizes; returns the new feature (for a key, the
+    one on ``metamold``). A key is a pair, as the engine makes them: a peg ("Add") on
+    ``metamold`` and the matching hole ("Subtract") on every other Metamold that touches the
+    point (within ``touch_mm``), so the silicone pieces cast on them register."""
     import json
     from MetamoldWorkbench.objects.base import find
     doc = metamold.Document
@@ -496,7 +499,13 @@ def add_feature_at(metamold, point, kind):
         d = float(project[0].VentDiameter) if project else 3.0
         obj = make_vent(metamold, point, axis, d, length, 1.0)
     else:
-        obj = make_registration_key(metamold, point, 6.0, "Add")
+        keys = find(doc, "RegistrationKey")
+        d = float(keys[0].Diameter) if keys else 6.0
+        obj = make_registration_key(metamold, point, d, "Add")
+        p = FreeCAD.Vector(point)
+        for other in find(doc, "Metamold"):
+            if other is not metamold and other.Shape.isInside(p, touch_mm, True):
+                make_registration_key(other, p, d, "Subtract")
     doc.recompute()
     return obj
 

@@ -194,6 +194,47 @@ class TestMoldDocument(unittest.TestCase):
         self.assertGreater(owner.Shape.Volume - v0, 0.5 * math.pi * (r2 ** 2 - r1 ** 2) * 10)
         self.assertAlmostEqual(other.Shape.Volume, v_other, places=6)  # only its metamold
 
+    def test_add_key_makes_the_peg_and_the_hole_on_the_two_metamolds_that_meet_there(self):
+        from MetamoldWorkbench import make
+        mm0, mm1 = self.metamolds()[:2]
+        features = [f for mm in (mm0, mm1) for f in mm.Features]
+        busy = [f.Position for f in features if hasattr(f, "Position")] + \
+            [p for f in features if _type(f) == "SealingDam" for p in f.Path]
+        # a point of the parting face the two bases share, clear of every feature: a vertex
+        # of one base near a vertex of the other (each base is decimated on its own), then
+        # checked on the other's shape
+        import numpy as np
+        P0 = np.array([tuple(v.Point) for v in mm0.BaseShape.Vertexes])
+        P1 = np.array([tuple(v.Point) for v in mm1.BaseShape.Vertexes])
+        B = np.array([tuple(q) for q in busy])
+        clear = np.min(np.linalg.norm(P0[:, None] - B[None], axis=2), axis=1) >= 12.0
+        near = np.array([np.min(np.linalg.norm(P1 - p, axis=1)) for p in P0[clear]])
+        point = None
+        for i in np.argsort(near)[:20]:
+            p = FreeCAD.Vector(*P0[clear][i])
+            if mm1.BaseShape.distToShape(Part.Vertex(p))[0] < 0.05:
+                point = p
+                break
+        self.assertIsNotNone(point, "no shared parting-face point clear of the features")
+        v0, v1 = mm0.Shape.Volume, mm1.Shape.Volume
+        peg = make.add_feature_at(mm0, point, "Key")
+        new = [f for f in self.doc.Objects if _type(f) == "RegistrationKey"
+               and (f.Position - point).Length < 1e-9]
+        self.assertEqual(len(new), 2)
+        self.assertIn(peg, mm0.Features)
+        self.assertEqual(peg.Operation, "Add")
+        hole = [f for f in new if f is not peg][0]
+        self.assertIn(hole, mm1.Features)
+        self.assertEqual(hole.Operation, "Subtract")
+        for mm in (mm0, mm1):
+            self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
+        # the peg adds to one metamold and the hole takes from the other (how much depends
+        # on the face there: the point may lie where the parting face meets the box or the
+        # cavity)
+        half = 0.5 * 4.0 / 3.0 * math.pi * (float(peg.Diameter) / 2.0) ** 3
+        added, taken = (mm0.Shape.Volume - v0) / half, (v1 - mm1.Shape.Volume) / half
+        self.assertTrue(0.1 < added < 2.0 and 0.1 < taken < 2.0, (added, taken, point))
+
     def test_save_close_reopen_recompute_keeps_volumes(self):
         vols = [mm.Shape.Volume for mm in self.metamolds()]
         path = os.path.join(self.tmp, "copy.FCStd")

@@ -73,7 +73,8 @@ def test_every_contract_file_is_written(sphere_run):
     # than two triangles
     for name in names:
         if name.endswith(".stl"):
-            d = ck.stl_defects(ck.read_stl_triangles(os.path.join(out, name)))
+            Vs, Fs = meshio.read_mesh(os.path.join(out, name))
+            d = ck.stl_defects(Vs[Fs])
             assert d["nonmanifold_edges"] == d["open_edges"] == d["misoriented_edges"] == 0, \
                 (name, d)
     assert set(res["timings_s"]) == {"prepare", "visibility", "tubeness", "moldability",

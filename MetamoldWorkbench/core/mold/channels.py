@@ -80,10 +80,11 @@ def vent_pockets(V, F, box, channels, vent_diameter_mm, surface=None):
     Vs, Fs = surface if surface is not None else (V, F)
     tree = cKDTree(V)
     unvented = []
+
+    def listed(chs):
+        return [dict(position=np.asarray(c["position"]).tolist(), diameter_mm=c["diameter"])
+                for c in chs]
     for pk in checks.pockets((Vs, Fs), r):
-        def listed(chs):
-            return [dict(position=np.asarray(c["position"]).tolist(), diameter_mm=c["diameter"])
-                    for c in chs]
         if checks.pocket_vented(pk, (Vs, Fs), listed(kept[1:]), listed(kept[:1])[0]):
             continue
         v = int(tree.query(pk["position"])[1])

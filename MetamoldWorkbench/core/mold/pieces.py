@@ -20,6 +20,7 @@ import numpy as np
 from ..errors import MetamoldError
 from ..geometry import mesh as _mesh
 from . import parting as _parting
+from .box import box_mesh_manifold
 from .solids import (box_frame, cube, from_manifold, largest_first, pack_meshes, pack_solids,
                      to_manifold, unpack_meshes, unpack_solids)
 
@@ -274,7 +275,7 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
     box, fld = parting.box, parting.field
     P = parting.P
     R, bmin, bmax = box_frame(box)
-    Box = _box_manifold(box)
+    Box = box_mesh_manifold(box)
     diag = _mesh.bbox_diagonal(V)
     prog(0.35, "silicone pieces")
     regions = [to_manifold(*fld.region(i)) for i in range(P - 1)]
@@ -359,8 +360,3 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
                           interlock_area_fraction=interlock, membranes=len(kept_loops),
                           slit_area_mm2=float(slit_area), repaired_handles=int(repaired),
                           seconds=time.perf_counter() - t_start)
-
-
-def _box_manifold(box):
-    from .box import box_mesh_manifold
-    return box_mesh_manifold(box)

@@ -90,15 +90,6 @@ def _edge_faces(fe):
     return (order // 3).reshape(-1, 2)
 
 
-def _vertex_normals(V, F):
-    n = M.face_normals_raw(V, F)
-    N = np.zeros_like(V)
-    for c in range(3):
-        np.add.at(N, F[:, c], n)
-    L = np.linalg.norm(N, axis=1, keepdims=True)
-    return np.divide(N, L, out=np.zeros_like(N), where=L > 0)
-
-
 # --------------------------------------------------------------------------------------------
 # Linking numbers (discrete Gauss integral)
 # --------------------------------------------------------------------------------------------
@@ -165,7 +156,7 @@ class _Topo:
         self.ef = _edge_faces(fe)   # closed manifold: exactly two faces per edge
         self.genus = (2 - (len(np.unique(F)) - self.ne + self.m)) // 2
         # for pushing loops off the surface: vertex normals, shortest incident edge
-        self.N = _vertex_normals(V, F)
+        self.N = M.vertex_normals(V, F)
         self.emin = np.full(self.n, np.inf)
         np.minimum.at(self.emin, self.E[:, 0], self.w)
         np.minimum.at(self.emin, self.E[:, 1], self.w)

@@ -7,7 +7,7 @@ from scipy.spatial import Delaunay
 
 from ..geometry import mesh as M
 from ..errors import MetamoldError
-from .loops import _check_closed, _vertex_normals
+from .loops import _check_closed
 
 
 def _cotan_laplacian(V, F):
@@ -222,7 +222,7 @@ def add_membranes(V, F, loops, thickness=None, coarsen=2.0):
     if thickness is None:
         thickness = 0.02 * float(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1).mean())
     n0, m0 = len(V), len(F)
-    Nmodel = _vertex_normals(V, F)
+    Nmodel = M.vertex_normals(V, F)
     Vs, Fm, ids = [V], [], []
     Fmodel = F.copy()
     nv = n0
@@ -238,7 +238,7 @@ def add_membranes(V, F, loops, thickness=None, coarsen=2.0):
         Vd, Fd = membrane_disk(V[lp], collar=_collar(V, Nmodel, lp), coarsen=coarsen)
         ni = len(Vd) - L
         FA = Fd[:, ::-1]                                 # side 0: reversed disk
-        nA = _vertex_normals(Vd, FA)[L:]
+        nA = M.vertex_normals(Vd, FA)[L:]
         for side, Fs, sgn in ((0, FA, 1.0), (1, Fd, -1.0)):
             idx = np.concatenate([lp if side == 0 else dup, nv + np.arange(ni)])
             Vs.append(Vd[L:] + sgn * 0.5 * thickness * nA)

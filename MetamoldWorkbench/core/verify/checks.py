@@ -9,6 +9,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..geometry.directions import orthonormal_frame
+from ..geometry.mesh import vertex_normals
 
 
 def _M(mesh):
@@ -219,11 +220,7 @@ def air_trap_maxima(model, resin_dir, radius, tilt_deg=10.0, n_tilt=8, match_mm=
     F = np.asarray(F, np.int64)
     r = np.asarray(resin_dir, float)
     r = r / np.linalg.norm(r)
-    N = np.zeros_like(V)
-    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    for k in range(3):
-        np.add.at(N, F[:, k], fn)
-    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    N = vertex_normals(V, F)
     tree = cKDTree(V)
     # neighbourhood: the ball of ``radius``, never smaller than the longest incident edge
     E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
@@ -346,10 +343,7 @@ def pockets(model, resin_dir, min_depth_mm=1.0, tilt_deg=10.0, n_tilt=8, match_m
     V, F = (np.asarray(model[0], float), np.asarray(model[1], np.int64))
     r = np.asarray(resin_dir, float)
     r = r / np.linalg.norm(r)
-    N = np.zeros_like(V)
-    fn = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    for k in range(3):
-        np.add.at(N, F[:, k], fn)
+    N = vertex_normals(V, F)
     indptr, indices = _vertex_graph(F, len(V))
     if match_mm is None:
         match_mm = 0.07 * float(np.linalg.norm(V.max(0) - V.min(0)))
@@ -357,9 +351,10 @@ def pockets(model, resin_dir, min_depth_mm=1.0, tilt_deg=10.0, n_tilt=8, match_m
     def found(d):
         h = V @ d
         lo = float(h.min())
-        return [(p, h[p] - (c if np.isfinite(c) else lo), c)
-                for p, c in _prominent_peaks(h, indptr, indices)
-                if N[p] @ d > 0 and h[p] - (c if np.isfinite(c) else lo) >= min_depth_mm]
+        peaks = [(p, h[p] - (c if np.isfinite(c) else lo), c)
+                 for p, c in _prominent_peaks(h, indptr, indices)]
+        return [(p, depth, c) for p, depth, c in peaks
+                if N[p] @ d > 0 and depth >= min_depth_mm]
     base = found(r)
     h = V @ r
     cols = [c for _, _, c in base if np.isfinite(c)]
@@ -411,7 +406,8 @@ def stl_defects(triangles, rel_area=1e-12):
 
     Parameters
     ----------
-    triangles : (m, 3, 3) float32 or float64. rel_area : a triangle whose area is below this
+    triangles : (m, 3, 3) float32 or float64, e.g. ``V[F]`` of ``io.meshio.read_mesh`` of
+        an STL (its corners unwelded, widened exactly to float64). rel_area : a triangle whose area is below this
         times the squared bounding-box diagonal counts as a zero-area sliver.
 
     Returns
@@ -438,12 +434,3 @@ def stl_defects(triangles, rel_area=1e-12):
             "open_edges": int(np.sum(~np.isin(key, rkey))),
             "misoriented_edges": int(np.sum(kc > 1))}
 
-
-def read_stl_triangles(path):
-    """(m, 3, 3) float32 corners of a binary STL."""
-    with open(path, "rb") as fh:
-        data = fh.read()
-    n = int(np.frombuffer(data[80:84], "<u4")[0])
-    rec = np.frombuffer(data[84:84 + 50 * n], np.dtype([("n", "<f4", 3), ("v", "<f4", (3, 3)),
-                                                        ("a", "<u2")]))
-    return rec["v"].copy()

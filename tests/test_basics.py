@@ -82,9 +82,58 @@ def test_step_streamed_in_blocks_is_the_same_file(monkeypatch):
     whole = step.step_text(V, F, "x")
     monkeypatch.setattr(step, "CHUNK", 100)
     parts = list(step.step_chunks(V, F, "x"))
-    assert len(parts) > 2 * len(F) // 100
+    assert len(parts) > len(F) // 100
     assert hashlib.sha1("".join(parts).encode()).digest() == hashlib.sha1(whole.encode()).digest()
     assert whole.count("=FACE_SURFACE(") == len(F) and whole.endswith("END-ISO-10303-21;\n")
+
+
+def test_step_merges_coplanar_triangles_into_faces_with_holes():
+    """A finely triangulated box is six STEP faces; a box with a square hole through it is
+    ten, two of them with a hole (FACE_BOUND), over the same points: nothing moves."""
+    import re
+    import numpy as np
+    from MetamoldWorkbench.core.geometry import primitives
+    from MetamoldWorkbench.core.io import step
+    from MetamoldWorkbench.core.mold.solids import cube, from_manifold, to_manifold
+    V, F = primitives.box((30.0, 20.0, 10.0), n=12)
+    text = step.step_text(V, F, "box")
+    assert text.count("=FACE_SURFACE(") == 6 and "FACE_BOUND(" not in text
+    assert text.count("=CARTESIAN_POINT(") - 1 == len(V)     # one is the placement origin
+    frame = to_manifold(V, F) - cube((-5.0, -5.0, -20.0), (5.0, 5.0, 20.0))
+    Vh, Fh = from_manifold(frame)
+    single, polygons = step.planar_faces(Vh, Fh)
+    assert len(single) == 0 and len(polygons) == 10
+    holed = [loops for _, loops in polygons if len(loops) == 2]
+    assert len(holed) == 2
+    for loops in holed:    # outer 30 x 20, hole 10 x 10, both in the z planes
+        outer, hole = (Vh[lp] for lp in loops)
+        assert np.ptp(outer[:, 0]) == pytest.approx(30.0) and np.ptp(hole[:, 0]) == pytest.approx(10.0)
+    text = step.step_text(Vh, Fh, "frame")
+    assert text.count("=FACE_SURFACE(") == 10 and len(re.findall(r"=FACE_BOUND\(", text)) == 2
+
+
+def test_step_simplified_within_its_tolerance():
+    """A sphere of radius 20 mm in 20,480 triangles is written in far fewer within 0.05 mm:
+    every point of the file lies within 0.05 mm of the sphere (chords of the exact mesh
+    are within 0.01 mm of it) and the volume is the exact mesh's to 0.1%."""
+    import re
+    import numpy as np
+    from MetamoldWorkbench.core.geometry import primitives
+    from MetamoldWorkbench.core.geometry.mesh import signed_volume
+    from MetamoldWorkbench.core.geometry.simplify import simplified_within
+    from MetamoldWorkbench.core.io import step
+    V, F = primitives.icosphere(20.0, 5)
+    body = simplified_within(V, F, 0.05)
+    assert len(body.F) <= 0.6 * len(F) and 0.0 < body.deviation_mm <= 0.05
+    assert np.abs(np.linalg.norm(body.V, axis=1) - 20.0).max() <= 0.05 + 1e-9
+    assert signed_volume(body.V, body.F) == pytest.approx(signed_volume(V, F), rel=1e-3)
+    exact = simplified_within(V, F, 0.0)
+    assert exact.deviation_mm == 0.0 and len(exact.F) == len(F)
+    text = step.step_text(body.V, body.F, "sphere")
+    pts = np.array([[float(x) for x in m.split(",")] for m in
+                    re.findall(r"CARTESIAN_POINT\('',\(([^)]*)\)\)", text)][:-1])
+    assert len(pts) == len(body.V)
+    assert np.abs(np.linalg.norm(pts, axis=1) - 20.0).max() <= 0.05 + 1e-6
 
 
 def test_maxima_finder_large_scan_path_finds_the_same_maxima(monkeypatch):

@@ -156,8 +156,11 @@ def test_metamolds_closed_not_overlapping_and_step_matches(sphere_run):
             text = fh.read()
         assert text.count("=FACETED_BREP(") == 1 and text.count("=CLOSED_SHELL(") == 1
         raw = meshio.read_mesh(os.path.join(out, f"metamold_{i}.stl"))[1]
-        # Same triangles as the STL, less the slivers merged below the reader's tolerance.
-        assert len(raw) - 20 <= text.count("=FACE_SURFACE(") <= len(raw)
+        # At most the STL's triangles: simplified within the stated tolerance (result.json),
+        # coplanar ones merged, slivers below the reader's tolerance dropped.
+        st = res["step"][i]
+        assert st["tolerance_mm"] == 0.05 and 0.0 <= st["deviation_mm"] <= 0.05
+        assert text.count("=FACE_SURFACE(") == st["faces"] <= len(raw)
 
 
 def test_a_second_cold_run_gives_the_same_result(sphere_run):

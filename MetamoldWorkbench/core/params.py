@@ -110,6 +110,10 @@ PARAMS = (
           "Segmentation", "", batch=False, segment=True),
     Param("device", "--device", "name", None, "OpenCL device: 'gpu', 'cpu' or part of its "
           "name (none: the first GPU, else the CPU)", "visibility", "NAME", segment=True),
+    Param("step_tolerance_mm", "--step-tolerance", "real", 0.05, "Each metamold's STEP is "
+          "simplified within this distance of the exact body so CAD programs open it "
+          "quickly (the STL keeps every triangle); 0: every triangle", "export", "MM", "mm",
+          "StepTolerance", "App::PropertyLength", "Export"),
     Param("bed", "--bed", "bed", None, "Printer build volume X,Y,Z in mm: metamolds and walls "
           "that do not fit are turned, else split with dowel holes, into OUTDIR/print/",
           "export", "X,Y,Z", "mm"),

@@ -52,6 +52,7 @@ class DesignParams:
     max_occluded_area: float = _default("max_occluded_area")
     shrinkage: float = 0.0          # a fraction here (0.02 = 2%); --shrinkage is in percent
     bed: list = _default("bed")
+    step_tolerance_mm: float = _default("step_tolerance_mm")
     painted: list = _default("painted")      # the --paint file's strokes
     silicone: str = _default("silicone")     # materials.json preset names
     resin: str = _default("resin")

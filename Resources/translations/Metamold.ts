@@ -160,6 +160,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>The segmentation mesh as a Mesh feature, shown in the mold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Scale the model so that its longest side is this long (none: the file's units are mm)</source>
         <translation type="unfinished"></translation>
     </message>
@@ -229,6 +233,10 @@
     </message>
     <message>
         <source>JSON of faces assigned to pieces: [{"direction": [x,y,z], "points": [[x,y,z], ...], "radius": mm}] in mm (Paint piece writes it)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Each metamold's STEP is simplified within this distance of the exact body so CAD programs open it quickly (the STL keeps every triangle); 0: every triangle</source>
         <translation type="unfinished"></translation>
     </message>
 </context>

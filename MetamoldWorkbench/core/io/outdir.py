@@ -30,9 +30,12 @@ def write_outdir(design, folder, reporter):
                         mold, seg_a["directions"])
     for i, (V, F) in enumerate(mold["pieces"]):
         meshio.write_stl(os.path.join(folder, f"piece_{i}.stl"), V, F)
+    design.step_files = []
     for i, (V, F) in enumerate(mold["metamolds"]):
         meshio.write_stl(os.path.join(folder, f"metamold_{i}.stl"), V, F)
-        step.write_step(os.path.join(folder, f"metamold_{i}.step"), V, F)
+        design.step_files.append(step.write_step(
+            os.path.join(folder, f"metamold_{i}.step"), V, F,
+            tolerance_mm=design.params.step_tolerance_mm))
     for i, (V, F) in enumerate(mold["walls"]):
         meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), V, F)
     if design.params.bed:
@@ -258,6 +261,7 @@ def result_dict(design):
         "libraries": libraries.versions(),
         "materials": _masses(design, mold),
         "print": getattr(design, "print_plan", None),
+        "step": getattr(design, "step_files", None),
     }
 
 

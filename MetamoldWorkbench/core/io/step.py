@@ -5,6 +5,9 @@ writes about 2.4 KB per triangle, with a plane, three lines and six vertices eac
 FACETED_BREP (ISO 10303-42) needs only a POLY_LOOP per triangle over shared points: about
 0.15 KB per triangle, written in linear time. Readers (OpenCASCADE, hence FreeCAD) load it as
 one closed solid of planar faces.
+
+Coplanar neighbouring triangles (the box's sides, the walls, flat parts of a parting surface)
+become one polygon face with its holes, exactly: the points and the body do not change.
 """
 import os
 import time
@@ -41,6 +44,92 @@ def clean_for_step(V, F, weld_mm=WELD_MM):
     return V2, F2
 
 
+#: two triangles are coplanar when their normals differ by less than this (radians, squared/2)
+COPLANAR_EPS = 1e-10
+#: ... and the region's points lie this close to its plane (mm)
+COPLANAR_MM = 1e-6
+
+
+def planar_faces(V, F):
+    """Edge-connected coplanar triangles merged into polygon faces.
+
+    Parameters
+    ----------
+    V : (n, 3) float64; F : (m, 3) int64, a closed, outward-oriented manifold.
+
+    Returns
+    -------
+    single : (s,) int64, the triangles that stay faces of their own.
+    polygons : list of (normal (3,) float64, loops), ``loops`` a list of (k,) int64 point
+        cycles, the outer boundary first (counter-clockwise seen from outside) then the
+        holes (clockwise). A region whose boundary touches itself at a point stays triangles.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+    from ..geometry.mesh import face_adjacency, face_normals
+    m = len(F)
+    N = face_normals(V, F)
+    pairs, _ = face_adjacency(F)
+    ok = (N[pairs[:, 0]] * N[pairs[:, 1]]).sum(axis=1) > 1.0 - COPLANAR_EPS
+    A = sp.coo_matrix((np.ones(int(ok.sum())), (pairs[ok, 0], pairs[ok, 1])), shape=(m, m))
+    _, region = connected_components(A, directed=False)
+    sizes = np.bincount(region)
+    multi = sizes[region] > 1
+    single = list(np.flatnonzero(~multi))
+    polygons = []
+    order = np.argsort(region, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(sizes)])
+    for r in np.flatnonzero(sizes > 1):
+        faces = order[starts[r]:starts[r + 1]]
+        loops = _region_loops(V, F[faces], N[faces[0]])
+        if loops is None:
+            single += list(faces)
+        else:
+            polygons.append((N[faces].mean(axis=0) / np.linalg.norm(N[faces].mean(axis=0)),
+                             loops))
+    return np.sort(np.asarray(single, np.int64)), polygons
+
+
+def _region_loops(V, G, n):
+    """The boundary cycles of one coplanar region (triangles ``G``, normal ``n``), outer
+    first; None when they do not form simple cycles or the points leave the plane."""
+    pts = np.unique(G)
+    if np.abs((V[pts] - V[G[0, 0]]) @ n).max() > COPLANAR_MM:
+        return None
+    he = np.concatenate([G[:, [0, 1]], G[:, [1, 2]], G[:, [2, 0]]])
+    key = he[:, 0] * (int(G.max()) + 1) + he[:, 1]
+    twin = he[:, 1] * (int(G.max()) + 1) + he[:, 0]
+    boundary = he[~np.isin(twin, key)]
+    nxt = {}
+    for a, b in boundary.tolist():
+        if a in nxt:
+            return None          # the boundary touches itself at ``a``
+        nxt[a] = b
+    loops = []
+    while nxt:
+        a0, cur = nxt.popitem()
+        loop = [a0]
+        while cur != a0:
+            loop.append(cur)
+            if cur not in nxt:
+                return None
+            cur = nxt.pop(cur)
+        loops.append(np.asarray(loop, np.int64))
+    u = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    w = np.cross(n, u)
+
+    def area(loop):
+        P = V[loop]
+        x, y = P @ u, P @ w
+        return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+    areas = [area(lp) for lp in loops]
+    outer = int(np.argmax(areas))
+    if areas[outer] <= 0 or sum(a > 0 for a in areas) != 1:
+        return None
+    return [loops[outer]] + [lp for k, lp in enumerate(loops) if k != outer]
+
+
 CHUNK = 60000   # rows per block of text: a 1M-face metamold's STEP built whole took 8 GB
 
 
@@ -49,10 +138,11 @@ def step_text(V, F, name="metamold"):
     return "".join(step_chunks(V, F, name))
 
 
-def step_chunks(V, F, name="metamold"):
-    """The STEP file as successive pieces of text (``write_step`` streams them)."""
+def step_chunks(V, F, name="metamold", counted=None):
+    """The STEP file as successive pieces of text (``write_step`` streams them);
+    ``counted["faces"]`` is set to the number of faces written."""
     V, F = clean_for_step(np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64))
-    nv, nf = len(V), len(F)
+    nv = len(V)
     stamp = time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(0))
     yield ("ISO-10303-21;\nHEADER;\nFILE_DESCRIPTION(('metamold faceted solid'),'2;1');\n"
            f"FILE_NAME('{name}.step','{stamp}',(''),(''),'metamold','metamold','');\n"
@@ -64,11 +154,14 @@ def step_chunks(V, F, name="metamold"):
                                       ","), _f(W[:, 2]))
         ids = np.arange(a + 1, a + len(W) + 1).astype(str)
         yield "\n".join(("#" + ids + "=CARTESIAN_POINT('',(" + xyz + "));").tolist()) + "\n"
-    # Per face: DIRECTION (normal), AXIS2_PLACEMENT_3D, PLANE, POLY_LOOP, FACE_OUTER_BOUND,
+    # Per triangle: DIRECTION (normal), AXIS2_PLACEMENT_3D, PLANE, POLY_LOOP, FACE_OUTER_BOUND,
     # FACE_SURFACE: ISO 10303-42 faceted_brep faces are planar face_surfaces bounded by poly_loops.
+    single, polygons = planar_faces(V, F)
+    Fs = F[single]
+    ns = len(Fs)
     base = nv + 1
-    for a in range(0, nf, CHUNK):
-        G = F[a:a + CHUNK]
+    for a in range(0, ns, CHUNK):
+        G = Fs[a:a + CHUNK]
         n = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
         L = np.linalg.norm(n, axis=1, keepdims=True)
         n = np.divide(n, L, out=np.tile([[0.0, 0.0, 1.0]], (len(G), 1)), where=L > 0)
@@ -85,14 +178,34 @@ def step_chunks(V, F, name="metamold"):
             "#" + s_[4] + "=FACE_OUTER_BOUND('',#" + s_[3] + ",.T.);",
             "#" + s_[5] + "=FACE_SURFACE('',(#" + s_[4] + "),#" + s_[2] + ",.T.);"], axis=1)
         yield "\n".join(rows.ravel().tolist()) + "\n"
-    k = base + 6 * nf
+    faces = (base + 5 + 6 * np.arange(ns)).tolist()
+    # Per polygon: the same, with a POLY_LOOP and a bound per boundary cycle (holes: FACE_BOUND)
+    k = base + 6 * ns
+    rows = []
+    for normal, loops in polygons:
+        d, ax, pl = k, k + 1, k + 2
+        rows += [f"#{d}=DIRECTION('',({','.join(_f(normal).tolist())}));",
+                 f"#{ax}=AXIS2_PLACEMENT_3D('',#{loops[0][0] + 1},#{d},$);",
+                 f"#{pl}=PLANE('',#{ax});"]
+        k += 3
+        bounds = []
+        for j, loop in enumerate(loops):
+            refs = ",".join("#" + (loop + 1).astype(str))
+            kind = "FACE_OUTER_BOUND" if j == 0 else "FACE_BOUND"
+            rows += [f"#{k}=POLY_LOOP('',({refs}));", f"#{k + 1}={kind}('',#{k},.T.);"]
+            bounds.append(f"#{k + 1}")
+            k += 2
+        rows.append(f"#{k}=FACE_SURFACE('',({','.join(bounds)}),#{pl},.T.);")
+        faces.append(k)
+        k += 1
+    if rows:
+        yield "\n".join(rows) + "\n"
+    if counted is not None:
+        counted["faces"] = len(faces)
     shell, brep = k, k + 1
     yield f"#{shell}=CLOSED_SHELL('',("
-    step = 12 * (CHUNK // 12)          # whole lines of 12 references per block
-    for a in range(0, nf, step):
-        refs = ("#" + (base + 5 + 6 * np.arange(a, min(a + step, nf))).astype(str)).tolist()
-        yield ((",\n" if a else "") +
-               ",\n".join(",".join(refs[i:i + 12]) for i in range(0, len(refs), 12)))
+    refs = ["#" + str(f) for f in faces]
+    yield ",\n".join(",".join(refs[i:i + 12]) for i in range(0, len(refs), 12))
     yield f"));\n#{brep}=FACETED_BREP('{name}',#{shell});\n"
     k = brep + 1
     tail = f"""#{k}=CARTESIAN_POINT('',(0.,0.,0.));
@@ -121,11 +234,21 @@ END-ISO-10303-21;
     yield tail
 
 
-def write_step(path, V, F, name=None):
-    """Write one closed mesh as a single faceted solid in a STEP file, atomically."""
+def write_step(path, V, F, name=None, tolerance_mm=0.0):
+    """Write one closed mesh as a single faceted solid in a STEP file, atomically.
+
+    ``tolerance_mm`` > 0: the mesh simplified within that distance first
+    (core.geometry.simplify). Returns {"faces", "deviation_mm", "tolerance_mm"}: the file's
+    faces and the largest measured distance to the exact mesh.
+    """
+    from ..geometry.simplify import simplified_within
     name = name or os.path.splitext(os.path.basename(path))[0]
+    body = simplified_within(V, F, float(tolerance_mm or 0.0))
+    counted = {}
     tmp = f"{path}.part{os.getpid()}"
     with open(tmp, "w") as fh:
-        for chunk in step_chunks(V, F, name):
+        for chunk in step_chunks(body.V, body.F, name, counted):
             fh.write(chunk)
     os.replace(tmp, path)
+    return {"faces": int(counted["faces"]), "deviation_mm": round(body.deviation_mm, 4),
+            "tolerance_mm": float(tolerance_mm or 0.0)}

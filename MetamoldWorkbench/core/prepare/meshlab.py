@@ -90,11 +90,24 @@ def screened_poisson(points, normals, depth=8, point_weight=4.0, samples_per_nod
     return current(ms)
 
 
-def decimate(V, F, target_faces):
+def decimate(V, F, target_faces, movable=None):
     """Quadric edge-collapse decimation to about ``target_faces`` triangles, keeping the
-    topology and the surface closed (pymeshlab); returns (V, F)."""
-    ms = meshset(V, F)
+    topology and the surface closed (pymeshlab); returns (V, F).
+
+    ``movable``: (m,) bool, the faces that may collapse (None: all); then ``target_faces``
+    counts those faces only and the others are kept as they are.
+    """
+    if movable is None:
+        ms = meshset(V, F)
+    else:
+        ml = _ml()
+        ms = ml.MeshSet()
+        ms.add_mesh(ml.Mesh(vertex_matrix=np.asarray(V, np.float64),
+                            face_matrix=np.asarray(F, np.int32),
+                            f_scalar_array=np.asarray(movable, np.float64)))
+        ms.compute_selection_by_condition_per_face(condselect="fq > 0")
     ms.meshing_decimation_quadric_edge_collapse(targetfacenum=int(target_faces),
                                                 preservetopology=True, preservenormal=True,
-                                                qualitythr=0.3, planarquadric=True)
+                                                qualitythr=0.3, planarquadric=True,
+                                                selected=movable is not None)
     return current(ms)

@@ -26,3 +26,9 @@ class MetamoldWorkbench(FreeCADGui.Workbench):
 
 
 FreeCADGui.addWorkbench(MetamoldWorkbench())
+
+# a mold.FCStd built headless gets its icons, colours and nesting when opened, in any workbench
+from MetamoldWorkbench.gui import observer as _observer  # noqa: E402
+
+_observer.install()
+del _observer

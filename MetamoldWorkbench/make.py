@@ -6,6 +6,7 @@ Every GUI command calls one of these, so every action is also a script line::
     mm = make.make_metamold(doc, "base_0.stl", 0, (0, 0, 1))
     make.make_vent(mm, position=(0, 0, 40), axis=(0, 0, 1), diameter=3, length=20)
 """
+import contextlib
 import os
 
 import FreeCAD
@@ -18,10 +19,25 @@ V = FreeCAD.Vector
 PIECE_COLORS = [piece_color(i) for i in range(len(PIECE_RGB8))]
 
 
+@contextlib.contextmanager
+def transaction(doc, name):
+    """One undoable step of ``doc`` named ``name``: committed when the block ends, aborted
+    (the document as before) when it raises. Every GUI command that edits runs in one."""
+    doc.openTransaction(name)
+    try:
+        yield doc
+    except BaseException:
+        doc.abortTransaction()
+        raise
+    doc.commitTransaction()
+
+
 def _feature_python(doc, kind, name, proxy_cls, part=True):
     base = {True: "Part::FeaturePython", False: "App::FeaturePython"}.get(part, part)
     obj = doc.addObject(base, name)
     proxy_cls(obj)
+    if kind in ("Vent", "PourSpout", "RegistrationKey", "SealingDam"):
+        obj.Visibility = False      # saved with the document: a headless build hides them too
     if FreeCAD.GuiUp:
         from MetamoldWorkbench.gui import viewproviders
         viewproviders.attach(obj, kind)
@@ -78,9 +94,15 @@ def project_from_params(doc, source_mesh, p):
 
 
 def make_segmentation(doc, ply_path, labels, directions):
-    """The Segmentation: labels per face of the segmentation mesh and piece directions."""
+    """The Segmentation: labels per face of the segmentation mesh and piece directions, and
+    its ``Model``: that mesh as a Mesh feature, so the document shows the model in the mold.
+    """
+    import Mesh
     from MetamoldWorkbench.objects.project import Segmentation
+    model = doc.addObject("Mesh::Feature", "Model")
+    model.Mesh = Mesh.Mesh(ply_path)
     obj = _feature_python(doc, "Segmentation", "Segmentation", Segmentation, part=False)
+    obj.Model = model
     obj.SegmentationMesh = ply_path
     obj.Labels = [int(x) for x in labels]
     obj.Directions = [V(*map(float, d)) for d in directions]
@@ -122,8 +144,9 @@ def populate(doc, spec, folder):
     from MetamoldWorkbench.objects.metamold import dam_key
     def path(p):
         return os.path.join(folder, p)
-    made = [make_segmentation(doc, path(spec["segmentation_ply"]), spec["labels"],
-                              spec["directions"])]
+    seg = make_segmentation(doc, path(spec["segmentation_ply"]), spec["labels"],
+                            spec["directions"])
+    made = [seg.Model, seg]
     for mm in spec["metamolds"]:
         dams = mm.get("base_with_dams")
         obj = make_metamold(doc, path(mm["base"]), mm["index"], mm["direction"],
@@ -137,6 +160,9 @@ def populate(doc, spec, folder):
         if cuts:
             made.append(make_print_split(obj, cuts, mm["print_frame"]))
     metamolds = [o for o in made if _type(o) == "Metamold"]
+    if FreeCAD.GuiUp:
+        from MetamoldWorkbench.gui import viewproviders
+        viewproviders.style(seg)
     for i, mm in enumerate(metamolds):
         walls = [w for w in spec.get("walls", []) if w["metamold"] == i]
         set_walls(mm, [path(w["mesh"]) for w in walls], [w["index"] for w in walls])
@@ -145,7 +171,7 @@ def populate(doc, spec, folder):
                 made.append(make_print_split(mm, w["print_cuts"], w["print_frame"],
                                              wall=w["index"]))
     if spec.get("pieces"):
-        set_silicone_pieces(made[0], [path(p["mesh"]) for p in spec["pieces"]],
+        set_silicone_pieces(seg, [path(p["mesh"]) for p in spec["pieces"]],
                             [p.get("volume_mm3", 0.0) for p in spec["pieces"]])
     return made
 
@@ -247,6 +273,8 @@ def make_exploded_view(doc, distance=None):
             if o.TypeId == "App::Link":
                 mat = FreeCAD.Material()
                 mat.DiffuseColor = c
+                # a link draws its object's transparency: the assembled view's is see-through
+                o.LinkedObject.ViewObject.Transparency = 0
                 if hasattr(vo, "ShapeMaterial"):        # 0.20 to 1.1
                     vo.ShapeMaterial = mat
                 elif hasattr(vo, "ShapeAppearance"):    # later development builds
@@ -262,6 +290,9 @@ def make_exploded_view(doc, distance=None):
 
 def _attach(metamold, feature):
     metamold.Features = list(metamold.Features) + [feature]
+    if FreeCAD.GuiUp:       # its colour is its metamold's
+        from MetamoldWorkbench.gui import viewproviders
+        viewproviders.style(feature)
     return feature
 
 

@@ -179,6 +179,8 @@ def export(doc, folder, fmt):
 def _replace(doc, spec, folder):
     """Populate the new mold objects, check them, then remove the old ones."""
     old = [o for o in doc.Objects if proxy_type(o) in MOLD_TYPES]
+    old = [s.Model for s in old if proxy_type(s) == "Segmentation"
+           and getattr(s, "Model", None) is not None] + old      # removed last
     exploded = [float(ev.Distance) for ev in find(doc, "ExplodedView")]
     made = make.populate(doc, spec, folder)
     try:
@@ -198,5 +200,7 @@ def _replace(doc, spec, folder):
             o.Label = f"Metamold{o.PieceIndex}"
         elif proxy_type(o) == "Segmentation":
             o.Label = "Segmentation"
+            if o.Model is not None:
+                o.Model.Label = "Model"
     if exploded:
         make.make_exploded_view(doc, exploded[0])

@@ -197,24 +197,8 @@ class TestMoldDocument(unittest.TestCase):
     def test_add_key_makes_the_peg_and_the_hole_on_the_two_metamolds_that_meet_there(self):
         from MetamoldWorkbench import make
         mm0, mm1 = self.metamolds()[:2]
-        features = [f for mm in (mm0, mm1) for f in mm.Features]
-        busy = [f.Position for f in features if hasattr(f, "Position")] + \
-            [p for f in features if _type(f) == "SealingDam" for p in f.Path]
-        # a point of the parting face the two bases share, clear of every feature: a vertex
-        # of one base near a vertex of the other (each base is decimated on its own), then
-        # checked on the other's shape
-        import numpy as np
-        P0 = np.array([tuple(v.Point) for v in mm0.BaseShape.Vertexes])
-        P1 = np.array([tuple(v.Point) for v in mm1.BaseShape.Vertexes])
-        B = np.array([tuple(q) for q in busy])
-        clear = np.min(np.linalg.norm(P0[:, None] - B[None], axis=2), axis=1) >= 12.0
-        near = np.array([np.min(np.linalg.norm(P1 - p, axis=1)) for p in P0[clear]])
-        point = None
-        for i in np.argsort(near)[:20]:
-            p = FreeCAD.Vector(*P0[clear][i])
-            if mm1.BaseShape.distToShape(Part.Vertex(p))[0] < 0.05:
-                point = p
-                break
+        from freecad_helpers import shared_parting_point
+        point = shared_parting_point(mm0, mm1)
         self.assertIsNotNone(point, "no shared parting-face point clear of the features")
         v0, v1 = mm0.Shape.Volume, mm1.Shape.Volume
         peg = make.add_feature_at(mm0, point, "Key")

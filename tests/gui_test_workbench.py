@@ -11,6 +11,29 @@ TEST_WORK = os.path.join(ROOT, ".test-work")      # tests/test_models.py's stage
 BUNNY = os.path.join(os.path.dirname(ROOT), "shared", "models", "bunny.off")
 
 
+def window_shot(path):
+    """The whole main window (tree, property view, panels) with the 3D view drawn in: the
+    window's grab() leaves the 3D view blank under Xvfb, so the view's own image is painted
+    over it (STYLE.md)."""
+    import tempfile
+    from PySide import QtCore, QtGui
+    QtGui.QApplication.processEvents()
+    mw = FreeCADGui.getMainWindow()
+    shot = mw.grab()
+    area = mw.findChild(QtGui.QMdiArea)
+    view = FreeCADGui.activeDocument().activeView() if FreeCADGui.activeDocument() else None
+    if area is not None and view is not None:
+        rect = QtCore.QRect(area.mapTo(mw, QtCore.QPoint(0, 0)), area.size())
+        tmp = os.path.join(tempfile.mkdtemp(), "view.png")
+        view.saveImage(tmp, rect.width(), rect.height(), "White")
+        painter = QtGui.QPainter(shot)
+        painter.drawImage(rect.topLeft(), QtGui.QImage(tmp))
+        painter.end()
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    shot.save(path)
+    return path
+
+
 class TestWorkbenchGui(unittest.TestCase):
     def test_listed_and_activates(self):
         self.assertIn("MetamoldWorkbench", FreeCADGui.listWorkbenches())
@@ -69,13 +92,60 @@ class TestDesignFromTheGui(unittest.TestCase):
         try:
             types = {getattr(getattr(o, "Proxy", None), "Type", None) for o in doc.Objects}
             self.assertIn("Metamold", types)
+            self.check_looks(doc)
             FreeCADGui.SendMsgToActiveView("ViewFit")
             os.makedirs(ARTIFACTS, exist_ok=True)
             shot = os.path.join(ARTIFACTS, "design_result.png")
             FreeCADGui.activeDocument().activeView().saveImage(shot, 640, 480, "White")
             self.assertGreater(os.path.getsize(shot), 1000)
+            self.assertGreater(os.path.getsize(window_shot(os.path.join(
+                ARTIFACTS, "mold_document_window.png"))), 20000)
         finally:
             FreeCAD.closeDocument(doc.Name)
+
+    def check_looks(self, doc):
+        """A mold.FCStd built headless, as the GUI opens it: our view provider on every one
+        of our objects with its type's own icon, each metamold's features nested under it
+        and hidden, each metamold in its piece's colour (core.palette), the model
+        see-through."""
+        from PySide import QtGui
+        from MetamoldWorkbench.core.palette import piece_color
+        from MetamoldWorkbench.gui import viewproviders as vp
+        from MetamoldWorkbench.objects.base import proxy_type
+        for _ in range(5):      # the observer attaches on the event loop after the restore
+            QtGui.QApplication.processEvents()
+        icons = {}
+        for o in doc.Objects:
+            kind = proxy_type(o)
+            if not kind:
+                continue
+            proxy = o.ViewObject.Proxy
+            self.assertIsInstance(proxy, vp.ViewProvider, o.Label)
+            icons.setdefault(kind, set()).add(os.path.basename(proxy.getIcon()))
+            self.assertTrue(os.path.isfile(proxy.getIcon()), proxy.getIcon())
+        self.assertTrue(all(len(v) == 1 for v in icons.values()), icons)
+        per_kind = [next(iter(v)) for v in icons.values()]
+        self.assertEqual(len(per_kind), len(set(per_kind)), icons)   # one icon per type
+        mms = [o for o in doc.Objects if proxy_type(o) == "Metamold"]
+        self.assertEqual(len(mms), 2)
+        for mm in mms:
+            self.assertEqual(mm.ViewObject.Proxy.claimChildren(), list(mm.Features))
+            self.assertTrue(mm.Features)
+            want = piece_color(mm.PieceIndex)
+            self.assertEqual([round(c, 2) for c in mm.ViewObject.ShapeColor[:3]],
+                             [round(c, 2) for c in want])
+            self.assertTrue(mm.ViewObject.Visibility)
+            for f in mm.Features:
+                self.assertFalse(f.ViewObject.Visibility, f.Label)
+                self.assertFalse(f.Visibility, f.Label)
+        self.assertNotEqual(mms[0].ViewObject.ShapeColor, mms[1].ViewObject.ShapeColor)
+        seg = [o for o in doc.Objects if proxy_type(o) == "Segmentation"][0]
+        self.assertEqual(seg.Model.Mesh.CountFacets, len(seg.Labels))
+        self.assertEqual(seg.Model.ViewObject.Transparency, vp.MODEL_TRANSPARENCY)
+        self.assertTrue(seg.Model.ViewObject.Visibility)
+        self.assertEqual(seg.ViewObject.Proxy.claimChildren(), [seg.Model])
+        project = [o for o in doc.Objects if proxy_type(o) == "MoldProject"][0]
+        self.assertEqual(project.ViewObject.Proxy.claimChildren(), [seg])
 
     def test_cancel_leaves_no_document_and_no_result(self):
         import tempfile
@@ -308,6 +378,22 @@ class TestCommandsOnAMold(unittest.TestCase):
             self.assertEqual(rebuild.proxy_type(mm.Features[-1]), "Vent")
             self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
             self.assertNotAlmostEqual(mm.Shape.Volume, v1, delta=1.0)
+            self.assertUndoes(doc, "Add vent", lambda: (len(mm.Features), mm.Shape.Volume),
+                              (n_feat, v1))
+            # Add key at a point of the parting surface the two metamolds share: a peg on
+            # the picked one, the hole on the other; one undo takes both away
+            from freecad_helpers import shared_parting_point
+            other = [m for m in rebuild.find(doc, "Metamold") if m is not mm][0]
+            k = shared_parting_point(mm, other)
+            self.assertIsNotNone(k)
+            FreeCADGui.Selection.clearSelection()
+            FreeCADGui.Selection.addSelection(doc.Name, mm.Name, "Face1", k.x, k.y, k.z)
+            n_keys = len(rebuild.find(doc, "RegistrationKey"))
+            FreeCADGui.runCommand("Metamold_AddKey")
+            FreeCADGui.Selection.clearSelection()
+            self.assertEqual(len(rebuild.find(doc, "RegistrationKey")), n_keys + 2)
+            self.assertUndoes(doc, "Add key", lambda: len(rebuild.find(doc, "RegistrationKey")),
+                              n_keys)
             # Add dam through points picked on the parting face (along the engine's dam)
             old = rebuild.find(doc, "SealingDam")[0]
             ridge_mm = [m for m in rebuild.find(doc, "Metamold") if old in m.Features][0]
@@ -320,6 +406,10 @@ class TestCommandsOnAMold(unittest.TestCase):
             n_dams = len(rebuild.find(doc, "SealingDam"))
             FreeCADGui.runCommand("Metamold_AddDam")
             FreeCADGui.Selection.clearSelection()
+            self.assertEqual(len(rebuild.find(doc, "SealingDam")), n_dams + 2)
+            self.assertUndoes(doc, "Add dam", lambda: len(rebuild.find(doc, "SealingDam")),
+                              n_dams)
+            doc.redo()
             new = rebuild.find(doc, "SealingDam")[n_dams:]
             self.assertEqual(sorted(d.Operation for d in new), ["Add", "Subtract"])
             groove_mm = [m for m in rebuild.find(doc, "Metamold") if m is not ridge_mm][0]
@@ -363,9 +453,20 @@ class TestCommandsOnAMold(unittest.TestCase):
             d1 = FreeCAD.Vector(seg.Directions[1])
             # Re-solve after the painting and a clearance change, through the GUI's job
             project.Clearance = float(project.Clearance) + 2.0
+            names = sorted(o.Name for o in doc.Objects)
+            mm_volumes = sorted(m.Shape.Volume for m in rebuild.find(doc, "Metamold"))
             job = commands.RebuildJob(doc, work=TEST_WORK).start()
             self._wait(job)
             self.assertIsNone(job.error)
+            self.assertEqual(doc.UndoNames[0], "Re-solve")
+            after = sorted(o.Name for o in doc.Objects)
+            self.assertNotEqual(after, names)
+            doc.undo()      # the mold as before the Re-solve, then again as after it
+            self.assertEqual(sorted(o.Name for o in doc.Objects), names)
+            self.assertEqual(sorted(m.Shape.Volume for m in rebuild.find(doc, "Metamold")),
+                             mm_volumes)
+            doc.redo()
+            self.assertEqual(sorted(o.Name for o in doc.Objects), after)
             self.assertTrue(all(x.endswith(": done") for x in project.StageStatus))
             seg = rebuild.find(doc, "Segmentation")[0]
             piece = max(range(seg.Pieces), key=lambda i: FreeCAD.Vector(
@@ -382,6 +483,18 @@ class TestCommandsOnAMold(unittest.TestCase):
         finally:
             FreeCAD.closeDocument(doc.Name)
             FreeCAD.closeDocument(src_doc.Name)
+
+    def assertUndoes(self, doc, name, state, before):
+        """The last step of ``doc`` is the transaction ``name`` and undoing it brings
+        ``state()`` back to ``before`` (volumes to 1e-6)."""
+        self.assertEqual(doc.UndoNames[0], name)
+        doc.undo()
+        got = state()
+        if isinstance(before, tuple):
+            for g, b in zip(got, before):
+                self.assertAlmostEqual(g, b, delta=1e-6 * max(1.0, abs(b)))
+        else:
+            self.assertEqual(got, before)
 
     def test_panel_cancel_leaves_no_document_and_freecad_responds(self):
         import time

@@ -115,8 +115,9 @@ class RebuildJob(EngineJob):
         self.finished.connect(self._cleanup)
 
     def done(self):
-        from MetamoldWorkbench import rebuild
-        rebuild.apply_result(self.doc, self.out)
+        from MetamoldWorkbench import make, rebuild
+        with make.transaction(self.doc, "Re-solve"):
+            rebuild.apply_result(self.doc, self.out)
 
     def _cleanup(self, job):
         import shutil

@@ -35,7 +35,9 @@ class CommandImportModel:
                                                     translate("Metamold", "Model to mold"),
                                                     "", MESH_FILTER)
         if path:
-            make.import_model(path)
+            doc = FreeCAD.ActiveDocument or FreeCAD.newDocument("Model")
+            with make.transaction(doc, "Import model"):
+                make.import_model(path, doc)
             FreeCADGui.SendMsgToActiveView("ViewFit")
 
 
@@ -84,7 +86,8 @@ class CommandShowSegmentation:
         FreeCAD.Console.PrintMessage("from MetamoldWorkbench import make; "
                                      "make.show_segmentation(App.ActiveDocument)\n")
         try:
-            make.show_segmentation(doc)
+            with make.transaction(doc, "Show segmentation"):
+                make.show_segmentation(doc)
             FreeCADGui.SendMsgToActiveView("ViewFit")
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
@@ -121,7 +124,8 @@ class CommandPaintPiece:
             return
         if item == clear:
             FreeCAD.Console.PrintMessage("make.paint_piece(App.ActiveDocument, [], None, 0)\n")
-            make.paint_piece(doc, [], None, 0.0)
+            with make.transaction(doc, "Paint piece"):
+                make.paint_piece(doc, [], None, 0.0)
             return
         if not points:
             FreeCAD.Console.PrintError("Metamold: pick points on the segmentation view first "
@@ -141,7 +145,8 @@ class CommandPaintPiece:
             % (", ".join(f"({p.x:.3f}, {p.y:.3f}, {p.z:.3f})" for p in points),
                d.x, d.y, d.z, radius))
         try:
-            make.paint_piece(doc, points, (d.x, d.y, d.z), radius)
+            with make.transaction(doc, "Paint piece"):
+                make.paint_piece(doc, points, (d.x, d.y, d.z), radius)
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
 

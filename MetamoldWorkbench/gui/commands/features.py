@@ -45,7 +45,8 @@ class CommandAddDam:
             f"make.add_dam_through(App.ActiveDocument.{mm.Name}, ["
             + ", ".join(f"App.Vector({p.x:.3f}, {p.y:.3f}, {p.z:.3f})" for p in pts) + "])\n")
         try:
-            make.add_dam_through(mm, pts)
+            with make.transaction(mm.Document, "Add dam"):
+                make.add_dam_through(mm, pts)
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
 
@@ -64,13 +65,18 @@ class _CommandAddAtPoint:
         FreeCAD.Console.PrintMessage(
             f"make.add_feature_at(App.ActiveDocument.{mm.Name}, "
             f"App.Vector({p.x:.3f}, {p.y:.3f}, {p.z:.3f}), '{self.KIND}')\n")
-        make.add_feature_at(mm, p, self.KIND)
+        try:
+            with make.transaction(mm.Document, self.UNDO_NAME):
+                make.add_feature_at(mm, p, self.KIND)
+        except Exception as exc:
+            FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
 
 
 class CommandAddVent(_CommandAddAtPoint):
     """An air vent at the point picked on a metamold, along the resin pour direction."""
 
     KIND = "Vent"
+    UNDO_NAME = "Add vent"
 
     def GetResources(self):
         return {"Pixmap": paths.icon("Metamold_AddVent.svg"),
@@ -83,6 +89,7 @@ class CommandAddKey(_CommandAddAtPoint):
     """A registration peg at the point picked on a metamold's parting surface."""
 
     KIND = "RegistrationKey"
+    UNDO_NAME = "Add key"
 
     def GetResources(self):
         return {"Pixmap": paths.icon("Metamold_AddKey.svg"),

@@ -58,21 +58,28 @@ class CommandExplodedView:
         return _doc_with("Metamold") is not None
 
     def Activated(self):
-        from MetamoldWorkbench import make, rebuild
         doc = _doc_with("Metamold")
         try:
-            if rebuild.find(doc, "ExplodedView"):
-                FreeCAD.Console.PrintMessage("make.remove_exploded_views(App.ActiveDocument)\n")
-                make.remove_exploded_views(doc)
-                for o in doc.Objects:
-                    if o.ViewObject is not None:
-                        o.ViewObject.Visibility = rebuild.proxy_type(o) == "Metamold"
-            else:
-                FreeCAD.Console.PrintMessage("make.make_exploded_view(App.ActiveDocument)\n")
-                make.make_exploded_view(doc)
+            with make.transaction(doc, "Exploded view"):
+                self._toggle(doc)
             FreeCADGui.SendMsgToActiveView("ViewFit")
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
+
+    @staticmethod
+    def _toggle(doc):
+        from MetamoldWorkbench import make, rebuild
+        if rebuild.find(doc, "ExplodedView"):
+            FreeCAD.Console.PrintMessage("make.remove_exploded_views(App.ActiveDocument)\n")
+            make.remove_exploded_views(doc)
+            from MetamoldWorkbench.gui import viewproviders
+            for o in doc.Objects:       # back to the assembled view: metamolds on the model
+                if o.ViewObject is not None:
+                    o.ViewObject.Visibility = rebuild.proxy_type(o) == "Metamold"
+                    viewproviders.style(o)
+        else:
+            FreeCAD.Console.PrintMessage("make.make_exploded_view(App.ActiveDocument)\n")
+            make.make_exploded_view(doc)
 
 
 class CommandCastingSheet:

@@ -3,7 +3,7 @@ PY := .venv/bin/python
 OUT ?= out
 FREECADCMD := $(shell command -v freecadcmd || command -v FreeCADCmd || echo freecadcmd)
 
-.PHONY: setup demo test test-core test-freecad test-freecad-objects test-freecad-models test-gui test-slow bench translations clean lock check-latest check-oldest
+.PHONY: screenshots setup demo test test-core test-freecad test-freecad-objects test-freecad-models test-gui test-slow bench translations clean lock check-latest check-oldest
 
 setup:
 	@sh .ci/setup.sh
@@ -40,6 +40,13 @@ test-freecad-models:
 test-gui:
 	QTWEBENGINE_DISABLE_SANDBOX=1 METAMOLD_TESTS=gui_test_workbench \
 	  xvfb-run -a -s "-screen 0 1280x1024x24" freecad tests/run_freecad_tests.py
+
+# the pictures of README.md and docs/getting-started.md, from the last `make test-gui`
+screenshots:
+	@test -f test-artifacts/gs-1-design.png || { echo "screenshots: run make test-gui first"; exit 2; }
+	cp test-artifacts/gs-*.png test-artifacts/design_panel.png test-artifacts/segmentation.png \
+	  test-artifacts/moldability.png test-artifacts/exploded.png test-artifacts/metamolds.png \
+	  test-artifacts/preferences.png test-artifacts/mold_document_window.png docs/screenshots/
 
 bench: setup
 	PYTHONPATH=. $(PY) tests/bench/run_all.py

@@ -16,9 +16,18 @@ def window_shot(path):
     window's grab() leaves the 3D view blank under Xvfb, so the view's own image is painted
     over it (STYLE.md)."""
     import tempfile
+    import time
     from PySide import QtCore, QtGui
-    QtGui.QApplication.processEvents()
+    for _ in range(25):      # the property view and the tree update on timers
+        QtGui.QApplication.processEvents()
+        time.sleep(0.02)
     mw = FreeCADGui.getMainWindow()
+    docks = [d for d in mw.findChildren(QtGui.QDockWidget) if d.isVisible()
+             and mw.dockWidgetArea(d) == QtCore.Qt.LeftDockWidgetArea]
+    if docks:       # Xvfb's default leaves the combo view too narrow to read
+        mw.resizeDocks(docks[:1], [380], QtCore.Qt.Horizontal)
+        for _ in range(5):
+            QtGui.QApplication.processEvents()
     shot = mw.grab()
     area = mw.findChild(QtGui.QMdiArea)
     view = FreeCADGui.activeDocument().activeView() if FreeCADGui.activeDocument() else None
@@ -260,6 +269,7 @@ class TestCommandsOnAMold(unittest.TestCase):
                 preferences.put(n, v)
 
     def test_design_panel_fields_come_from_the_parameter_table(self):
+        from PySide import QtCore
         from MetamoldWorkbench.core import params
         from MetamoldWorkbench.gui import commands
         panel = commands.DesignPanel("x.stl")
@@ -274,6 +284,41 @@ class TestCommandsOnAMold(unittest.TestCase):
         args = panel.arguments()
         self.assertIn("--max-pieces=2", args)
         self.assertIn("--fixed-direction=0,-1,0", args)
+        # lengths are quantities in the user's unit schema, read back in mm
+        clearance = panel.fields["clearance_mm"]
+        self.assertEqual(clearance.widget.metaObject().className(), "Gui::QuantitySpinBox")
+        clearance.setValue(12.5)
+        self.assertIn("--clearance=12.5", panel.arguments())
+        # the less used fields are folded away until Advanced is ticked
+        f = panel.form
+        self.assertFalse(f.advancedGroup.isChecked())
+        self.assertIs(panel.faces.parent(), f.advancedBody)
+        # presets: materials.json's silicones and resins, printers.json's beds
+        from MetamoldWorkbench.core.workshop import materials
+        data = materials.load()
+        self.assertEqual([f.siliconeBox.itemData(i) for i in range(f.siliconeBox.count())],
+                         list(data["silicones"]))
+        self.assertEqual(f.siliconeBox.currentData(), materials.DEFAULT_SILICONE)
+        f.resinBox.setCurrentIndex(f.resinBox.findData("epoxy"))
+        f.printerBox.setCurrentIndex(f.printerBox.findText("Prusa MK4", QtCore.Qt.MatchStartsWith))
+        args = panel.arguments()
+        self.assertIn("--resin=epoxy", args)
+        self.assertIn("--bed=250,210,220", args)
+        self.assertFalse([a for a in args if a.startswith("--silicone")])   # the default
+        # an output folder with the user's files in it is refused before the engine runs
+        import tempfile
+        mine = tempfile.mkdtemp()
+        with open(os.path.join(mine, "notes.txt"), "w") as fh:
+            fh.write("mine")
+        model = os.path.join(mine, "ball.stl")
+        import Mesh
+        Mesh.createSphere(10.0, 20).write(model)
+        panel.model.setText(model)
+        panel.output.setText(mine)
+        self.assertFalse(panel.accept())
+        self.assertIsNone(panel.job)
+        self.assertIn("not empty", panel.error.text())
+        self.assertEqual(sorted(os.listdir(mine)), ["ball.stl", "notes.txt"])
 
     def test_toolbar_has_every_command(self):
         cmds = FreeCADGui.listCommands()
@@ -308,6 +353,7 @@ class TestCommandsOnAMold(unittest.TestCase):
         panel.directions.setValue(120)
         os.makedirs(ARTIFACTS, exist_ok=True)
         panel.form.grab().save(os.path.join(ARTIFACTS, "design_panel.png"))
+        window_shot(os.path.join(ARTIFACTS, "gs-1-design.png"))     # docs/getting-started.md
         panel.accept(extra=["--grid-cells", "80", "--work", TEST_WORK])
         self._wait(panel.job)
         self.assertIsNone(panel.job.error)
@@ -315,6 +361,11 @@ class TestCommandsOnAMold(unittest.TestCase):
         doc = panel.job.document
         try:
             self.assertFalse(FreeCADGui.Control.activeDialog())   # the panel closed
+            for _ in range(5):
+                QtGui.QApplication.processEvents()
+            FreeCADGui.Selection.addSelection(rebuild.find(doc, "Metamold")[0])
+            window_shot(os.path.join(ARTIFACTS, "gs-2-document.png"))
+            FreeCADGui.Selection.clearSelection()
             view, arrows = make.show_segmentation(doc)
             self.assertEqual(view.Mesh.CountFacets,
                              len(rebuild.find(doc, "Segmentation")[0].Labels))
@@ -332,6 +383,7 @@ class TestCommandsOnAMold(unittest.TestCase):
             self.assertEqual(len(ev), 1)
             self.assertEqual(len(ev[0].Group), 2 + n_walls + 2 + 1)
             red, blue = _count_hues(self._shot("exploded.png"))
+            window_shot(os.path.join(ARTIFACTS, "gs-4-exploded.png"))
             self.assertGreater(red, 200, "piece 0's metamold is not on screen")
             self.assertGreater(blue, 200, "piece 1's metamold is not on screen")
             FreeCADGui.runCommand("Metamold_ExplodedView")
@@ -364,6 +416,9 @@ class TestCommandsOnAMold(unittest.TestCase):
             v0 = mm.Shape.Volume
             rod.Diameter = float(rod.Diameter) + 1.0
             doc.recompute()
+            FreeCADGui.Selection.addSelection(rod)        # its properties in the editor
+            window_shot(os.path.join(ARTIFACTS, "gs-3-vent.png"))
+            FreeCADGui.Selection.clearSelection()
             self.assertTrue(mm.Shape.isValid())
             self.assertGreater(mm.Shape.Volume, v0)
             # a vent added at a picked point, through the command

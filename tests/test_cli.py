@@ -33,6 +33,26 @@ def leftovers(tmp_path, name="out"):
     return [p for p in os.listdir(tmp_path) if p.startswith(name)]
 
 
+def test_an_output_folder_with_the_users_files_is_refused_and_kept(tmp_path):
+    """A run replaces OUTDIR whole, so a folder holding anything metamold did not write
+    (here a note beside an earlier result) is refused in one line and left as it was; the
+    same check guards `metamold segment`."""
+    V, F = primitives.icosphere(20.0, 2)
+    model = str(tmp_path / "ball.stl")
+    meshio.write_stl(model, V, F)
+    out = tmp_path / "Documents"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    (out / "result.json").write_text("{}")
+    for cmd in ("design", "segment"):
+        r = run([cmd, model, "-o", str(out), "--progress", "quiet"])
+        assert r.returncode != 0
+        line = last_line(r.stderr)
+        assert "notes.txt" in line and "new or an empty folder" in line, r.stderr
+        assert sorted(os.listdir(out)) == ["notes.txt", "result.json"]
+        assert (out / "notes.txt").read_text() == "mine"
+
+
 @pytest.mark.parametrize("content,words,code", [
     (b"", "empty", 2),
     (b"solid x\n facet normal 0 0 1\n outer loop\n vertex 0 0 0\n", "truncated ASCII STL", 2),

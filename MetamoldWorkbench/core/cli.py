@@ -215,6 +215,7 @@ def cmd_segment(args):
         raise MetamoldError(f"model file not found: {args.model}; check the path")
     if args.max_pieces < 2:
         raise MetamoldError("--max-pieces must be at least 2: a mold has two pieces or more")
+    check_replaceable(os.path.abspath(args.out))
     reporter = Reporter(args.progress)
     ns = argparse.Namespace(**{**vars(args), "clearance": 10.0, "vent_diameter": 3.0,
                                "spout_diameter": 8.0})
@@ -422,6 +423,7 @@ def cmd_design(args):
     out = os.path.abspath(args.out)
     if os.path.exists(out) and not os.path.isdir(out):
         raise MetamoldError(f"output path {out} exists and is not a folder; choose another -o")
+    check_replaceable(out)
     parent = os.path.dirname(out)
     try:
         os.makedirs(parent, exist_ok=True)
@@ -463,17 +465,42 @@ def _remove_stale_staging(out):
         shutil.rmtree(path, ignore_errors=True)
 
 
+#: what a design or segment run writes into OUTDIR (CONTRACT.md): a folder holding only
+#: these is an earlier result and may be replaced; one holding anything else is the user's
+ENGINE_FILES = ("result.json", "segmentation.ply", "segmentation.json", "preview.png",
+                "exploded.png", "casting_sheet.html", "mold.FCStd", "piece_*.stl",
+                "metamold_*.stl", "metamold_*.step", "wall_*.stl", "pipe_*.stl", "print",
+                "document")
+
+
+def check_replaceable(out):
+    """MetamoldError unless ``out`` is absent, empty, or an earlier result (only
+    ENGINE_FILES in it): a run replaces OUTDIR whole, so it must hold nothing of the user's."""
+    import fnmatch
+    if not os.path.isdir(out):
+        return
+    others = sorted(n for n in os.listdir(out)
+                    if not any(fnmatch.fnmatchcase(n, pat) for pat in ENGINE_FILES))
+    if others:
+        raise MetamoldError(f"the output folder {out} holds files that metamold did not "
+                            f"write ({', '.join(others[:3])}{', ...' if len(others) > 3 else ''})"
+                            "; give -o a new or an empty folder")
+
+
 @contextlib.contextmanager
 def _staged(out):
     """A folder beside ``out`` that replaces it, by renames only, if the block succeeds.
 
-    On any failure the staging folder is removed and ``out`` is left as it was.
+    On any failure the staging folder is removed and ``out`` is left as it was. ``out`` must
+    pass :func:`check_replaceable` (checked before and again just before the replacement).
     """
+    check_replaceable(out)
     _remove_stale_staging(out)
     staging = f"{out}.partial-{os.getpid()}"
     os.makedirs(staging)
     try:
         yield staging
+        check_replaceable(out)
         if os.path.isdir(out):
             old = f"{out}.old-{os.getpid()}"
             os.replace(out, old)

@@ -52,7 +52,7 @@ class Param:
 PARAMS = (
     Param("size", "--size", "float", None, "Scale the model so that its longest side is this "
           "long (none: the file's units are mm)", "prepare", "MM", "mm", "Size",
-          "App::PropertyLength", "Model", 0.0, ("Longest side (0: file units)", 0.0, 5000.0),
+          "App::PropertyLength", "Model", 0.0, ("Longest side", 0.0, 5000.0),
           segment=True),
     Param("faces", "--faces", "int", 60000, "Segmentation resolution in triangles",
           "prepare", "N", "", "Faces", "App::PropertyInteger", "Segmentation",

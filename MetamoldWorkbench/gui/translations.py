@@ -3,8 +3,9 @@
 Collected from the sources' syntax trees: every ``translate(context, "text")`` and
 ``QT_TRANSLATE_NOOP(context, "text")`` call with literal arguments, and the description of
 every property in the objects' ``PROPERTIES`` tables (context ``App::Property``, as
-objects.base passes them), and the design parameters' descriptions, labels and tooltips of
-core.params. ``python -m MetamoldWorkbench.gui.translations`` (``make
+objects.base passes them), the design parameters' descriptions, labels and tooltips of
+core.params, and the texts of the task panels' ``Resources/ui/*.ui`` (their class names as
+context, as Qt's loader looks them up). ``python -m MetamoldWorkbench.gui.translations`` (``make
 translations``) rewrites ``Resources/translations/Metamold.ts`` for Qt Linguist; a test keeps
 it in step with the sources.
 """
@@ -74,6 +75,21 @@ def collect(package=PACKAGE):
         if p.panel:
             add("Metamold", p.panel[0])
             add("Metamold", p.help)
+    for ctx, text in ui_strings(os.path.join(os.path.dirname(package), "Resources", "ui")):
+        add(ctx, text)
+    return out
+
+
+def ui_strings(folder):
+    """(context, text) of every translatable <string> in the .ui files of ``folder``."""
+    import xml.etree.ElementTree as ET
+    out = []
+    for name in sorted(os.listdir(folder)) if os.path.isdir(folder) else []:
+        if name.endswith(".ui"):
+            root = ET.parse(os.path.join(folder, name)).getroot()
+            ctx = root.findtext("class") or os.path.splitext(name)[0]
+            out += [(ctx, el.text) for el in root.iter("string")
+                    if el.text and el.get("notr") != "true"]
     return out
 
 

@@ -241,6 +241,73 @@
     </message>
 </context>
 <context>
+    <name>DesignPanel</name>
+    <message>
+        <source>Design mold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Model and results</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Model</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The mesh to cast: STL, OBJ, OFF or PLY</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Browse</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Output folder</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Where mold.FCStd, the STL and STEP files, the pictures and the casting sheet are written (a new folder, or an empty one). Empty: a temporary folder.</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>a temporary folder</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Mold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Materials and printer</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Silicone</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Resin</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Printer</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Advanced</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Ready</source>
+        <translation type="unfinished"></translation>
+    </message>
+</context>
+<context>
     <name>Metamold</name>
     <message>
         <source>Cancel</source>
@@ -255,19 +322,19 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Design mold</source>
+        <source>Sets the grams of parts A and B on the casting sheet (Resources/materials.json)</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Browse...</source>
+        <source>Its density gives the grams of resin, its shrinkage scales the cavity</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Model</source>
+        <source>none (no bed check)</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Ready</source>
+        <source>Metamolds and walls larger than its build volume are turned or split with dowel holes (OUTDIR/print); your own printer's bed is set in Edit &gt; Preferences &gt; Metamold</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -275,7 +342,15 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Output folder</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Done</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>none</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -283,7 +358,15 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>The output folder is not empty; choose a new or an empty folder.</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Stopped</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>My printer ({0})</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
@@ -419,7 +502,7 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Longest side (0: file units)</source>
+        <source>Longest side</source>
         <translation type="unfinished"></translation>
     </message>
     <message>

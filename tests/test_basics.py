@@ -72,6 +72,35 @@ def test_colormap_endpoints():
     assert tuple(c[0]) == (68, 1, 84) and tuple(c[2]) == (253, 231, 37)
 
 
+def test_legend_text_is_drawn_glyph_by_glyph():
+    """draw_text puts exactly the font's pixels, scaled; the colour bar's values, title and
+    end labels are on the picture (the same ink as drawing them alone)."""
+    from MetamoldWorkbench.core.io import render
+    blank = np.full((40, 200, 3), 255, np.uint8)
+    for text in ("8", "1", "0.25", "MOLDS WELL"):
+        img = blank.copy()
+        render.draw_text(img, 3, 4, text, scale=2)
+        ink = int((img[..., 0] == 0).sum())
+        want = 4 * sum(row.count("1") for c in text for row in render.FONT[c])
+        assert ink == want, text
+        w, h = render.text_size(text, 2)
+        ys, xs = np.nonzero(img[..., 0] == 0)
+        assert xs.max() - xs.min() < w and ys.max() - ys.min() < h and xs.min() >= 3
+    V, F = primitives.icosphere(20.0, 2)
+    plain = render.render_image(V, F, size=(800, 600))
+    legend = render.render_image(V, F, size=(800, 600),
+                                 colorbar=(0.0, 3.7, "MOLDABILITY", "0: MOLDS WELL", "HARD"))
+    changed = np.any(plain != legend, axis=2)
+    # the legend sits in the right-hand strip, its words as wide as drawn alone
+    assert not changed[:, :560].any()
+    strip = changed[:, 560:]
+    rows = np.flatnonzero(strip.any(axis=1))
+    assert rows.min() < 0.15 * 600 and rows.max() > 0.85 * 600
+    other = render.render_image(V, F, size=(800, 600),
+                                colorbar=(0.0, 2.5, "MOLDABILITY", "0: MOLDS WELL", "HARD"))
+    assert np.any(other != legend)          # the values are printed
+
+
 def test_step_streamed_in_blocks_is_the_same_file(monkeypatch):
     """write_step streams blocks of rows (memory of a 1M-face metamold); the bytes do not
     depend on the block size, including reference lines split across blocks."""
@@ -107,7 +136,8 @@ def test_step_merges_coplanar_triangles_into_faces_with_holes():
     assert len(holed) == 2
     for loops in holed:    # outer 30 x 20, hole 10 x 10, both in the z planes
         outer, hole = (Vh[lp] for lp in loops)
-        assert np.ptp(outer[:, 0]) == pytest.approx(30.0) and np.ptp(hole[:, 0]) == pytest.approx(10.0)
+        assert np.ptp(outer[:, 0]) == pytest.approx(30.0)
+        assert np.ptp(hole[:, 0]) == pytest.approx(10.0)
     text = step.step_text(Vh, Fh, "frame")
     assert text.count("=FACE_SURFACE(") == 10 and len(re.findall(r"=FACE_BOUND\(", text)) == 2
 

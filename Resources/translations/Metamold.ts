@@ -490,6 +490,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Adding the dam: a mesh boolean, then a new B-rep of both metamolds...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Export</source>
         <translation type="unfinished"></translation>
     </message>
@@ -499,6 +503,10 @@
     </message>
     <message>
         <source>Export folder</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Exporting the metamolds to {0}...</source>
         <translation type="unfinished"></translation>
     </message>
     <message>

@@ -190,7 +190,8 @@ def render_moldability_png(path, V, F, m_column, visible_column=None,
                    "color": (220, 30, 30)}]
     kw = dict(view_dir=view_dir, up=up, size=size, arrows=arrows)
     img = render.render_image(V, F, face_colors=render.colormap(val, 0.0, hi),
-                              colorbar=(0.0, hi), **kw)
+                              colorbar=(0.0, hi, "MOLDABILITY LN(1+M)", "0: MOLDS WELL",
+                                        "HARD TO MOLD"), **kw)
     if visible_column is not None:
         col = np.full((len(F), 3), 200, dtype=np.uint8)
         col[np.asarray(visible_column, dtype=bool)] = (220, 40, 40)

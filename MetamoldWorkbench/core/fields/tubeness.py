@@ -386,6 +386,7 @@ def render_tubeness_png(path, V, F, t, view_dir=(1.0, -1.5, 0.8), up=(0.0, 0.0, 
     tf = np.asarray(t, dtype=np.float64)[F].mean(axis=1)
     hi = float(tf.max()) if len(tf) and tf.max() > 0 else 1.0
     img = render.render_image(V, F, face_colors=render.colormap(tf, 0.0, hi), view_dir=view_dir,
-                              up=up, size=size, colorbar=(0.0, hi))
+                              up=up, size=size, colorbar=(0.0, hi, "TUBENESS 1/LN(1+R)",
+                                                          "0: WIDE", "THIN TUBE"))
     render.write_png(path, img)
     return img

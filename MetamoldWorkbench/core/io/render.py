@@ -69,7 +69,8 @@ def render_image(V, F, face_colors=None, view_dir=(1.0, -1.5, 0.8), up=(0.0, 0.0
         ``{"origin": (3,), "direction": (3,), "length": float, "color": (r, g, b)}``,
         drawn over the mesh.
     bounds : (2, 3) float, optional; world box to frame (default: the mesh and arrows).
-    colorbar : (vmin, vmax), optional; draws a vertical colour bar at the right edge.
+    colorbar : (vmin, vmax[, title[, low[, high]]]), optional; a vertical colour bar at the
+        right edge with its values, its title and what its low and high ends mean.
 
     Returns
     -------
@@ -181,7 +182,7 @@ def render_image(V, F, face_colors=None, view_dir=(1.0, -1.5, 0.8), up=(0.0, 0.0
         _draw_arrow(img, ends[0], ends[1], np.asarray(a.get("color", (220, 20, 20)), np.uint8),
                     max(2.0, W / 250.0))
     if colorbar is not None:
-        _draw_colorbar(img)
+        _draw_colorbar(img, *colorbar)
     return img
 
 
@@ -208,14 +209,106 @@ def _draw_arrow(img, p0, p1, color, width):
     img[shaft | tip] = color
 
 
-def _draw_colorbar(img):
+#: a 5 x 7 pixel font for the pictures' legends (upper case, digits, a few signs)
+FONT = {
+    "0": ("01110", "10001", "10011", "10101", "11001", "10001", "01110"),
+    "1": ("00100", "01100", "00100", "00100", "00100", "00100", "01110"),
+    "2": ("01110", "10001", "00001", "00010", "00100", "01000", "11111"),
+    "3": ("11110", "00001", "00001", "01110", "00001", "00001", "11110"),
+    "4": ("00010", "00110", "01010", "10010", "11111", "00010", "00010"),
+    "5": ("11111", "10000", "11110", "00001", "00001", "10001", "01110"),
+    "6": ("00110", "01000", "10000", "11110", "10001", "10001", "01110"),
+    "7": ("11111", "00001", "00010", "00100", "01000", "01000", "01000"),
+    "8": ("01110", "10001", "10001", "01110", "10001", "10001", "01110"),
+    "9": ("01110", "10001", "10001", "01111", "00001", "00010", "01100"),
+    "A": ("01110", "10001", "10001", "11111", "10001", "10001", "10001"),
+    "B": ("11110", "10001", "10001", "11110", "10001", "10001", "11110"),
+    "C": ("01110", "10001", "10000", "10000", "10000", "10001", "01110"),
+    "D": ("11110", "10001", "10001", "10001", "10001", "10001", "11110"),
+    "E": ("11111", "10000", "10000", "11110", "10000", "10000", "11111"),
+    "F": ("11111", "10000", "10000", "11110", "10000", "10000", "10000"),
+    "G": ("01110", "10001", "10000", "10111", "10001", "10001", "01111"),
+    "H": ("10001", "10001", "10001", "11111", "10001", "10001", "10001"),
+    "I": ("01110", "00100", "00100", "00100", "00100", "00100", "01110"),
+    "J": ("00111", "00010", "00010", "00010", "00010", "10010", "01100"),
+    "K": ("10001", "10010", "10100", "11000", "10100", "10010", "10001"),
+    "L": ("10000", "10000", "10000", "10000", "10000", "10000", "11111"),
+    "M": ("10001", "11011", "10101", "10101", "10001", "10001", "10001"),
+    "N": ("10001", "11001", "10101", "10011", "10001", "10001", "10001"),
+    "O": ("01110", "10001", "10001", "10001", "10001", "10001", "01110"),
+    "P": ("11110", "10001", "10001", "11110", "10000", "10000", "10000"),
+    "Q": ("01110", "10001", "10001", "10001", "10101", "10010", "01101"),
+    "R": ("11110", "10001", "10001", "11110", "10100", "10010", "10001"),
+    "S": ("01111", "10000", "10000", "01110", "00001", "00001", "11110"),
+    "T": ("11111", "00100", "00100", "00100", "00100", "00100", "00100"),
+    "U": ("10001", "10001", "10001", "10001", "10001", "10001", "01110"),
+    "V": ("10001", "10001", "10001", "10001", "10001", "01010", "00100"),
+    "W": ("10001", "10001", "10001", "10101", "10101", "10101", "01010"),
+    "X": ("10001", "10001", "01010", "00100", "01010", "10001", "10001"),
+    "Y": ("10001", "10001", "01010", "00100", "00100", "00100", "00100"),
+    "Z": ("11111", "00001", "00010", "00100", "01000", "10000", "11111"),
+    ".": ("00000", "00000", "00000", "00000", "00000", "01100", "01100"),
+    "-": ("00000", "00000", "00000", "11111", "00000", "00000", "00000"),
+    "+": ("00000", "00100", "00100", "11111", "00100", "00100", "00000"),
+    "(": ("00010", "00100", "01000", "01000", "01000", "00100", "00010"),
+    ")": ("01000", "00100", "00010", "00010", "00010", "00100", "01000"),
+    "=": ("00000", "00000", "11111", "00000", "11111", "00000", "00000"),
+    ":": ("00000", "01100", "01100", "00000", "01100", "01100", "00000"),
+    "/": ("00001", "00010", "00010", "00100", "01000", "01000", "10000"),
+    " ": ("00000",) * 7,
+}
+_GLYPH = {c: np.array([[ch == "1" for ch in row] for row in rows]) for c, rows in FONT.items()}
+
+
+def text_size(text, scale=2):
+    """(width, height) in pixels of ``text`` as :func:`draw_text` draws it."""
+    return (6 * len(text) - 1) * scale, 7 * scale
+
+
+def draw_text(img, x, y, text, scale=2, color=(0, 0, 0)):
+    """Draw ``text`` (upper-cased; characters without a glyph are drawn as blanks) with its
+    top left corner at pixel (x, y), each font pixel ``scale`` pixels wide, clipped to the
+    image."""
     H, W, _ = img.shape
-    h0, h1 = int(H * 0.1), int(H * 0.9)
+    for k, c in enumerate(str(text).upper()):
+        g = _GLYPH.get(c, _GLYPH[" "])
+        big = np.kron(g, np.ones((scale, scale), bool))
+        x0, y0 = int(x) + 6 * k * scale, int(y)
+        ys, xs = np.nonzero(big)
+        ys, xs = ys + y0, xs + x0
+        keep = (ys >= 0) & (ys < H) & (xs >= 0) & (xs < W)
+        img[ys[keep], xs[keep]] = color
+
+
+def _label(v):
+    return f"{v:.3g}"
+
+
+def _draw_colorbar(img, vmin=0.0, vmax=1.0, title="", low="", high=""):
+    """The colour bar at the right edge: ``vmin`` at the bottom, ``vmax`` at the top, a tick
+    and its value at both ends and the middle, ``title`` above it, and what each end means
+    (``low`` under the bar, ``high`` over it, under the title)."""
+    H, W, _ = img.shape
+    scale = 2 if W >= 600 else 1
+    line = 9 * scale
+    h0, h1 = int(H * 0.1) + 2 * line + 6, int(H * 0.9) - line - 6
     x0, x1 = W - 30, W - 14
     vals = np.linspace(1.0, 0.0, h1 - h0)
     img[h0:h1, x0:x1] = colormap(vals, 0.0, 1.0)[:, None, :]
     img[h0 - 1:h1 + 1, [x0 - 1, x1]] = 0
     img[[h0 - 1, h1], x0 - 1:x1 + 1] = 0
+    for frac in (0.0, 0.5, 1.0):
+        y = int(round(h1 - frac * (h1 - h0)))
+        img[max(0, y - 1):y + 1, x0 - 6:x0 - 1] = 0
+        text = _label(vmin + frac * (vmax - vmin))
+        w, h = text_size(text, scale)
+        draw_text(img, x0 - 8 - w, y - h // 2, text, scale)
+    # clear of the end ticks' values, which reach half a glyph past the bar's ends
+    for text, y in ((title, h0 - 2 * line - 6), (high, h0 - line - 6),
+                    (low, h1 + 6 + 4 * scale)):
+        if text:
+            w, _ = text_size(text, scale)
+            draw_text(img, W - 6 - w, y, text, scale)
 
 
 def write_png(path, img):

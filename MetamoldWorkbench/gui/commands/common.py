@@ -1,8 +1,27 @@
 """What the toolbar commands share: the active document's objects and the picked points."""
+import contextlib
+
 import FreeCAD
 import FreeCADGui
+from PySide import QtCore
 
 translate = FreeCAD.Qt.translate if hasattr(FreeCAD, "Qt") else (lambda ctx, txt: txt)
+
+
+@contextlib.contextmanager
+def busy(message):
+    """A wait cursor and ``message`` in the status bar while a command works in the GUI's
+    thread (Export, Add dam): FreeCAD shows it is busy rather than looking frozen."""
+    from PySide import QtGui
+    QtGui.QApplication.setOverrideCursor(QtCore.Qt.WaitCursor)
+    bar = FreeCADGui.getMainWindow().statusBar()
+    bar.showMessage(message)
+    QtGui.QApplication.processEvents()
+    try:
+        yield bar
+    finally:
+        bar.clearMessage()
+        QtGui.QApplication.restoreOverrideCursor()
 
 
 def _doc_with(kind):

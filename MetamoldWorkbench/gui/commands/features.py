@@ -4,6 +4,7 @@ import FreeCADGui
 from PySide import QtCore
 
 from MetamoldWorkbench import make, paths
+from MetamoldWorkbench.gui.commands.common import busy, translate
 
 
 def _picked_point_on_metamold():
@@ -45,7 +46,9 @@ class CommandAddDam:
             f"make.add_dam_through(App.ActiveDocument.{mm.Name}, ["
             + ", ".join(f"App.Vector({p.x:.3f}, {p.y:.3f}, {p.z:.3f})" for p in pts) + "])\n")
         try:
-            with make.transaction(mm.Document, "Add dam"):
+            with busy(translate("Metamold", "Adding the dam: a mesh boolean, then a new "
+                                "B-rep of both metamolds...")), \
+                    make.transaction(mm.Document, "Add dam"):
                 make.add_dam_through(mm, pts)
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")

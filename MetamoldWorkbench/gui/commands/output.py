@@ -8,7 +8,7 @@ from PySide import QtCore, QtGui
 
 from MetamoldWorkbench import make, paths
 
-from MetamoldWorkbench.gui.commands.common import (_doc_with, translate)
+from MetamoldWorkbench.gui.commands.common import _doc_with, busy, translate
 
 
 class CommandExport:
@@ -37,8 +37,10 @@ class CommandExport:
         if not folder:
             return
         try:
-            for path in rebuild.export(doc, folder, fmt):
-                FreeCAD.Console.PrintMessage(f"Metamold: wrote {path}\n")
+            with busy(translate("Metamold", "Exporting the metamolds to {0}...").format(
+                    folder)):
+                for path in rebuild.export(doc, folder, fmt):
+                    FreeCAD.Console.PrintMessage(f"Metamold: wrote {path}\n")
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
 

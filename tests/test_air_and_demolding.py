@@ -214,3 +214,69 @@ def test_a_membrane_blade_tapers_to_a_fifth_of_a_millimetre_where_it_meets_the_m
     assert abs(thickness(9.2) - BLADE_EDGE_MM) < 0.02  # within `extend` of the rim
     assert abs(thickness(10.8) - BLADE_EDGE_MM) < 0.02  # on the extension into the model
     assert 0.2 < thickness(7.75) < 0.6                 # the ramp between
+
+
+def test_a_channel_across_the_pull_is_a_printed_pipe_on_a_peg(monkeypatch):
+    """With the resin poured along the slab (x), across the pieces' pull (z), no metamold
+    forms a channel by a fused rod: each channel's outer stretch is a peg on the metamold and
+    a printed pipe that stands on it, fits round it, overlaps no metamold, wall or silicone
+    piece, reaches out of the box so it can be pulled along its axis, and passes the walls
+    through holes."""
+    from MetamoldWorkbench.core.geometry import mesh as M
+    from MetamoldWorkbench.core.mold import box as bx
+    from MetamoldWorkbench.core.mold import channels as chn
+    from MetamoldWorkbench.core.mold import metamold as mm
+    from MetamoldWorkbench.core.mold.solids import to_manifold
+    V, F = _bumpy_slab()
+    labels = (M.face_centroids(V, F)[:, 2] < 0).astype(np.int64)
+    real = bx.choose_box
+
+    def along_x(V_, F_, labels_, normals, **kw):
+        b = real(V_, F_, labels_, normals, **kw)
+        up = b["axes"][int(np.argmax(np.abs(b["axes"] @ [1.0, 0.0, 0.0])))]
+        up = up * np.sign(up[0])
+        mx, bl = bx.resin_air_risk(bx.MaximaFinder(V_, F_, b["radius"]), V_, F_, up,
+                                   kw.get("tilt_deg", 10.0), kw.get("model_manifold"))
+        return dict(b, resin=up, maxima=mx, blocked=bl)
+    monkeypatch.setattr(bx, "choose_box", along_x)
+    res = mm.build_mold(V, F, labels, np.array([[0, 0, 1.0], [0, 0, -1.0]]), grid_cells=60)
+    r, pour = res["resin_pour_direction"], res["pour_directions"]
+    assert r @ [1.0, 0.0, 0.0] > 0.999 and np.all(np.abs(pour @ r) < 0.01)
+    cos10 = np.cos(np.radians(10.0))
+    rods = [(i, f) for i, fs in enumerate(res["features"]) for f in fs
+            if f["type"] in ("vent", "spout")]
+    for i, f in rods:      # every outer stretch across the pull is a peg, no longer a rod
+        if f.get("outer"):
+            assert f.get("pipe") and abs(np.asarray(f["axis"]) @ pour[i]) < cos10
+            d = res["channels"][f["channel"]]["diameter_mm"]
+            assert abs(f["diameter"] - chn.PEG_SHARE * d) < 1e-9 and f["length"] <= chn.PEG_MM
+    specs, pipes = res["pipe_specs"], res["pipes"]
+    assert len(pipes) == len(specs) >= 1
+    walls = [to_manifold(*w) for w in res["walls"]]
+    silicone = [to_manifold(*p) for p in res["pieces"]]
+    lo, hi = np.asarray(res["box"]["min"]), np.asarray(res["box"]["max"])
+    axes = np.asarray(res["box"]["axes"])
+    for spec, (Vp, Fp) in zip(specs, pipes):
+        pipe = to_manifold(Vp, Fp)
+        assert M.is_closed_manifold(Fp) and pipe.volume() > 0
+        own = to_manifold(*res["metamolds"][spec["piece"]])
+        for other in [to_manifold(*m) for m in res["metamolds"]] + walls + silicone:
+            assert (pipe ^ other).volume() < 1e-3 * pipe.volume()
+        # it stands on its peg: half way up the peg is metamold, round it is pipe
+        import igl
+        a, p = np.asarray(spec["axis"]), np.asarray(spec["position"])
+        e1 = np.cross(a, [0.0, 0.0, 1.0] if abs(a[2]) < 0.9 else [1.0, 0.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        mid = p + 0.5 * spec["peg_length"] * a
+        ring = mid + 0.5 * (0.5 * spec["peg_diameter"] + 0.5 * spec["diameter"]) * e1
+        Vm, Fm = res["metamolds"][spec["piece"]]
+        w = igl.fast_winding_number(Vm, Fm, np.array([mid, ring]))
+        wp = igl.fast_winding_number(Vp, Fp, np.array([mid, ring]))
+        assert w[0] > 0.5 and wp[0] < 0.5        # the peg, in the socket
+        assert w[1] < 0.5 and wp[1] > 0.5        # the pipe's wall round it
+        # and it leaves the box, so it is pulled out along its own axis
+        Q = Vp @ axes.T
+        assert np.any(Q.max(axis=0) > hi + 1.0) or np.any(Q.min(axis=0) < lo - 1.0)
+    assert res["vents"] + [res["spout"]] and all(
+        c["pipe"] == any(sp["channel"] == k for sp in specs)
+        for k, c in enumerate([res["spout"]] + res["vents"]))

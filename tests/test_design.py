@@ -63,8 +63,12 @@ def test_every_contract_file_is_written(sphere_run):
     for p in res["pieces"]:
         up = np.asarray(p["silicone_pour_direction"])
         assert abs(np.linalg.norm(up) - 1.0) < 1e-9
-    for v in res["vents"] + [res["spout"]]:
-        assert v["pipe"] is False        # every channel is a fused rod in this version
+    # a channel is a pipe exactly where result.json lists a pipe file for it, and the file
+    # is there (the sphere's resin direction runs along its pieces' pull: no pipe)
+    chans = [res["spout"]] + res["vents"]
+    assert [c["pipe"] for c in chans] == [any(p["channel"] == k for p in res["pipes"])
+                                          for k in range(len(chans))]
+    assert {p["file"] for p in res["pipes"]} == {n for n in names if n.startswith("pipe_")}
     assert all(set(s) == {"kind", "reason"} and s["kind"] in ("dam", "key")
                for s in res["skipped_features"])
     assert isinstance(res["unvented_pockets"], list)

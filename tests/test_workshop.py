@@ -367,6 +367,16 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     assert "(0.00, 0.00, -1.00) pointing up" in steps[1]
     assert "4 registration keys and 1 sealing dam locate the pieces" in steps[3]
     assert "Expect a bubble at (1.00, 2.00, 3.00) (2.5 mm deep, under an overhang)" in steps[5]
+    # a printed pipe on piece 1: slid onto its peg before that pour, pulled after the cure
+    result["pipes"] = [{"file": "pipe_0.stl", "piece": 1, "channel": 0,
+                        "axis": [1.0, 0.0, 0.0], "diameter_mm": 8.0}]
+    steps = pour_order(result)
+    assert "pipe_0" not in steps[1]
+    slide, pull = steps[2].index("slide pipe_0.stl in along its own axis onto its peg"), \
+        steps[2].index("pull pipe_0.stl out of the silicone along its own axis")
+    assert steps[2].index("stand walls") < slide < steps[2].index("pour it") < pull < \
+        steps[2].index("take the walls off")
+    del result["pipes"]
     (tmp_path / "preview.png").write_bytes(b"png")
     page = casting_sheet_html(result, str(tmp_path))
     assert "preview.png" in page and "exploded.png" not in page    # only pictures there

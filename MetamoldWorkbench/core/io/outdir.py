@@ -38,6 +38,8 @@ def write_outdir(design, folder, reporter):
             tolerance_mm=design.params.step_tolerance_mm))
     for i, (V, F) in enumerate(mold["walls"]):
         meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), V, F)
+    for k, (V, F) in enumerate(mold.get("pipes", [])):
+        meshio.write_stl(os.path.join(folder, f"pipe_{k}.stl"), V, F)
     if design.params.bed:
         design.print_plan = write_print(design, os.path.join(folder, "print"))
     if getattr(design, "document_spec_only", False):
@@ -246,6 +248,10 @@ def result_dict(design):
                    "diameter_mm": float(v["diameter_mm"]), "pipe": bool(v.get("pipe", False))}
                   for v in mold.get("vents", [])],
         "spout": mold.get("spout"),
+        "pipes": [{"file": f"pipe_{k}.stl", "piece": int(p["piece"]),
+                   "channel": int(p["channel"]), "axis": [float(x) for x in p["axis"]],
+                   "diameter_mm": float(p["diameter"])}
+                  for k, p in enumerate(mold.get("pipe_specs", []))],
         "registration_keys": int(mold.get("registration_keys", 0)),
         "dams": int(mold.get("dams", 0)),
         "skipped_features": list(mold.get("skipped_features", [])),

@@ -8,12 +8,29 @@ unvented (a bubble to expect), and no channel is ever built through the model.
 A channel is cut from every silicone piece it crosses; the metamold of each piece it
 crosses carries the rod over that stretch as a feature (``metamold.apply_features``).
 
-Approximation (README): vent pipes are modelled fused with their pegs as one rod per piece
-a channel crosses, along the resin pouring direction.
+A piece slides off a rod of its metamold only along the rod: a stretch that runs more than
+``PIPE_DEG`` from its piece's silicone pouring axis is a peg on the metamold and a separately
+printed pipe (§5.2, Fig. 12; :func:`split_pipes`) that stands on the peg while the silicone
+cures and is pulled out along its own axis before the piece comes off.
+
+Approximation (README): only a channel's outer stretch, the one that leaves the mold box,
+becomes a pipe (an inner stretch, between two parting surfaces, has no end to pull a pipe
+out by); an inner stretch across the pull stays a rod.
 """
 import numpy as np
 
 from .solids import box_exit, cylinder, inside, runs
+
+#: a fused rod runs within this angle of its piece's silicone pouring axis (CONTRACT)
+PIPE_DEG = 10.0
+#: the peg a pipe stands on: its length (mm) and its diameter as a share of the channel's
+PEG_MM = 3.0
+PEG_SHARE = 0.5
+#: play between a peg and its pipe's socket, and round a pipe where it passes a wall (mm)
+SOCKET_CLEARANCE_MM = 0.3
+WALL_CLEARANCE_MM = 0.4
+#: how far a pipe reaches past the rod it replaces, to be gripped and pulled out (mm)
+PIPE_GRIP_MM = 10.0
 
 
 def place_channels(V, box, spout_diameter_mm, vent_diameter_mm):
@@ -138,5 +155,66 @@ def channel_features(channels, r, piece_meshes, wall_thickness_mm, protrude, ste
                 features[k].append(dict(type=ch["type"], sign=1, channel=ci,
                                         position=(p + t0 * r).tolist(), axis=r.tolist(),
                                         diameter=ch["diameter"], length=float(t1 - t0),
-                                        embed=float(e0), extra=float(extra)))
+                                        embed=float(e0), extra=float(extra),
+                                        outer=bool(b == len(ts))))
     return features
+
+
+def split_pipes(features, channels, pour, max_deg=PIPE_DEG):
+    """Pegs and pipes for the outer rod stretches that run across their piece's pull.
+
+    Parameters
+    ----------
+    features : :func:`channel_features`' lists, changed in place: such a rod becomes a peg
+        (``PEG_SHARE`` of its diameter, ``PEG_MM`` long, ``pipe`` True).
+    channels : the channels; each with a pipe gets ``pipe`` True.
+    pour : (P, 3) the pieces' silicone pouring directions.
+
+    Returns
+    -------
+    list of {channel, piece, position, axis, embed, diameter, length (from position to past
+    the box), peg_diameter, peg_length}: the pipes (``metamold.pipe_solid`` makes them).
+    """
+    cos_max = np.cos(np.radians(max_deg))
+    pipes = []
+    for k, fs in enumerate(features):
+        u = np.asarray(pour[k], np.float64)
+        for j, f in enumerate(fs):
+            if f["type"] not in ("vent", "spout") or not f.get("outer"):
+                continue
+            if abs(np.asarray(f["axis"]) @ u) >= cos_max:
+                continue
+            peg = dict(f, diameter=PEG_SHARE * f["diameter"],
+                       length=min(PEG_MM, f["length"]), extra=0.0, pipe=True)
+            fs[j] = peg
+            channels[f["channel"]]["pipe"] = True
+            pipes.append(dict(channel=f["channel"], piece=k, position=list(f["position"]),
+                              axis=list(f["axis"]), embed=f["embed"],
+                              diameter=f["diameter"],
+                              length=f["length"] + f["extra"] + PIPE_GRIP_MM,
+                              peg_diameter=peg["diameter"], peg_length=peg["length"]))
+    return pipes
+
+
+def pipe_solid(pipe, metamold):
+    """A pipe as printed: the channel's cylinder from the metamold's surface out past the
+    box, less the metamold (so its base follows the surface it stands on) and a socket that
+    fits over its peg with ``SOCKET_CLEARANCE_MM`` of play. ``metamold``: the Manifold of
+    its piece's metamold, the peg included. Returns a Manifold (its largest body)."""
+    from .solids import largest_first
+    a = np.asarray(pipe["axis"], np.float64)
+    p0 = np.asarray(pipe["position"], np.float64) - pipe["embed"] * a
+    body = cylinder(p0, a, pipe["embed"] + pipe["length"], pipe["diameter"])
+    socket = cylinder(p0, a, pipe["embed"] + pipe["peg_length"] + SOCKET_CLEARANCE_MM,
+                      pipe["peg_diameter"] + SOCKET_CLEARANCE_MM)
+    parts = largest_first(body - metamold - socket)
+    return parts[0] if parts else None
+
+
+def pipe_clearance(pipe):
+    """What a side wall leaves free round a pipe: its cylinder ``WALL_CLEARANCE_MM`` wider
+    and a little longer (a Manifold)."""
+    a = np.asarray(pipe["axis"], np.float64)
+    p0 = np.asarray(pipe["position"], np.float64) - pipe["embed"] * a
+    return cylinder(p0, a, pipe["embed"] + pipe["length"] + 1.0,
+                    pipe["diameter"] + WALL_CLEARANCE_MM)

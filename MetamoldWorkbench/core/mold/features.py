@@ -18,8 +18,11 @@ class Features:
     Attributes
     ----------
     features : list of P lists of feature dicts, what each metamold carries
-        (``metamold.apply_features``): channel rods, then dam and key grooves or ridges.
-    channels : list of {type "spout"/"vent", vertex, diameter, position (3,), length}.
+        (``metamold.apply_features``): channel rods and pegs, then dam and key grooves or
+        ridges.
+    channels : list of {type "spout"/"vent", vertex, diameter, position (3,), length,
+        pipe (True where a printed pipe forms it)}.
+    pipes : list of ``channels.split_pipes``' dicts, the separately printed pipes.
     dams, keys : int. skipped : list of {"kind", "reason"}, what was left out and why.
     unvented_pockets : list of {"position", "depth_mm", "reason"}, pockets no straight
         channel can leave without crossing the model (a bubble to expect).
@@ -40,6 +43,7 @@ class Features:
     unvented_pockets: list = field(default_factory=list)
     volumes_mm3: list = field(default_factory=list)
     linked: object = None
+    pipes: list = field(default_factory=list)
     seconds: float = 0.0
 
     def to_cache(self):
@@ -52,7 +56,7 @@ class Features:
                         "dams": self.dams, "keys": self.keys, "skipped": self.skipped,
                         "unvented": self.unvented_pockets,
                         "volumes": self.volumes_mm3, "linked": self.linked,
-                        "seconds": self.seconds}
+                        "pipes": self.pipes, "seconds": self.seconds}
 
     @classmethod
     def from_cache(cls, arrays, meta):
@@ -65,17 +69,17 @@ class Features:
                    keys=int(meta["keys"]), skipped=list(meta["skipped"]),
                    unvented_pockets=list(meta["unvented"]),
                    volumes_mm3=list(meta["volumes"]), linked=meta["linked"],
-                   seconds=float(meta["seconds"]))
+                   pipes=list(meta["pipes"]), seconds=float(meta["seconds"]))
 
     def vents(self):
         """result.json's ``vents``: [{position, diameter_mm}]."""
         return [dict(position=np.asarray(c["position"]).tolist(), diameter_mm=c["diameter"],
-                     pipe=False) for c in self.channels if c["type"] == "vent"]
+                     pipe=bool(c.get("pipe"))) for c in self.channels if c["type"] == "vent"]
 
     def spout(self):
         sp = self.channels[0]
         return dict(position=np.asarray(sp["position"]).tolist(), diameter_mm=sp["diameter"],
-                    pipe=False)
+                    pipe=bool(sp.get("pipe")))
 
 
 def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diameter_mm=3.0,
@@ -107,6 +111,7 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
     step = max(0.2, 0.05 * vent_diameter_mm)
     features = _channels.channel_features(channels, r, pieces.meshes, wall_thickness_mm,
                                           protrude, step)
+    pipes = _channels.split_pipes(features, channels, parting.box["pour"])
     channel_solids = [_channels.channel_solid(ch, r, protrude) for ch in channels]
     prog(0.7, "sealing dams and registration keys")
     seals = _seals.place_seals(V, M, Box, parting, pieces, clearance_mm, wall_thickness_mm)
@@ -140,7 +145,7 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
                     pieces=[from_manifold(p) for p in out],
                     featured=[from_manifold(f) for f in featured], dams=seals.dams,
                     keys=seals.keys, skipped=seals.skipped, unvented_pockets=unvented,
-                    volumes_mm3=[float(p.volume()) for p in out],
+                    volumes_mm3=[float(p.volume()) for p in out], pipes=pipes,
                     seconds=time.perf_counter() - t0)
 
 

@@ -14,16 +14,18 @@ poured onto, and ``build_mold``, all of §5 in one call.
    minus the *unclipped* U_i (``pieces``); its features are applied parametrically
    (:func:`apply_features`): vent and spout rods where the channels cross piece i, dam
    grooves / ridges and key holes / pegs on the parting surfaces. Four L-shaped side walls
-   per metamold, flush with its sides (Fig. 13).
+   per metamold, flush with its sides (Fig. 13), with a hole where a printed pipe passes;
+   the pipes themselves (``channels.pipe_solid``).
 
 A vent change recomputes stages 3 and 4 only.
 """
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..geometry import mesh as _mesh
+from . import channels as _channels
 from . import features as _features
 from . import parting as _parting
 from . import pieces as _pieces
@@ -31,7 +33,7 @@ from .box import box_mesh_manifold
 from .pieces import membrane_blade  # noqa: F401  (scripting API)
 from .solids import (box_frame, feature_solid, from_manifold, largest_first, pack_meshes,
                      slab, to_manifold, unpack_meshes)
-from ..errors import LinkedPiece
+from ..errors import LinkedPiece, MetamoldError
 
 
 def apply_features(base, features):
@@ -80,6 +82,7 @@ class Metamolds:
     bases : list of P (V (n, 3) float64, F (m, 3) int64), metamold i before its features.
     metamolds : list of P (V, F), with them. volumes_mm3 : list of P floats.
     walls : list of 4P (V, F) side walls; wall_owner : list of 4P ints, their metamold.
+    pipes : list of (V, F), the printed pipes in ``Features.pipes``' order.
     seconds : float.
     """
     bases: list
@@ -87,6 +90,7 @@ class Metamolds:
     walls: list
     wall_owner: list
     volumes_mm3: list
+    pipes: list = field(default_factory=list)
     seconds: float = 0.0
 
     def to_cache(self):
@@ -94,8 +98,10 @@ class Metamolds:
         n = pack_meshes(arrays, "base", self.bases)
         pack_meshes(arrays, "metamold", self.metamolds)
         w = pack_meshes(arrays, "wall", self.walls)
+        npipes = pack_meshes(arrays, "pipe", self.pipes)
         return arrays, {"n": n, "n_walls": w, "wall_owner": self.wall_owner,
-                        "volumes": self.volumes_mm3, "seconds": self.seconds}
+                        "volumes": self.volumes_mm3, "n_pipes": npipes,
+                        "seconds": self.seconds}
 
     @classmethod
     def from_cache(cls, arrays, meta):
@@ -104,6 +110,7 @@ class Metamolds:
                    metamolds=unpack_meshes(arrays, "metamold", n),
                    walls=unpack_meshes(arrays, "wall", meta["n_walls"]),
                    wall_owner=list(meta["wall_owner"]), volumes_mm3=list(meta["volumes"]),
+                   pipes=unpack_meshes(arrays, "pipe", meta["n_pipes"]),
                    seconds=float(meta["seconds"]))
 
 
@@ -119,6 +126,7 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
     -------
     Metamolds
     """
+    import manifold3d as m3
     t0 = time.perf_counter()
     box = parting.box
     R, bmin, bmax = box_frame(box)
@@ -149,8 +157,22 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         for wmesh in _l_walls(box, ax, lo, hi, wall_thickness_mm, sgn):
             walls.append(wmesh)
             wall_owner.append(i)
+    pipes = []
+    for pipe in feats.pipes:
+        solid = _channels.pipe_solid(pipe, to_manifold(*metamolds[pipe["piece"]]))
+        if solid is None:
+            raise MetamoldError(f"the printed pipe of channel {pipe['channel']} has no body "
+                                "outside its metamold; try a smaller clearance", 3)
+        pipes.append(from_manifold(solid))
+    if feats.pipes:     # every wall a pipe passes gets a hole it slides through
+        holes = [_channels.pipe_clearance(p) for p in feats.pipes]
+        for j, (Vw, Fw) in enumerate(walls):
+            W = to_manifold(Vw, Fw)
+            cut = W - m3.Manifold.batch_boolean(holes, m3.OpType.Add)
+            if cut.volume() < W.volume() - 1e-9:
+                walls[j] = from_manifold(largest_first(cut)[0])
     return Metamolds(bases=bases, metamolds=metamolds, walls=walls, wall_owner=wall_owner,
-                     volumes_mm3=mm_vol, seconds=time.perf_counter() - t0)
+                     volumes_mm3=mm_vol, pipes=pipes, seconds=time.perf_counter() - t0)
 
 
 def assemble(V, M, parting, pieces, feats, metamolds):
@@ -160,7 +182,8 @@ def assemble(V, M, parting, pieces, feats, metamolds):
         pieces=feats.pieces, base_pieces=feats.featured,
         metamolds=metamolds.metamolds, metamold_bases=metamolds.bases,
         features=feats.features,
-        walls=metamolds.walls, wall_owner=metamolds.wall_owner,
+        walls=metamolds.walls, wall_owner=metamolds.wall_owner, pipes=metamolds.pipes,
+        pipe_specs=feats.pipes,
         parting_surfaces=pieces.parting_surfaces,
         box=dict(min=parting.box["min"], max=parting.box["max"], axes=parting.box["axes"]),
         pour_directions=np.asarray(parting.box["pour"]),
@@ -219,7 +242,9 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     dict: ``pieces``, ``metamolds``, ``metamold_bases``, ``walls`` (lists of (V, F)),
     ``base_pieces`` (each piece with its dams and keys, before its channels are cut: what
     a plug of its own channels must stay within),
-    ``wall_owner`` (list of int), ``features`` (list per metamold of feature dicts),
+    ``wall_owner`` (list of int), ``pipes`` (list of (V, F), the printed pipes) and
+    ``pipe_specs`` (``channels.split_pipes``' dicts, same order),
+    ``features`` (list per metamold of feature dicts),
     ``parting_surfaces`` (list of open (V, F): piece i's faces that are neither model nor box,
     i < P-1), ``box`` {min, max, axes}, ``pour_directions`` (P, 3), ``resin_pour_direction``
     (3,), ``vents``, ``spout``, ``registration_keys``, ``dams``, ``silicone_volumes_mm3``,

@@ -27,9 +27,7 @@ def pour_order(result):
     mats = result.get("materials") or {}
     sil = {p["index"]: p for p in mats.get("silicone_g", [])}
     steps = ["Print every metamold and wall of the print list."]
-    pipes = [c for c in result.get("vents", []) + [result.get("spout") or {}] if c.get("pipe")]
-    if pipes:
-        steps.append(f"Set the {len(pipes)} printed pipes on their pegs, straight up.")
+    pipes = result.get("pipes") or []
     for p in pieces:
         i = p["index"]
         grams = sil.get(i)
@@ -37,12 +35,17 @@ def pour_order(result):
                   if grams else f"{p['silicone_volume_mm3'] / 1000.0:.1f} cm3 of silicone")
         up = p.get("silicone_pour_direction")
         level = f" with {_vec(up)} pointing up" if up else ""
+        own = [q["file"] for q in pipes if q["piece"] == i]
+        slide = (f" slide {', '.join(own)} in along {'its' if len(own) == 1 else 'their'} "
+                 f"own axis onto {'its peg' if len(own) == 1 else 'their pegs'} (through "
+                 "the wall where one passes it; a little clay seals the gap);" if own else "")
+        out = (f" pull {', '.join(own)} out of the silicone along "
+               f"{'its' if len(own) == 1 else 'their'} own axis;" if own else "")
         steps.append(f"Piece {i}: stand walls {4 * i} to {4 * i + 3} around metamold_{i} and "
-                     f"set it level{level}; mix {amount}, degas, pour it onto the metamold "
-                     "up to the top of the walls and let it cure; then take the walls off "
-                     f"and lift the silicone piece off{level and ' along that direction'}.")
-    if pipes:
-        steps.append("Pull each pipe out of the silicone along its own axis.")
+                     f"set it level{level};{slide} mix {amount}, degas, pour it onto the "
+                     "metamold up to the top of the walls and let it cure;"
+                     f"{out} then take the walls off and lift the silicone piece "
+                     f"off{level and ' along that direction'}.")
     keys, dams = int(result.get("registration_keys", 0)), int(result.get("dams", 0))
     if keys or dams:
         locate = " and ".join(x for x in (_count(keys, "registration key"),

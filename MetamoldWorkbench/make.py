@@ -140,8 +140,10 @@ def populate(doc, spec, folder):
     """Create the Segmentation and every Metamold with its features from the engine's
     build.json ``spec`` (paths relative to ``folder``); returns the new objects.
     """
+    import json
     from MetamoldWorkbench.objects.base import proxy_type as _type
     from MetamoldWorkbench.objects.metamold import dam_key
+
     def path(p):
         return os.path.join(folder, p)
     seg = make_segmentation(doc, path(spec["segmentation_ply"]), spec["labels"],
@@ -153,7 +155,9 @@ def populate(doc, spec, folder):
                             base_with_dams=path(dams) if dams else None)
         made.append(obj)
         for f in mm["features"]:
-            made.append(make_feature_from_engine(obj, f))
+            feat = make_feature_from_engine(obj, f)
+            feat.EngineState = json.dumps(feat.Proxy.state(feat), sort_keys=True)
+            made.append(feat)
         if dams:
             obj.BaseShapeKey = dam_key([f for f in obj.Features if _type(f) == "SealingDam"])
         cuts = mm.get("print_cuts")
@@ -367,6 +371,79 @@ def make_feature_from_engine(metamold, f):
     if f["type"] == "dam":
         return make_sealing_dam(metamold, f["path"], f["width"], op)
     raise ValueError(f"unknown engine feature type {f['type']!r}")
+
+
+FEATURE_TYPES = ("Vent", "PourSpout", "RegistrationKey", "SealingDam")
+
+
+def user_edits(doc):
+    """The features changed since the last build: [(kind, piece index, state, engine state
+    or None)], ``state`` the feature's defining properties now (``_Feature.state``); a
+    feature with no engine state was added by the user."""
+    import json
+    from MetamoldWorkbench.objects.base import find, proxy_type
+    from MetamoldWorkbench.objects.metamold import UNKNOWN_STATE
+    out = []
+    for mm in find(doc, "Metamold"):
+        for f in mm.Features:
+            kind = proxy_type(f)
+            if kind not in FEATURE_TYPES:
+                continue
+            saved = getattr(f, "EngineState", "")
+            if saved == UNKNOWN_STATE:
+                continue
+            now = f.Proxy.state(f)
+            made = json.loads(saved) if saved else None
+            if made != now:
+                out.append((kind, int(mm.PieceIndex), now, made))
+    return out
+
+
+def _where(kind, state):
+    p = state["Path"][0] if kind == "SealingDam" else state["Position"]
+    return FreeCAD.Vector(*p)
+
+
+def reapply_edits(doc, edits, match_mm=2.0):
+    """Put the user's features back after a Re-solve made new ones: an added feature is made
+    again on the metamold of its piece; an edited one replaces the new feature of its type
+    and piece that lies nearest (within ``match_mm``) to where the engine had put it.
+    Returns (kept, lost): lists of "<kind> on piece <i>" (lost: with the reason)."""
+    import json
+    from MetamoldWorkbench.objects.base import find, proxy_type
+    by_piece = {int(m.PieceIndex): m for m in find(doc, "Metamold")}
+    kept, lost = [], []
+    for kind, piece, state, made in edits:
+        what = f"{kind} on piece {piece}"
+        mm = by_piece.get(piece)
+        if mm is None:
+            lost.append(f"{what} (the new mold has no piece {piece})")
+            continue
+        if made is not None:        # edited: drop the engine's new one at the same place
+            same = [f for f in mm.Features if proxy_type(f) == kind and
+                    getattr(f, "EngineState", "").startswith("{") and
+                    (_where(kind, json.loads(f.EngineState)) - _where(kind, made)).Length
+                    <= match_mm]
+            if not same:
+                lost.append(f"{what} (the engine no longer puts one there)")
+                continue
+            old = min(same, key=lambda f: (_where(kind, json.loads(f.EngineState))
+                                           - _where(kind, made)).Length)
+            mm.Features = [f for f in mm.Features if f is not old]
+            doc.removeObject(old.Name)
+        V3 = FreeCAD.Vector
+        if kind in ("Vent", "PourSpout"):
+            maker = make_vent if kind == "Vent" else make_pour_spout
+            maker(mm, V3(*state["Position"]), V3(*state["Axis"]), state["Diameter"],
+                  state["Length"], state["Embed"], state["Operation"])
+        elif kind == "RegistrationKey":
+            make_registration_key(mm, V3(*state["Position"]), state["Diameter"],
+                                  state["Operation"])
+        else:
+            make_sealing_dam(mm, [V3(*p) for p in state["Path"]], state["Width"],
+                             state["Operation"])
+        kept.append(what)
+    return kept, lost
 
 
 def remove_exploded_views(doc):

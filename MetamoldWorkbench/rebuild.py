@@ -6,8 +6,11 @@
   recomputes exactly the stale stages; the Segmentation, Metamolds and features are then
   replaced. A failed run changes nothing but ``MoldProject.LastError``.
 
-Rebuilding replaces every feature by the engine's, so edits to vents, keys and dams made
-since the last build are not carried over (the features are regenerated for the new pieces).
+Rebuilding replaces every feature by the engine's, then puts back what the user changed
+since the last build (``make.user_edits`` / ``make.reapply_edits``): a vent, key or dam
+added is made again on the metamold of its piece, an edited one replaces the engine's new
+feature at the same place; what cannot be kept (its piece is gone, or the engine no longer
+puts that feature there) is said in the report view.
 """
 import json
 import os
@@ -178,6 +181,7 @@ def export(doc, folder, fmt):
 
 def _replace(doc, spec, folder):
     """Populate the new mold objects, check them, then remove the old ones."""
+    edits = make.user_edits(doc)
     old = [o for o in doc.Objects if proxy_type(o) in MOLD_TYPES]
     old = [s.Model for s in old if proxy_type(s) == "Segmentation"
            and getattr(s, "Model", None) is not None] + old      # removed last
@@ -202,5 +206,12 @@ def _replace(doc, spec, folder):
             o.Label = "Segmentation"
             if o.Model is not None:
                 o.Model.Label = "Model"
+    if edits:
+        kept, lost = make.reapply_edits(doc, edits)
+        if kept:
+            FreeCAD.Console.PrintMessage(f"Metamold: kept your changes: {', '.join(kept)}\n")
+        if lost:
+            FreeCAD.Console.PrintWarning("Metamold: could not keep: " + "; ".join(lost) + "\n")
+        doc.recompute()
     if exploded:
         make.make_exploded_view(doc, exploded[0])

@@ -206,6 +206,18 @@ class TestBunnyDocument(_ModelDocument, unittest.TestCase):
         doc = FreeCAD.openDocument(path)
         try:
             make.make_exploded_view(doc, 77.0)
+            # the user's changes since the build: a key added, a vent made wider
+            from freecad_helpers import shared_parting_point
+            mms = sorted([o for o in doc.Objects if _type(o) == "Metamold"],
+                         key=lambda o: o.PieceIndex)
+            point = shared_parting_point(mms[0], mms[1])
+            self.assertIsNotNone(point)
+            make.add_feature_at(mms[0], point, "Key")
+            vent = [o for o in doc.Objects if _type(o) == "Vent"][0]
+            vent_piece = [m for m in mms if vent in m.Features][0].PieceIndex
+            vent_at, wider = FreeCAD.Vector(vent.Position), float(vent.Diameter) + 0.5
+            vent.Diameter = wider
+            doc.recompute()
             doc.save()
         finally:
             FreeCAD.closeDocument(doc.Name)
@@ -234,6 +246,22 @@ class TestBunnyDocument(_ModelDocument, unittest.TestCase):
                     self.assertTrue(7.5 <= s1 - s0 <= 8.0 * 2 ** 0.5 + 0.5, (s0, s1))
             # Result holds the new design's result.json
             self.assertEqual(len(json.loads(project.Result)["pieces"]), len(mms))
+            # the user's key pair and wider vent came through the Re-solve, not doubled
+            keys = [o for o in doc.Objects if _type(o) == "RegistrationKey"
+                    and (o.Position - point).Length < 1e-6]
+            self.assertEqual(sorted((k.Operation, [m.PieceIndex for m in mms
+                                                   if k in m.Features][0]) for k in keys),
+                             [("Add", 0), ("Subtract", 1)])
+            self.assertTrue(all(k.EngineState == "" for k in keys))
+            # the edited vent is the only one of its metamold there: it took the place of the
+            # engine's new vent within 2 mm, or stands alone where the engine put none
+            near = [v for v in mms[vent_piece].Features if _type(v) == "Vent"
+                    and (v.Position - vent_at).Length < 2.0]
+            self.assertEqual(len(near), 1)
+            self.assertAlmostEqual(float(near[0].Diameter), wider)
+            self.assertEqual(near[0].EngineState, "")
+            self.assertEqual(len([v for v in doc.Objects if _type(v) == "Vent"
+                                  and v.EngineState == ""]), 1)
             evs = [o for o in doc.Objects if _type(o) == "ExplodedView"]
             self.assertEqual(len(evs), 1)
             self.assertAlmostEqual(float(evs[0].Distance), 77.0)

@@ -13,6 +13,8 @@ from MetamoldWorkbench.objects.base import BaseProxy, proxy_type
 
 V = FreeCAD.Vector
 OPERATIONS = ["Add", "Subtract"]
+#: EngineState of a feature from a document older than the states
+UNKNOWN_STATE = "unknown"
 
 
 class Metamold(BaseProxy):
@@ -177,14 +179,42 @@ class _Feature(BaseProxy):
     COMMON = (
         ("App::PropertyEnumeration", "Operation", "Feature", "Add to or subtract from the metamold",
          None),
+        ("App::PropertyString", "EngineState", "Feature",
+         "The feature as the engine made it (JSON; empty: added by the user)", None),
     )
+    #: the properties that define a feature of each type (what a Re-solve carries over)
+    STATE = ("Operation",)
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
         for prop_type, name, group, doc, default in self.COMMON:
             if name not in obj.PropertiesList:
                 obj.addProperty(prop_type, name, group, doc)
-                obj.Operation = OPERATIONS
+                if name == "Operation":
+                    obj.Operation = OPERATIONS
+        obj.setEditorMode("EngineState", 2)
+
+    def onDocumentRestored(self, obj):
+        older = "EngineState" not in obj.PropertiesList
+        super().onDocumentRestored(obj)
+        if older:       # made before features kept their state: neither engine's nor user's
+            obj.EngineState = UNKNOWN_STATE
+
+    def state(self, obj):
+        """The defining properties as plain JSON values (vectors as lists)."""
+        out = {}
+        for name in self.STATE + tuple(p[1] for p in self.PROPERTIES):
+            v = getattr(obj, name)
+            if hasattr(v, "x"):
+                v = [round(v.x, 6), round(v.y, 6), round(v.z, 6)]
+            elif isinstance(v, (list, tuple)):
+                v = [[round(q.x, 6), round(q.y, 6), round(q.z, 6)] for q in v]
+            elif hasattr(v, "Value"):
+                v = round(float(v.Value), 6)
+            elif isinstance(v, float):
+                v = round(v, 6)
+            out[name] = v
+        return out
 
 
 def _rod(obj):

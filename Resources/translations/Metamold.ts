@@ -56,6 +56,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>The feature as the engine made it (JSON; empty: added by the user)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Where the channel starts on the model</source>
         <translation type="unfinished"></translation>
     </message>

@@ -4,7 +4,8 @@ METAMOLD_FCSTD names a document written by `metamold design` (make bench passes 
 at 60,000 faces). Times, on one Metamold: the recompute after a Vent's (or the spout's)
 Diameter changes, a RegistrationKey's Diameter, a SealingDam's Width (manifold3d boolean
 and a new B-rep of the base), each timed as the recompute alone, with the validity check
-that follows it timed apart (``*_check_s``); and writing its STEP (seconds and MB). Prints
+that follows it timed apart (``*_check_s``); writing its STEP (seconds and MB); and reading
+the design's own metamold_<i>.step files beside the document with Part.read. Prints
 one JSON line
 "METAMOLD_BENCH {...}".
 """
@@ -70,6 +71,17 @@ def main():
         edit("edit_vent_after_dam_s", rod, "Diameter", -1.0)
         step("step_after_dam_edit")
     FreeCAD.closeDocument(doc.Name)
+    # the design's own metamold_<i>.step (issue 19: opened in FreeCAD in <= 10 s)
+    import glob
+    import Part
+    out["step_read"] = []
+    for f in sorted(glob.glob(os.path.join(os.path.dirname(path), "metamold_*.step"))):
+        t = time.perf_counter()
+        shape = Part.read(f)
+        out["step_read"].append({"file": os.path.basename(f),
+                                 "read_s": round(time.perf_counter() - t, 1),
+                                 "mb": round(os.path.getsize(f) / 1e6, 1),
+                                 "faces": len(shape.Faces), "valid": shape.isValid()})
     print("METAMOLD_BENCH " + json.dumps(out), flush=True)
 
 

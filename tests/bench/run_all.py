@@ -178,6 +178,10 @@ def markdown(info, rows, stage_figures=(), document=None):
             ("base_faces", "faces of the document's base body", "-"),
             ("open_s", "opening the document (s)", "-")]:
         L.append(f"| {label} | {target} | {document.get(key, document.get('error', '-'))} |")
+    for st in document.get("step_read", []):
+        met = "met" if st["read_s"] <= 10.0 else "not met"
+        L.append(f"| `{st['file']}` read by FreeCAD (s; {st['faces']} faces, {st['mb']} MB, "
+                 f"{'valid' if st['valid'] else 'INVALID'}) | ≤ 10 ({met}) | {st['read_s']} |")
     L += ["", "## Stage benchmarks", "",
           "Each stage on its own (`tests/bench/bench_*.py`), on armadillo at 60,000 faces and "
           "k = 650 unless the figures say otherwise; every figure as the script printed it.", ""]

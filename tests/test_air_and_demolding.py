@@ -259,7 +259,6 @@ def test_a_channel_across_the_pull_is_a_printed_pipe_on_a_peg(monkeypatch):
     for spec, (Vp, Fp) in zip(specs, pipes):
         pipe = to_manifold(Vp, Fp)
         assert M.is_closed_manifold(Fp) and pipe.volume() > 0
-        own = to_manifold(*res["metamolds"][spec["piece"]])
         for other in [to_manifold(*m) for m in res["metamolds"]] + walls + silicone:
             assert (pipe ^ other).volume() < 1e-3 * pipe.volume()
         # it stands on its peg: half way up the peg is metamold, round it is pipe

@@ -94,15 +94,10 @@ def project_from_params(doc, source_mesh, p):
 
 
 def make_segmentation(doc, ply_path, labels, directions):
-    """The Segmentation: labels per face of the segmentation mesh and piece directions, and
-    its ``Model``: that mesh as a Mesh feature, so the document shows the model in the mold.
-    """
-    import Mesh
+    """The Segmentation: labels per face of the segmentation mesh and piece directions (in
+    the GUI its view provider draws that mesh: the model in the mold)."""
     from MetamoldWorkbench.objects.project import Segmentation
-    model = doc.addObject("Mesh::Feature", "Model")
-    model.Mesh = Mesh.Mesh(ply_path)
     obj = _feature_python(doc, "Segmentation", "Segmentation", Segmentation, part=False)
-    obj.Model = model
     obj.SegmentationMesh = ply_path
     obj.Labels = [int(x) for x in labels]
     obj.Directions = [V(*map(float, d)) for d in directions]
@@ -148,7 +143,7 @@ def populate(doc, spec, folder):
         return os.path.join(folder, p)
     seg = make_segmentation(doc, path(spec["segmentation_ply"]), spec["labels"],
                             spec["directions"])
-    made = [seg.Model, seg]
+    made = [seg]
     for mm in spec["metamolds"]:
         dams = mm.get("base_with_dams")
         obj = make_metamold(doc, path(mm["base"]), mm["index"], mm["direction"],
@@ -164,9 +159,6 @@ def populate(doc, spec, folder):
         if cuts:
             made.append(make_print_split(obj, cuts, mm["print_frame"]))
     metamolds = [o for o in made if _type(o) == "Metamold"]
-    if FreeCAD.GuiUp:
-        from MetamoldWorkbench.gui import viewproviders
-        viewproviders.style(seg)
     for i, mm in enumerate(metamolds):
         walls = [w for w in spec.get("walls", []) if w["metamold"] == i]
         set_walls(mm, [path(w["mesh"]) for w in walls], [w["index"] for w in walls])

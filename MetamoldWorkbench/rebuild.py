@@ -183,8 +183,6 @@ def _replace(doc, spec, folder):
     """Populate the new mold objects, check them, then remove the old ones."""
     edits = make.user_edits(doc)
     old = [o for o in doc.Objects if proxy_type(o) in MOLD_TYPES]
-    old = [s.Model for s in old if proxy_type(s) == "Segmentation"
-           and getattr(s, "Model", None) is not None] + old      # removed last
     exploded = [float(ev.Distance) for ev in find(doc, "ExplodedView")]
     made = make.populate(doc, spec, folder)
     try:
@@ -204,8 +202,6 @@ def _replace(doc, spec, folder):
             o.Label = f"Metamold{o.PieceIndex}"
         elif proxy_type(o) == "Segmentation":
             o.Label = "Segmentation"
-            if o.Model is not None:
-                o.Model.Label = "Model"
     if edits:
         kept, lost = make.reapply_edits(doc, edits)
         if kept:

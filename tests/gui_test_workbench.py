@@ -149,10 +149,11 @@ class TestDesignFromTheGui(unittest.TestCase):
                 self.assertFalse(f.Visibility, f.Label)
         self.assertNotEqual(mms[0].ViewObject.ShapeColor, mms[1].ViewObject.ShapeColor)
         seg = [o for o in doc.Objects if proxy_type(o) == "Segmentation"][0]
-        self.assertEqual(seg.Model.Mesh.CountFacets, len(seg.Labels))
-        self.assertEqual(seg.Model.ViewObject.Transparency, vp.MODEL_TRANSPARENCY)
-        self.assertTrue(seg.Model.ViewObject.Visibility)
-        self.assertEqual(seg.ViewObject.Proxy.claimChildren(), [seg.Model])
+        # the model, drawn by the Segmentation (mold.FCStd keeps the CONTRACT's types only)
+        self.assertEqual(seg.ViewObject.DisplayMode, "Model")
+        self.assertTrue(seg.ViewObject.Visibility)
+        self.assertEqual(seg.ViewObject.Proxy.model.count, len(seg.Labels))
+        self.assertTrue(all(proxy_type(o) for o in doc.Objects))
         project = [o for o in doc.Objects if proxy_type(o) == "MoldProject"][0]
         self.assertEqual(project.ViewObject.Proxy.claimChildren(), [seg])
 

@@ -18,9 +18,9 @@ ICONS = {"MoldProject": "Metamold.svg", "Segmentation": "Metamold_ShowSegmentati
 FEATURES = ("Vent", "PourSpout", "RegistrationKey", "SealingDam")
 #: how see-through the model is drawn (percent)
 MODEL_TRANSPARENCY = 0
+MODEL_RGB = (0.85, 0.85, 0.80)
 #: ... and the metamolds around it
 METAMOLD_TRANSPARENCY = 55
-MODEL_RGB = (0.85, 0.85, 0.80)
 
 
 def _piece_rgb(i):
@@ -49,8 +49,6 @@ class ViewProvider:
             return list(obj.Features)
         if self.kind == "MoldProject":
             return [o for o in obj.Document.Objects if proxy_type(o) == "Segmentation"]
-        if self.kind == "Segmentation":
-            return [obj.Model] if getattr(obj, "Model", None) is not None else []
         return []
 
     def dumps(self):
@@ -62,6 +60,30 @@ class ViewProvider:
 
     __getstate__ = dumps
     __setstate__ = loads
+
+
+class SegmentationViewProvider(ViewProvider):
+    """The Segmentation draws its mesh, the model (``ModelNode``), in display mode "Model"."""
+
+    def __init__(self, vobj, kind="Segmentation"):
+        super().__init__(vobj, kind)
+        self.attach(vobj)
+
+    def attach(self, vobj):
+        super().attach(vobj)
+        self.model = ModelNode()
+        vobj.addDisplayMode(self.model.root, "Model")
+        self.model.load(getattr(vobj.Object, "SegmentationMesh", ""))
+
+    def getDisplayModes(self, vobj):
+        return ["Model"]
+
+    def getDefaultDisplayMode(self):
+        return "Model"
+
+    def updateData(self, obj, prop):
+        if prop == "SegmentationMesh" and getattr(self, "model", None) is not None:
+            self.model.load(obj.SegmentationMesh)
 
 
 def owner_of(feature):
@@ -101,21 +123,47 @@ def style(obj):
             vobj.Transparency = METAMOLD_TRANSPARENCY     # the model shows through
     if kind in FEATURES:
         vobj.Visibility = False
-    if kind == "Segmentation":
-        show_model(obj)
+    if kind == "Segmentation" and "Model" in vobj.listDisplayModes():
+        modes = vobj.getEnumerationsOfProperty("DisplayMode") or []
+        if "Model" not in modes:    # a Proxy set after creation: its mode is not listed yet
+            vobj.DisplayMode = list(modes) + ["Model"]
+        vobj.DisplayMode = "Model"
+        vobj.Visibility = True
 
 
-def show_model(seg):
-    """The Segmentation's Model see-through and light, in the mold."""
-    model = getattr(seg, "Model", None)
-    vobj = getattr(model, "ViewObject", None)
-    if vobj is None:
-        return
-    vobj.Visibility = True      # FreeCAD hides it when it opens a document without a view
-    if hasattr(vobj, "Transparency"):
-        vobj.Transparency = MODEL_TRANSPARENCY
-    if hasattr(vobj, "ShapeColor"):
-        vobj.ShapeColor = MODEL_RGB
+class ModelNode:
+    """The Segmentation's mesh (the model) as a Coin scene: light and see-through
+    (``MODEL_TRANSPARENCY``) inside the metamolds. Drawn by the Segmentation's view
+    provider, so mold.FCStd keeps only the CONTRACT's object types."""
+
+    def __init__(self):
+        from pivy import coin
+        self.root = coin.SoSeparator()
+        self.material = coin.SoMaterial()
+        self.material.diffuseColor.setValue(*MODEL_RGB)
+        self.material.transparency.setValue(MODEL_TRANSPARENCY / 100.0)
+        hints = coin.SoShapeHints()
+        hints.vertexOrdering = coin.SoShapeHints.COUNTERCLOCKWISE
+        hints.creaseAngle = 0.6
+        self.coords = coin.SoCoordinate3()
+        self.faces = coin.SoIndexedFaceSet()
+        for node in (self.material, hints, self.coords, self.faces):
+            self.root.addChild(node)
+        self.count = 0
+
+    def load(self, path):
+        """Read the mesh file (any FreeCAD mesh format); a missing file draws nothing."""
+        import os
+        if not path or not os.path.isfile(path):
+            return
+        import Mesh
+        pts, tris = Mesh.Mesh(path).Topology
+        self.coords.point.setValues(0, len(pts), [(p.x, p.y, p.z) for p in pts])
+        self.coords.point.setNum(len(pts))
+        idx = [i for t in tris for i in (t[0], t[1], t[2], -1)]
+        self.faces.coordIndex.setValues(0, len(idx), idx)
+        self.faces.coordIndex.setNum(len(idx))
+        self.count = len(tris)
 
 
 def attach(obj, kind):
@@ -123,7 +171,7 @@ def attach(obj, kind):
     vobj = obj.ViewObject
     if vobj is None:
         return
-    ViewProvider(vobj, kind)
+    (SegmentationViewProvider if kind == "Segmentation" else ViewProvider)(vobj, kind)
     style(obj)
 
 
@@ -134,8 +182,6 @@ def _refresh_tree(doc):
         kind = proxy_type(obj)
         if kind == "Metamold":
             obj.Features = list(obj.Features)
-        elif kind == "Segmentation" and obj.Model is not None:
-            obj.Model = obj.Model
         elif kind == "MoldProject":
             obj.touch()
         obj.purgeTouched()

@@ -140,8 +140,6 @@ class Segmentation(BaseProxy):
          "Faces of each piece in SiliconePieces, in piece order", None),
         ("App::PropertyFloatList", "PieceVolumes", "Silicone",
          "Silicone volume of each piece (mm3, full resolution)", None),
-        ("App::PropertyLink", "Model", "Segmentation",
-         "The segmentation mesh as a Mesh feature, shown in the mold", None),
     )
 
     def ensure_properties(self, obj):

@@ -164,10 +164,6 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>The segmentation mesh as a Mesh feature, shown in the mold</source>
-        <translation type="unfinished"></translation>
-    </message>
-    <message>
         <source>Scale the model so that its longest side is this long (none: the file's units are mm)</source>
         <translation type="unfinished"></translation>
     </message>

@@ -36,7 +36,8 @@ def _feature_python(doc, kind, name, proxy_cls, part=True):
     base = {True: "Part::FeaturePython", False: "App::FeaturePython"}.get(part, part)
     obj = doc.addObject(base, name)
     proxy_cls(obj)
-    if kind in ("Vent", "PourSpout", "RegistrationKey", "SealingDam"):
+    from MetamoldWorkbench.objects.metamold import FEATURE_TYPES
+    if kind in FEATURE_TYPES:
         obj.Visibility = False      # saved with the document: a headless build hides them too
     if FreeCAD.GuiUp:
         from MetamoldWorkbench.gui import viewproviders
@@ -365,16 +366,13 @@ def make_feature_from_engine(metamold, f):
     raise ValueError(f"unknown engine feature type {f['type']!r}")
 
 
-FEATURE_TYPES = ("Vent", "PourSpout", "RegistrationKey", "SealingDam")
-
-
 def user_edits(doc):
     """The features changed since the last build: [(kind, piece index, state, engine state
     or None)], ``state`` the feature's defining properties now (``_Feature.state``); a
     feature with no engine state was added by the user."""
     import json
     from MetamoldWorkbench.objects.base import find, proxy_type
-    from MetamoldWorkbench.objects.metamold import UNKNOWN_STATE
+    from MetamoldWorkbench.objects.metamold import FEATURE_TYPES, UNKNOWN_STATE
     out = []
     for mm in find(doc, "Metamold"):
         for f in mm.Features:
@@ -412,17 +410,17 @@ def reapply_edits(doc, edits, match_mm=2.0):
             lost.append(f"{what} (the new mold has no piece {piece})")
             continue
         if made is not None:        # edited: drop the engine's new one at the same place
-            same = [f for f in mm.Features if proxy_type(f) == kind and
-                    getattr(f, "EngineState", "").startswith("{") and
-                    (_where(kind, json.loads(f.EngineState)) - _where(kind, made)).Length
-                    <= match_mm]
+            at = _where(kind, made)
+            same = [((_where(kind, json.loads(f.EngineState)) - at).Length, f.Name)
+                    for f in mm.Features if proxy_type(f) == kind
+                    and getattr(f, "EngineState", "").startswith("{")]
+            same = [c for c in same if c[0] <= match_mm]
             if not same:
                 lost.append(f"{what} (the engine no longer puts one there)")
                 continue
-            old = min(same, key=lambda f: (_where(kind, json.loads(f.EngineState))
-                                           - _where(kind, made)).Length)
-            mm.Features = [f for f in mm.Features if f is not old]
-            doc.removeObject(old.Name)
+            name = min(same)[1]
+            mm.Features = [f for f in mm.Features if f.Name != name]
+            doc.removeObject(name)
         V3 = FreeCAD.Vector
         if kind in ("Vent", "PourSpout"):
             maker = make_vent if kind == "Vent" else make_pour_spout

@@ -492,9 +492,9 @@ def _staged(out):
     """A folder beside ``out`` that replaces it, by renames only, if the block succeeds.
 
     On any failure the staging folder is removed and ``out`` is left as it was. ``out`` must
-    pass :func:`check_replaceable` (checked before and again just before the replacement).
+    pass :func:`check_replaceable` just before the replacement (the commands also check it
+    before their long run, to fail at once).
     """
-    check_replaceable(out)
     _remove_stale_staging(out)
     staging = f"{out}.partial-{os.getpid()}"
     os.makedirs(staging)

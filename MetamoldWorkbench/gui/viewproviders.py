@@ -9,13 +9,13 @@ calls it after every restore), and sets the default view.
 from MetamoldWorkbench import paths
 from MetamoldWorkbench.core.palette import PIECE_RGB8, piece_color
 from MetamoldWorkbench.objects.base import proxy_type
+from MetamoldWorkbench.objects.metamold import FEATURE_TYPES
 
 ICONS = {"MoldProject": "Metamold.svg", "Segmentation": "Metamold_ShowSegmentation.svg",
          "Metamold": "Metamold_Metamold.svg", "Vent": "Metamold_Vent.svg",
          "PourSpout": "Metamold_PourSpout.svg", "RegistrationKey": "Metamold_Key.svg",
          "SealingDam": "Metamold_Dam.svg", "PrintSplit": "Metamold_PrintSplit.svg",
          "ExplodedView": "Metamold_ExplodedView.svg"}
-FEATURES = ("Vent", "PourSpout", "RegistrationKey", "SealingDam")
 #: how see-through the model is drawn (percent)
 MODEL_TRANSPARENCY = 0
 MODEL_RGB = (0.85, 0.85, 0.80)
@@ -99,7 +99,7 @@ def color_of(obj):
     kind = proxy_type(obj)
     if kind == "Metamold":
         return _piece_rgb(obj.PieceIndex)
-    if kind in FEATURES:
+    if kind in FEATURE_TYPES:
         mm = owner_of(obj)
         if mm is not None:
             return tuple(0.7 * c for c in _piece_rgb(mm.PieceIndex))
@@ -121,7 +121,7 @@ def style(obj):
             vobj.DisplayMode = "Shaded"
         if kind == "Metamold":
             vobj.Transparency = METAMOLD_TRANSPARENCY     # the model shows through
-    if kind in FEATURES:
+    if kind in FEATURE_TYPES:
         vobj.Visibility = False
     if kind == "Segmentation" and "Model" in vobj.listDisplayModes():
         modes = vobj.getEnumerationsOfProperty("DisplayMode") or []

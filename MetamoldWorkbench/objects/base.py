@@ -54,6 +54,20 @@ class BaseProxy:
         pass
 
 
+def plain(v, digits):
+    """A property's value as plain JSON, numbers rounded to ``digits``: a vector as [x, y, z],
+    a quantity as its value in internal units (mm), a list element by element."""
+    if isinstance(v, (list, tuple)):
+        return [plain(x, digits) for x in v]
+    if hasattr(v, "x"):
+        return [round(v.x, digits), round(v.y, digits), round(v.z, digits)]
+    if hasattr(v, "Value"):
+        return round(float(v.Value), digits)
+    if isinstance(v, float):
+        return round(v, digits)
+    return v
+
+
 def proxy_type(obj):
     """The ``Type`` tag of an object's proxy ("" for objects that are not ours)."""
     return getattr(getattr(obj, "Proxy", None), "Type", "")

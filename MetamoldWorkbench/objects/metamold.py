@@ -9,10 +9,12 @@ import os
 import FreeCAD
 import Part
 
-from MetamoldWorkbench.objects.base import BaseProxy, proxy_type
+from MetamoldWorkbench.objects.base import BaseProxy, plain, proxy_type
 
 V = FreeCAD.Vector
 OPERATIONS = ["Add", "Subtract"]
+#: the proxy Types of a Metamold's features
+FEATURE_TYPES = ("Vent", "PourSpout", "RegistrationKey", "SealingDam")
 #: EngineState of a feature from a document older than the states
 UNKNOWN_STATE = "unknown"
 
@@ -202,19 +204,8 @@ class _Feature(BaseProxy):
 
     def state(self, obj):
         """The defining properties as plain JSON values (vectors as lists)."""
-        out = {}
-        for name in self.STATE + tuple(p[1] for p in self.PROPERTIES):
-            v = getattr(obj, name)
-            if hasattr(v, "x"):
-                v = [round(v.x, 6), round(v.y, 6), round(v.z, 6)]
-            elif isinstance(v, (list, tuple)):
-                v = [[round(q.x, 6), round(q.y, 6), round(q.z, 6)] for q in v]
-            elif hasattr(v, "Value"):
-                v = round(float(v.Value), 6)
-            elif isinstance(v, float):
-                v = round(v, 6)
-            out[name] = v
-        return out
+        return {name: plain(getattr(obj, name), 6)
+                for name in self.STATE + tuple(p[1] for p in self.PROPERTIES)}
 
 
 def _rod(obj):

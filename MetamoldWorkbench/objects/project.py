@@ -1,5 +1,5 @@
 """MoldProject and Segmentation: the design's inputs and the paper's labels (§4)."""
-from MetamoldWorkbench.objects.base import BaseProxy
+from MetamoldWorkbench.objects.base import BaseProxy, plain
 
 from MetamoldWorkbench.core import params as _params
 
@@ -72,14 +72,7 @@ class MoldProject(BaseProxy):
             if name == "SourceMesh":
                 out[name] = getattr(obj, "SourceDigest", "")
                 continue
-            v = getattr(obj, name, None)
-            if isinstance(v, (list, tuple)):
-                v = [[round(c, 9) for c in x] if hasattr(x, "x") else x for x in v]
-            elif hasattr(v, "Value"):
-                v = round(float(v.Value), 9)
-            elif isinstance(v, float):
-                v = round(v, 9)
-            out[name] = v
+            out[name] = plain(getattr(obj, name, None), 9)
         return out
 
     def mark_built(self, obj):

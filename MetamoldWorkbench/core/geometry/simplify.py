@@ -51,12 +51,9 @@ def _samples(V, F):
 
 def deviation(V0, F0, V1, F1):
     """Both ways between an exact mesh (V0, F0) and a simplified one (V1, F1): d0 (n0,), the
-    distance of each exact vertex to (V1, F1); S, the samples of (V1, F1); d1, their
-    distances to (V0, F0)."""
-    d0 = _distances(V0, V1, F1)
-    S = _samples(V1, F1)
-    d1 = _distances(S, V0, F0)
-    return d0, S, d1
+    distance of each exact vertex to (V1, F1), and d1, the distances of the samples of
+    (V1, F1) (:func:`_samples`) to (V0, F0)."""
+    return _distances(V0, V1, F1), _distances(_samples(V1, F1), V0, F0)
 
 
 def simplified_within(V, F, tolerance_mm, shares=SHARES):
@@ -90,7 +87,7 @@ def simplified_within(V, F, tolerance_mm, shares=SHARES):
             break
         if not is_closed_manifold(F1) or abs(signed_volume(V1, F1) - vol0) > 1e-3 * abs(vol0):
             break
-        d0, _, d1 = deviation(V, F, V1, F1)
+        d0, d1 = deviation(V, F, V1, F1)
         worst = max(float(d0.max(initial=0.0)), float(d1.max(initial=0.0)))
         if worst > tolerance_mm:
             break

@@ -196,14 +196,19 @@ def split_pipes(features, channels, pour, max_deg=PIPE_DEG):
     return pipes
 
 
+def _pipe_start(pipe):
+    """(unit axis, where a pipe's cylinder starts: ``embed`` back into the metamold)."""
+    a = np.asarray(pipe["axis"], np.float64)
+    return a, np.asarray(pipe["position"], np.float64) - pipe["embed"] * a
+
+
 def pipe_solid(pipe, metamold):
     """A pipe as printed: the channel's cylinder from the metamold's surface out past the
     box, less the metamold (so its base follows the surface it stands on) and a socket that
     fits over its peg with ``SOCKET_CLEARANCE_MM`` of play. ``metamold``: the Manifold of
     its piece's metamold, the peg included. Returns a Manifold (its largest body)."""
     from .solids import largest_first
-    a = np.asarray(pipe["axis"], np.float64)
-    p0 = np.asarray(pipe["position"], np.float64) - pipe["embed"] * a
+    a, p0 = _pipe_start(pipe)
     body = cylinder(p0, a, pipe["embed"] + pipe["length"], pipe["diameter"])
     socket = cylinder(p0, a, pipe["embed"] + pipe["peg_length"] + SOCKET_CLEARANCE_MM,
                       pipe["peg_diameter"] + SOCKET_CLEARANCE_MM)
@@ -214,7 +219,6 @@ def pipe_solid(pipe, metamold):
 def pipe_clearance(pipe):
     """What a side wall leaves free round a pipe: its cylinder ``WALL_CLEARANCE_MM`` wider
     and a little longer (a Manifold)."""
-    a = np.asarray(pipe["axis"], np.float64)
-    p0 = np.asarray(pipe["position"], np.float64) - pipe["embed"] * a
+    a, p0 = _pipe_start(pipe)
     return cylinder(p0, a, pipe["embed"] + pipe["length"] + 1.0,
                     pipe["diameter"] + WALL_CLEARANCE_MM)

@@ -157,18 +157,22 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         for wmesh in _l_walls(box, ax, lo, hi, wall_thickness_mm, sgn):
             walls.append(wmesh)
             wall_owner.append(i)
-    pipes = []
+    pipes, solids_of = [], {}
     for pipe in feats.pipes:
-        solid = _channels.pipe_solid(pipe, to_manifold(*metamolds[pipe["piece"]]))
+        k = pipe["piece"]
+        if k not in solids_of:
+            solids_of[k] = to_manifold(*metamolds[k])
+        solid = _channels.pipe_solid(pipe, solids_of[k])
         if solid is None:
             raise MetamoldError(f"the printed pipe of channel {pipe['channel']} has no body "
                                 "outside its metamold; try a smaller clearance", 3)
         pipes.append(from_manifold(solid))
     if feats.pipes:     # every wall a pipe passes gets a hole it slides through
-        holes = [_channels.pipe_clearance(p) for p in feats.pipes]
+        holes = m3.Manifold.batch_boolean([_channels.pipe_clearance(p) for p in feats.pipes],
+                                          m3.OpType.Add)
         for j, (Vw, Fw) in enumerate(walls):
             W = to_manifold(Vw, Fw)
-            cut = W - m3.Manifold.batch_boolean(holes, m3.OpType.Add)
+            cut = W - holes
             if cut.volume() < W.volume() - 1e-9:
                 walls[j] = from_manifold(largest_first(cut)[0])
     return Metamolds(bases=bases, metamolds=metamolds, walls=walls, wall_owner=wall_owner,

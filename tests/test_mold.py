@@ -161,3 +161,39 @@ def test_a_small_handle_is_found_in_a_small_box_where_it_is_and_moved_away():
     assert _repair_small_handles(pieces, unclipped, cell, ball) == 1
     assert pieces[0].genus() == 0 and len(pieces[0].decompose()) == 1
     assert pieces[1].genus() == 0 and len(pieces[1].decompose()) == 1
+
+
+def test_the_parting_surface_is_its_best_fit_plane_away_from_the_model(monkeypatch):
+    """A sphere parted along a wavy seam (z = 4 sin 2θ): near the sphere the parting surface
+    follows the seam; beyond the far reach it is the seam's best-fit plane z = 0 (§5.1, S_C)
+    to within 0.05 mm, where the harmonic far field alone stays millimetres off it."""
+    import igl
+    from MetamoldWorkbench.core.mold import parting as mp
+    V, F = pr.icosphere(30.0, 4)
+    C = mh.face_centroids(V, F)
+    lab = (C[:, 2] < 4.0 * np.sin(2 * np.arctan2(C[:, 1], C[:, 0]))).astype(np.int64)
+    D = np.array([[0, 0, 1.0], [0, 0, -1.0]])
+
+    def off_plane_far_out(res):
+        Vs, _ = res["parting_surfaces"][0]
+        d = np.sqrt(igl.point_mesh_squared_distance(Vs, V, F)[0])
+        return np.abs(Vs[d > 11.5][:, 2])
+
+    res = mm.build_mold(V, F, lab, D, grid_cells=GRID)
+    assert_mold_contract(V, F, res)
+    (far,) = res["parting_far_field"]
+    assert abs(abs(far["normal"][2]) - 1.0) < 1e-3 and abs(far["point"][2]) < 0.5
+    # the seam (4 mm and the mesh's staircase) lies up to dev off its plane: the surface
+    # turns onto the plane within twice its nearest seam point's distance from it
+    seam = V[np.concatenate(mp.boundary_loops(F, lab == 0))]
+    dev = np.max(np.abs(seam[:, 2] - far["point"][2]))
+    assert 4.0 < dev < 6.0 and far["beyond_mm"][1] <= 2 * dev + 1e-6
+    assert 0.3 < far["area_fraction"] < 1.0
+    z = off_plane_far_out(res)
+    assert len(z) > 500 and z.max() < 0.05
+    assert res["interlock_area_fraction"] == [0.0] and res["interlock_area_mm2"] == [0.0]
+    monkeypatch.setattr(mp, "FAR_CELLS", 1e9)   # no far field: harmonic everywhere
+    res_h = mm.build_mold(V, F, lab, D, grid_cells=GRID)
+    assert res_h["parting_far_field"] == []
+    assert off_plane_far_out(res_h).mean() > 1.0
+

@@ -359,16 +359,19 @@ class Design:
             return model[0]
         directions = seg["directions"]
         # a level set can close a handle at the scale of its grid: if a piece comes out
-        # linked, the parting surfaces are rebuilt on a finer grid (twice at most)
-        cells = p.grid_cells
-        for attempt in range(3):
+        # linked, the parting surfaces are rebuilt with a harmonic far field instead of the
+        # plane's (the surface turns onto its plane within a few cells), then on a finer
+        # grid (twice at most)
+        cells, far = p.grid_cells, True
+        for attempt in range(4):
             parting = self._typed(
-                "parting", "parting", {"clearance": p.clearance_mm, "grid": cells},
+                "parting", "parting", {"clearance": p.clearance_mm, "grid": cells,
+                                       "far": far},
                 ["segmentation"], lambda progress: mp.solve_parting(
                     V, F, seg["labels_full"], directions,
                     label_surface=(prep["V"], prep["F"], seg["labels"][:len(prep["F"])]),
                     sheets=sheets, clearance_mm=p.clearance_mm, grid_cells=cells,
-                    model_manifold=M(), progress=progress), mp.Parting)
+                    model_manifold=M(), progress=progress, far_field=far), mp.Parting)
             pieces = self._typed(
                 "pieces", "parting", {"blade": p.blade_mm}, ["parting"],
                 lambda progress: mpc.build_pieces(
@@ -391,8 +394,14 @@ class Design:
                 linked = feats.linked
             if linked is None:
                 break
-            if attempt == 2:
+            if attempt == 3:
                 raise LinkedPiece(linked)
+            if far and parting.field.far_plane is not None:
+                far = False
+                self.report.info("a silicone piece came out with a handle; rebuilding the "
+                                 "parting surfaces without their far-field plane")
+                continue
+            far = False
             cells = int(round(cells * 1.3))
             self.report.info("a silicone piece came out with a handle; rebuilding the "
                              f"parting surfaces on a finer grid ({cells} cells)")

@@ -258,6 +258,8 @@ def result_dict(design):
         "unvented_pockets": list(mold.get("unvented_pockets", [])),
         "interlock_area_fraction": [round(float(x), 4)
                                     for x in mold.get("interlock_area_fraction", [])],
+        "interlock_area_mm2": [round(float(x), 1) for x in mold.get("interlock_area_mm2", [])],
+        "parting_far_field": mold.get("parting_far_field", []),
         "ilp": {"status": str(ilp.get("status")), "objective": float(ilp.get("objective")),
                 "gap": float(ilp.get("gap"))},
         "timings_s": {k: round(float(design.timings.get(k, 0.0)), 3)

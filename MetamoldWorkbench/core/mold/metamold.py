@@ -47,8 +47,9 @@ def apply_features(base, features):
         subtracted). vent/spout: ``position`` (3,) start of the rod on the model or parting
         surface, ``axis`` (3,) unit, ``diameter``, ``length`` (mm from position to the end of
         the channel segment), ``embed`` (mm the rod reaches back into the metamold) and
-        ``extra`` (mm past the end). dam: ``path`` (k, 3) closed centre line on the parting
-        surface, ``width`` (tube diameter) and ``height`` (= width / 2 above the surface).
+        ``extra`` (mm past the end). dam: ``path`` (k, 3) centre line on the parting
+        surface, closed unless ``closed`` is False (a run between two pieces, capped at
+        its ends), ``width`` (tube diameter) and ``height`` (= width / 2 above the surface).
         key: ``position`` (3,) centre on the parting surface, ``diameter``.
 
     Returns
@@ -205,9 +206,23 @@ def assemble(V, M, parting, pieces, feats, metamolds):
         skipped_features=feats.skipped, unvented_pockets=feats.unvented_pockets,
         repaired_handles=int(pieces.repaired_handles),
         grid_mm=float(parting.field.h), interlock_area_fraction=pieces.interlock_area_fraction,
+        interlock_area_mm2=pieces.interlock_area_mm2,
+        parting_far_field=_far_field(parting.field, pieces),
         timings=dict(parting=float(parting.seconds + pieces.seconds),
                      metamold=float(feats.seconds + metamolds.seconds)),
     )
+
+
+def _far_field(field, pieces):
+    """The planes the parting surfaces follow away from the model (``parting.PartingField``):
+    a list of {point, normal, beyond_mm (min, max), area_fraction (of the surface on the
+    plane)}, empty where the far field is harmonic."""
+    if field.far_plane is None:
+        return []
+    c, n = field.far_plane
+    return [{"point": [float(x) for x in c], "normal": [float(x) for x in n],
+             "beyond_mm": [float(x) for x in field.far_reach],
+             "area_fraction": float(pieces.plane_area_fraction[0])}]
 
 
 def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surface=None,
@@ -257,7 +272,8 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     surface lies bare along the membrane cuts, blade width times cut boundary length),
     ``skipped_features`` (list of {"kind", "reason"}: dams or keys that could not be placed,
     and why), ``unvented_pockets`` (list of {"position", "depth_mm", "reason"}), ``repaired_handles`` (int, see ``pieces._repair_small_handles``),
-    ``interlock_area_fraction`` (P-1 floats, ``pieces.SiliconePieces``),
+    ``interlock_area_fraction`` and ``interlock_area_mm2`` (P-1 floats,
+    ``pieces.SiliconePieces``), ``parting_far_field`` (``_far_field``),
     ``timings`` {"parting": s, "metamold": s} (wall-clock split of this call: parting and
     pieces, then features, metamolds and walls).
 

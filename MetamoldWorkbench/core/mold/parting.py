@@ -18,12 +18,16 @@ segmentation's labels, not fitted points, decide the sides:
    tetrahedra (Freudenthal split of every cell: a closed, oriented 2-manifold without
    case-table ambiguity). Near the model its boundary is the bisector of two patches, so it
    leaves the model along the parting line; away from it, it is the least-energy surface
-   spanning that line and meets the box walls square. By the maximum principle every
-   connected part of a region touches its own patch: no stray pockets.
+   spanning that line; farther out (two pieces) it is the parting line's best-fit plane
+   S_C, imposed as a boundary condition, and meets the box walls at the plane's angle. By
+   the maximum principle every connected part of a region touches its own patch or its
+   side of that plane; a part cut off from its patch is joined to the piece around it
+   (``pieces.build_pieces``).
 
 Approximations (README): the parting surface is a harmonic level set on a grid, not a
 screened-Poisson surface through S_B U S_C (a Dirichlet problem on the labelled shell
-cannot cross or miss the model, which a fitted implicit surface can); it is piecewise
+cannot cross or miss the model, which a fitted implicit surface can); with three or more
+pieces the far field is harmonic, not planar (``PartingField``); it is piecewise
 linear at the grid spacing ``h`` (1/110 of the box's longest side by default), and the
 pieces' parting line on the model is where that surface crosses it: within about one cell
 of the segmentation's label boundary, smoother than the staircase of mesh edges.
@@ -260,7 +264,25 @@ def marching_tets(phi):
     return X, T
 
 
+def _outer_part(mask, shape):
+    """Flat indices of the grid points of ``mask`` (N,) bool in its connected parts (6-
+    neighbours) that reach the grid's outer layer: a pocket of one side's far field in a
+    concavity, enclosed by the other piece, would cast a bubble of silicone there."""
+    from scipy import ndimage
+    grid = mask.reshape(shape)
+    parts, _ = ndimage.label(grid)
+    rim = np.concatenate([parts[[0, -1]].ravel(), parts[:, [0, -1]].ravel(),
+                          parts[:, :, [0, -1]].ravel()])
+    keep = np.unique(rim[rim > 0])
+    return np.flatnonzero(np.isin(parts.ravel(), keep))
+
+
 # ----------------------------------------------------------------------------- the label field
+FAR_CELLS = 4.0       # the far field begins at least this many cells from the model ...
+FAR_SLOPE = 2.0       # ... and this many times its nearest seam point's distance from the plane
+FAR_BAND_CELLS = 3.0  # the plane's indicator is linear this far each side (> sqrt(3) cells)
+FAR_PULL_COS = 0.5    # a piece's pull lies within 60 degrees of its side's plane normal
+
 def _max_edge(V, F):
     E, _ = _mesh.edges(F)
     return float(np.max(np.linalg.norm(V[E[:, 0]] - V[E[:, 1]], axis=1)))
@@ -289,14 +311,31 @@ class PartingField:
     sheets : (Vs (k, 3), Fs (t, 3), Ls (t,)) or None: the topological membranes' faces
         (§4.5), both sides, each side oriented towards its own silicone, with the labels
         the segmentation gave them.
+    far_plane : (c (3,), n (3,) unit, seam (k, 3), pulls (2, 3)) or None: the best-fit
+        plane of the parting line (§5.1, S_C), the parting line's points and the pieces'
+        directions. With two pieces whose directions point to either side of the plane
+        (within 60 degrees of its normal; otherwise the far field is harmonic), a grid
+        point whose distance from the labelled surfaces exceeds ``max(FAR_CELLS h,
+        FAR_SLOPE dev)``, dev being the distance of its nearest seam point from the plane,
+        and that is joined to the box's walls through such points on its side of the plane
+        (``_outer_part``),
+        takes the plane's indicator as a Dirichlet value, so the parting surface *is* the
+        plane there, and the harmonic field spans only the band between the model's shell
+        and the far field (the paper's S_C points, as a boundary condition). Where the seam
+        runs far from its plane the band is wide, so the surface never turns steeply onto
+        the plane. With three or more pieces there is no single plane per surface (the
+        paper builds them one by one and clips them); there the far field stays harmonic.
 
     Attributes
     ----------
     h : float grid spacing (mm); shape : (3,) grid points; origin : (3,) in the box frame;
     phi : list of P (nx, ny, nz) float64 label fields; cg_iterations : int (largest solve).
+    far_plane : (c, n) or None, the plane the surface follows in the far field (n towards
+    piece 0), None where no grid point lies that far (or with three or more pieces);
+    far_reach : (min, max) mm, how far from the model the far field begins.
     """
 
-    def __init__(self, V, F, labels, box, cells=110, sheets=None):
+    def __init__(self, V, F, labels, box, cells=110, sheets=None, far_plane=None):
         import igl
         from scipy.sparse.linalg import cg
         R = np.asarray(box["axes"], np.float64)
@@ -339,6 +378,31 @@ class PartingField:
             dist[i] = np.sqrt(np.asarray(di))
         fixed = np.zeros(N, bool)
         fixed[shell] = True
+        # the far field (S_C): beyond ``far_reach`` of every labelled surface the field is
+        # the plane's own indicator, linear across the zero set so that marching tets cuts
+        # it exactly on the plane
+        self.far_plane, self.far_reach, far = None, None, np.zeros(0, np.int64)
+        if far_plane is not None and self.P == 2:
+            c, n, seam, pulls = (np.asarray(a, np.float64) for a in far_plane)
+            dev = np.abs((seam - c) @ n)
+            reach = np.maximum(FAR_CELLS * self.h,
+                               FAR_SLOPE * dev[cKDTree(seam).query(X, workers=-1)[1]])
+            dv = cKDTree(Vx).query(X, distance_upper_bound=float(reach.max()), workers=-1)[0]
+            # the plane's positive side is where the shell is piece 0's
+            if np.sum((dist[1] - dist[0]) * ((X[shell] - c) @ n)) < 0:
+                n = -n
+            # each piece's far side must be the one it is pulled towards, or the plane would
+            # wrap one piece's silicone round under the other's
+            cand = (dv >= reach) & ~fixed
+            if not (pulls[0] @ n >= FAR_PULL_COS and pulls[1] @ n <= -FAR_PULL_COS):
+                cand[:] = False
+            side = (X - c) @ n > 0
+            far = np.union1d(_outer_part(cand & side, self.shape),
+                             _outer_part(cand & ~side, self.shape))
+            if len(far):
+                self.far_reach = (float(reach[far].min()), float(reach[far].max()))
+                self.far_plane = (c, n)
+                fixed[far] = True
         free = np.flatnonzero(~fixed)
         idx = -np.ones(N, np.int64)
         idx[free] = np.arange(len(free))
@@ -360,24 +424,27 @@ class PartingField:
         brow, bcol = np.concatenate(brow), np.concatenate(bcol)
         A = (sp.diags(deg) - sp.coo_matrix((np.ones(len(rows)), (rows, cols)),
                                           shape=(len(free), len(free)))).tocsr()
-        shell_pos = -np.ones(N, np.int64)
-        shell_pos[shell] = np.arange(len(shell))
-        _, nearest = cKDTree(X[shell]).query(X[free], workers=-1)
+        fixed_idx = np.flatnonzero(fixed)
+        _, nearest = cKDTree(X[fixed_idx]).query(X[free], workers=-1)
+        nearest = fixed_idx[nearest]
         Minv = sp.diags(1.0 / deg)
         self.phi = []
         self.cg_iterations = 0
         for i in range(self.P if self.P > 2 else 1):
             other = np.min(np.delete(dist, i, axis=0), axis=0)
-            g = 0.5 + 0.5 * np.clip((other - dist[i]) / self.h, -1.0, 1.0)
-            rhs = np.bincount(brow, weights=g[shell_pos[bcol]], minlength=len(free))
+            g = np.zeros(N)
+            g[shell] = 0.5 + 0.5 * np.clip((other - dist[i]) / self.h, -1.0, 1.0)
+            if len(far) and self.far_plane is not None:
+                s_far = (X[far] - self.far_plane[0]) @ self.far_plane[1]
+                g[far] = 0.5 + 0.5 * np.clip(s_far / (FAR_BAND_CELLS * self.h), -1.0, 1.0)
+            rhs = np.bincount(brow, weights=g[bcol], minlength=len(free))
             it = [0]
 
             def cb(_):
                 it[0] += 1
             sol, _ = cg(A, rhs, x0=g[nearest], rtol=1e-6, maxiter=3000, M=Minv, callback=cb)
             self.cg_iterations = max(self.cg_iterations, it[0])
-            phi = np.empty(N)
-            phi[shell] = g
+            phi = g
             phi[free] = sol
             self.phi.append(phi.reshape(self.shape))
         if self.P == 2:
@@ -390,8 +457,10 @@ class PartingField:
             arrays[f"{prefix}_phi_{i}"] = self.phi[i]
         arrays[f"{prefix}_R"] = self.R
         arrays[f"{prefix}_origin"] = self.origin
+        if self.far_plane is not None:
+            arrays[f"{prefix}_far_c"], arrays[f"{prefix}_far_n"] = self.far_plane
         return {"h": self.h, "shape": list(self.shape), "P": self.P,
-                "cg_iterations": self.cg_iterations}
+                "cg_iterations": self.cg_iterations, "far_reach": self.far_reach}
 
     @classmethod
     def from_arrays(cls, arrays, meta, prefix="field"):
@@ -401,6 +470,10 @@ class PartingField:
         self.origin = np.asarray(arrays[f"{prefix}_origin"], np.float64)
         self.h, self.shape, self.P = float(meta["h"]), tuple(meta["shape"]), int(meta["P"])
         self.cg_iterations = int(meta["cg_iterations"])
+        self.far_reach = meta.get("far_reach")
+        self.far_plane = ((np.asarray(arrays[f"{prefix}_far_c"], np.float64),
+                           np.asarray(arrays[f"{prefix}_far_n"], np.float64))
+                          if f"{prefix}_far_c" in arrays else None)
         self.phi = [np.asarray(arrays[f"{prefix}_phi_{i}"], np.float64)
                     for i in range(self.P if self.P > 2 else 1)]
         if self.P == 2:
@@ -504,10 +577,11 @@ class Parting:
 
 def solve_parting(V, F, labels, directions, label_surface=None, sheets=None,
                   clearance_mm=10.0, tilt_deg=10.0, grid_cells=110, model_manifold=None,
-                  progress=None, clean_islands=True):
+                  progress=None, clean_islands=True, far_field=True):
     """Labels cleaned, the box and pouring directions (``box.choose_box``) and the label
-    fields on the box's grid (:class:`PartingField`); see ``metamold.build_mold`` for the
-    parameters. Returns :class:`Parting`."""
+    fields on the box's grid (:class:`PartingField`, with the parting line's best-fit plane
+    as its far field when ``far_field`` and there are two pieces); see
+    ``metamold.build_mold`` for the other parameters. Returns :class:`Parting`."""
     import time
     from . import box as _box
     from .solids import to_manifold
@@ -535,7 +609,11 @@ def solve_parting(V, F, labels, directions, label_surface=None, sheets=None,
         if len(np.unique(Ll)) != P:
             raise MetamoldError("a piece vanished when cleaning the segmentation's small "
                                 "islands; try fewer pieces (--max-pieces)", 3)
-    field = PartingField(Vl, Fl, Ll, box, cells=grid_cells, sheets=sheets)
+    far = None
+    if P == 2 and far_field:
+        seam = V[np.concatenate(boundary_loops(F, labels == 0))]
+        far = (centers[0], pn[0], seam, directions)
+    field = PartingField(Vl, Fl, Ll, box, cells=grid_cells, sheets=sheets, far_plane=far)
     return Parting(labels=np.asarray(labels, np.int64), relabelled_faces=int(flipped),
                    centers=np.asarray(centers, np.float64),
                    plane_normals=np.asarray(pn, np.float64), box=box, field=field,

@@ -28,6 +28,9 @@ from .solids import (box_frame, cube, from_manifold, largest_first, pack_meshes,
 # ----------------------------------------------------------------------------- membranes
 #: a membrane blade's thickness where it meets the model: the slit it leaves open there
 BLADE_EDGE_MM = 0.2
+# a parting-surface face this close to its far-field plane lies on it (grid cells: marching
+# tets keeps its points 1e-3 of a tet edge away from the grid points)
+PLANE_TOL_CELLS = 2e-3
 
 
 def membrane_blade(Vm, Fm, thickness, extend, edge=BLADE_EDGE_MM):
@@ -210,7 +213,10 @@ class SiliconePieces:
     parting_surfaces : list of P-1 open (V, F): piece i's faces neither on the model nor on
         the box. ``interlock_area_fraction`` : P-1 floats: share of a parting surface whose
         normal opposes the relative pull direction by more than 30 degrees from the plane,
-        i.e. what silicone flex must absorb when the pieces are pulled apart.
+        i.e. what silicone flex must absorb when the pieces are pulled apart;
+        ``interlock_area_mm2`` : P-1 floats, the same as an area. ``plane_area_fraction``
+        : P-1 floats, share of a parting surface's area on its far-field plane (within
+        PLANE_TOL_CELLS; ``parting.PartingField``), 0 where the far field is harmonic.
     membranes : int, membrane cuts kept. ``slit_area_mm2`` : float, at most this much of
         the model's surface lies bare along them (the blade's edge width times cut length).
     repaired_handles : int, see ``_repair_small_handles``. ``seconds`` : float.
@@ -221,6 +227,8 @@ class SiliconePieces:
     meshes: list
     parting_surfaces: list = field(default_factory=list)
     interlock_area_fraction: list = field(default_factory=list)
+    interlock_area_mm2: list = field(default_factory=list)
+    plane_area_fraction: list = field(default_factory=list)
     membranes: int = 0
     slit_area_mm2: float = 0.0
     repaired_handles: int = 0
@@ -235,6 +243,8 @@ class SiliconePieces:
         pack_meshes(arrays, "mesh", self.meshes)
         m = pack_meshes(arrays, "parting", self.parting_surfaces)
         return arrays, {"n": n, "n_parting": m, "interlock": list(self.interlock_area_fraction),
+                        "interlock_mm2": list(self.interlock_area_mm2),
+                        "plane": list(self.plane_area_fraction),
                         "membranes": self.membranes, "slit": self.slit_area_mm2,
                         "repaired": self.repaired_handles, "linked": self.linked,
                         "seconds": self.seconds}
@@ -248,6 +258,8 @@ class SiliconePieces:
                    meshes=unpack_meshes(arrays, "mesh", n),
                    parting_surfaces=unpack_meshes(arrays, "parting", meta["n_parting"]),
                    interlock_area_fraction=list(meta["interlock"]),
+                   interlock_area_mm2=list(meta["interlock_mm2"]),
+                   plane_area_fraction=list(meta["plane"]),
                    membranes=int(meta["membranes"]), slit_area_mm2=float(meta["slit"]),
                    repaired_handles=int(meta["repaired"]), linked=meta["linked"],
                    seconds=float(meta["seconds"]))
@@ -336,7 +348,7 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
             return SiliconePieces([], [], [], [], linked=i,
                                   seconds=time.perf_counter() - t_start)
     bp_meshes = [from_manifold(b) for b in base_pieces]
-    parting_out, interlock = [], []
+    parting_out, interlock, interlock_mm2, on_plane = [], [], [], []
     for i in range(P - 1):
         Vb, Fb = bp_meshes[i]
         C = Vb[Fb].mean(axis=1)
@@ -355,8 +367,16 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
         # the face normals point out of piece i, i.e. against its pull where it is free
         bad = (-(nr / np.maximum(2 * ar[:, None], 1e-300)) @ pull) < -0.5
         interlock.append(float(ar[bad].sum() / max(ar.sum(), 1e-300)))
+        interlock_mm2.append(float(ar[bad].sum()))
+        flat = np.zeros(len(Fs), bool)
+        if fld.far_plane is not None:
+            c, n = fld.far_plane
+            flat = np.all(np.abs((Vs[Fs] - c) @ n) < PLANE_TOL_CELLS * fld.h, axis=1)
+        on_plane.append(float(ar[flat].sum() / max(ar.sum(), 1e-300)))
     return SiliconePieces(solids=base_pieces, unclipped=unclipped, blades=blades,
                           meshes=bp_meshes, parting_surfaces=parting_out,
-                          interlock_area_fraction=interlock, membranes=len(kept_loops),
+                          interlock_area_fraction=interlock, interlock_area_mm2=interlock_mm2,
+                          plane_area_fraction=on_plane,
+                          membranes=len(kept_loops),
                           slit_area_mm2=float(slit_area), repaired_handles=int(repaired),
                           seconds=time.perf_counter() - t_start)

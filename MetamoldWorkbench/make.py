@@ -325,12 +325,13 @@ def make_registration_key(metamold, position, diameter=6.0, operation="Add"):
     return _attach(metamold, obj)
 
 
-def make_sealing_dam(metamold, path, width=3.0, operation="Add"):
-    """A sealing dam loop (plug "Add" or slot "Subtract") along a closed path."""
+def make_sealing_dam(metamold, path, width=3.0, operation="Add", closed=True):
+    """A sealing dam (plug "Add" or slot "Subtract") along a closed path, or along an open
+    one capped at its ends (``closed`` False)."""
     from MetamoldWorkbench.objects.metamold import SealingDam
     obj = _feature_python(metamold.Document, "SealingDam", "SealingDam", SealingDam)
     obj.Path = [V(*map(float, p)) for p in path]
-    obj.Width, obj.Operation = float(width), operation
+    obj.Width, obj.Operation, obj.Closed = float(width), operation, bool(closed)
     return _attach(metamold, obj)
 
 
@@ -362,7 +363,7 @@ def make_feature_from_engine(metamold, f):
     if f["type"] == "key":
         return make_registration_key(metamold, f["position"], f["diameter"], op)
     if f["type"] == "dam":
-        return make_sealing_dam(metamold, f["path"], f["width"], op)
+        return make_sealing_dam(metamold, f["path"], f["width"], op, f.get("closed", True))
     raise ValueError(f"unknown engine feature type {f['type']!r}")
 
 
@@ -384,7 +385,8 @@ def user_edits(doc):
                 continue
             now = f.Proxy.state(f)
             made = json.loads(saved) if saved else None
-            if made != now:
+            # a property newer than the saved state is not an edit
+            if made is None or any(now.get(k) != v for k, v in made.items()):
                 out.append((kind, int(mm.PieceIndex), now, made))
     return out
 
@@ -431,7 +433,7 @@ def reapply_edits(doc, edits, match_mm=2.0):
                                   state["Operation"])
         else:
             make_sealing_dam(mm, [V3(*p) for p in state["Path"]], state["Width"],
-                             state["Operation"])
+                             state["Operation"], state.get("Closed", True))
         kept.append(what)
     return kept, lost
 

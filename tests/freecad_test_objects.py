@@ -219,6 +219,23 @@ class TestMoldDocument(unittest.TestCase):
         added, taken = (mm0.Shape.Volume - v0) / half, (v1 - mm1.Shape.Volume) / half
         self.assertTrue(0.1 < added < 2.0 and 0.1 < taken < 2.0, (added, taken, point))
 
+    def test_a_dam_opened_into_a_run_is_a_capped_tube_and_its_metamolds_stay_solid(self):
+        dams = [o for o in self.doc.Objects if _type(o) == "SealingDam"]
+        self.assertEqual(len(dams), 2)      # the ridge and its groove
+        self.assertTrue(all(d.Closed for d in dams))
+        ring = dams[0].Shape.Volume
+        pts = list(dams[0].Path)
+        loop = sum((pts[k] - pts[k - 1]).Length for k in range(len(pts)))
+        half = pts[:len(pts) // 2]
+        run = sum((half[k] - half[k - 1]).Length for k in range(1, len(half)))
+        for d in dams:
+            d.Path, d.Closed = half, False
+        self.doc.recompute()
+        # a tube's volume is its cross-section times its length; the caps are flat
+        self.assertAlmostEqual(dams[0].Shape.Volume / ring, run / loop, delta=0.03)
+        for mm in self.metamolds():
+            self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
+
     def test_save_close_reopen_recompute_keeps_volumes(self):
         vols = [mm.Shape.Volume for mm in self.metamolds()]
         path = os.path.join(self.tmp, "copy.FCStd")

@@ -102,6 +102,24 @@ def test_three_pieces_hand_labelled():
     # the two lower pieces are mirror images: equal silicone within 3 %
     v = res["silicone_volumes_mm3"]
     assert abs(v[1] - v[2]) < 0.03 * max(v[1], v[2])
+    # no loop runs between two pieces only: every pair is sealed by open runs, each at
+    # least 15 mm long and lying between exactly its two pieces (both within a dam width
+    # of every point, the third farther)
+    import igl
+    sealed = set()
+    for i, fs in enumerate(res["features"]):
+        for f in fs:
+            if f["type"] != "dam" or f["sign"] > 0:
+                continue
+            path = np.asarray(f["path"])
+            assert f.get("closed") is False
+            assert np.linalg.norm(np.diff(path, axis=0), axis=1).sum() >= 15.0
+            near = [np.sqrt(igl.point_mesh_squared_distance(path, *p)[0]).max()
+                    <= f["width"] for p in res["pieces"]]
+            assert sum(near) == 2 and near[i], near
+            sealed.add(tuple(k for k in range(3) if near[k]))
+    assert sealed == {(0, 1), (0, 2), (1, 2)}
+    assert not [s for s in res["skipped_features"] if s["kind"] == "dam"]
 
 
 def test_checks_can_fail():
@@ -197,3 +215,28 @@ def test_the_parting_surface_is_its_best_fit_plane_away_from_the_model(monkeypat
     assert res_h["parting_far_field"] == []
     assert off_plane_far_out(res_h).mean() > 1.0
 
+
+def test_keys_are_found_on_the_parting_surface_where_the_footprint_corners_are_taken():
+    """A ball with eight horns in its parting plane, reaching every corner and side middle
+    of its footprint, where the keys are first tried: the parting surface between the horns
+    still holds at least two keys, each a key's diameter and a millimetre from the model
+    and 2.5 diameters from the next (CONTRACT: two keys per parting surface)."""
+    import igl
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    body = m3.Manifold.sphere(15.0, 64)
+    for k in range(8):
+        horn = m3.Manifold.cylinder(30.0 if k % 2 == 0 else 41.0, 4.0, 4.0, 32)
+        body = body + horn.rotate([0, 90, 0]).rotate([0, 0, 45.0 * k])
+    V, F = from_manifold(body)
+    lab = (mh.face_centroids(V, F)[:, 2] < 0).astype(np.int64)
+    res = mm.build_mold(V, F, lab, np.array([[0, 0, 1.0], [0, 0, -1.0]]), grid_cells=80)
+    assert_mold_contract(V, F, res)
+    keys = [f for f in res["features"][0] if f["type"] == "key"]
+    assert res["registration_keys"] == len(keys) >= 2
+    assert not [s for s in res["skipped_features"] if s["kind"] == "key"]
+    P = np.array([k["position"] for k in keys])
+    d = np.sqrt(igl.point_mesh_squared_distance(P, V, F)[0])
+    assert np.all(d >= keys[0]["diameter"] + 1.0 - 1e-6)
+    gaps = np.linalg.norm(P[:, None] - P[None], axis=2) + 1e9 * np.eye(len(P))
+    assert gaps.min() >= 2.5 * keys[0]["diameter"] - 1e-6

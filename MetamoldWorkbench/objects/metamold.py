@@ -80,7 +80,7 @@ def dam_key(dams):
     """A string that changes exactly when a dam's operation, width or path changes."""
     import hashlib
     import json
-    blob = json.dumps([[d.Operation, round(float(d.Width), 6),
+    blob = json.dumps([[d.Operation, round(float(d.Width), 6), bool(getattr(d, "Closed", True)),
                         [[round(c, 6) for c in p] for p in d.Path]] for d in dams])
     return hashlib.sha1(blob.encode()).hexdigest()[:16]
 
@@ -88,7 +88,6 @@ def dam_key(dams):
 def body_with_dams(base_mesh, dams):
     """BaseMesh with its dams fused ("Add") or cut ("Subtract") by manifold3d, as a solid."""
     import numpy as np
-    from MetamoldWorkbench.core.geometry.primitives import closed_tube
     from MetamoldWorkbench.paths import import_manifold3d
     from MetamoldWorkbench.core.geometry.booleans import NotManifold, to_manifold as manifold
     if not dams:
@@ -100,9 +99,7 @@ def body_with_dams(base_mesh, dams):
     except NotManifold:
         raise ValueError("the base mesh is not a closed manifold; rebuild the mold") from None
     for d in dams:
-        if len(d.Path) < 3 or float(d.Width) <= 0:
-            raise ValueError(f"{d.Label}: needs a Path of 3 points or more and a positive Width")
-        tube = manifold(*closed_tube([tuple(p) for p in d.Path], float(d.Width)))
+        tube = manifold(*dam_tube(d))
         M = M + tube if d.Operation == "Add" else M - tube
     parts = sorted(M.decompose(), key=lambda q: -q.volume())
     if not parts or parts[0].is_empty():
@@ -260,28 +257,33 @@ class RegistrationKey(_Feature):
 
 
 class SealingDam(_Feature):
-    """A plug-and-slot loop around the model on the parting surface (§5.2, Fig. 12a)."""
+    """A plug-and-slot loop around the model on the parting surface (§5.2, Fig. 12a), or
+    a run of one between two pieces, capped at its ends (``Closed`` off)."""
 
     Type = "SealingDam"
     PROPERTIES = (
-        ("App::PropertyVectorList", "Path", "Dam", "Closed centre line on the parting surface",
+        ("App::PropertyVectorList", "Path", "Dam", "Centre line on the parting surface",
          None),
         ("App::PropertyLength", "Width", "Dam", "Tube diameter of the dam", 3.0),
+        ("App::PropertyBool", "Closed", "Dam",
+         "The path is a loop (off: a run between two pieces, capped at its ends)", True),
     )
 
     def execute(self, obj):
-        pts = [V(p) for p in obj.Path]
-        if len(pts) < 3:
-            raise ValueError(f"{obj.Label}: its Path needs at least 3 points")
-        if float(obj.Width) <= 0:
-            raise ValueError(f"{obj.Label}: Width must be positive")
-        obj.Shape = _closed_tube(pts, float(obj.Width) / 2.0)
+        obj.Shape = mesh_solid(dam_tube(obj))
 
 
-def _closed_tube(pts, r):
-    """The dam's ring (core.geometry.primitives.closed_tube, as in the engine) as one Part solid."""
-    from MetamoldWorkbench.core.geometry.primitives import closed_tube
-    return mesh_solid(closed_tube([tuple(p) for p in pts], 2.0 * r))
+def dam_tube(dam):
+    """A SealingDam's tube (core.geometry.primitives.closed_tube or open_tube, as in the
+    engine) as (V, F); a clear ValueError when its Path or Width cannot make one."""
+    from MetamoldWorkbench.core.geometry.primitives import closed_tube, open_tube
+    closed = bool(getattr(dam, "Closed", True))
+    pts = [tuple(p) for p in dam.Path]
+    if len(pts) < (3 if closed else 2):
+        raise ValueError(f"{dam.Label}: its Path needs at least {3 if closed else 2} points")
+    if float(dam.Width) <= 0:
+        raise ValueError(f"{dam.Label}: Width must be positive")
+    return (closed_tube if closed else open_tube)(pts, float(dam.Width))
 
 
 class PrintSplit(BaseProxy):

@@ -88,11 +88,15 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Closed centre line on the parting surface</source>
+        <source>Centre line on the parting surface</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
         <source>Tube diameter of the dam</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The path is a loop (off: a run between two pieces, capped at its ends)</source>
         <translation type="unfinished"></translation>
     </message>
     <message>

@@ -193,3 +193,40 @@ def closed_tube(path, diameter, segments=12):
     if np.einsum("ij,ij->i", np.cross(e1, e2), V[F[:, 0]]).sum() < 0:
         F = F[:, ::-1].copy()
     return V, F
+
+
+def open_tube(path, diameter, segments=12):
+    """Closed solid of a tube of ``diameter`` along the open polyline ``path`` (k, 3), k >= 2,
+    with flat end caps: a sealing dam that runs between two pieces only part of the way
+    round (paper §5.2, Fig. 12a), in the engine and in the FreeCAD layer."""
+    path = np.asarray(path, np.float64)
+    k = len(path)
+    if k < 2:
+        raise ValueError("an open tube needs a path of at least 2 points")
+    T = np.gradient(path, axis=0)
+    T /= np.linalg.norm(T, axis=1, keepdims=True)
+    ref = np.array([0, 0, 1.0])
+    ref = ref if np.all(np.abs(T @ ref) < 0.95) else np.array([1.0, 0, 0])
+    B = np.cross(T, ref)
+    B /= np.linalg.norm(B, axis=1, keepdims=True)
+    N = np.cross(B, T)
+    a = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+    r = diameter / 2.0
+    P = path[:, None, :] + r * (np.cos(a)[None, :, None] * N[:, None, :] +
+                                np.sin(a)[None, :, None] * B[:, None, :])
+    V = np.vstack([P.reshape(-1, 3), path[[0, -1]]])
+    i = np.arange(k - 1)[:, None]
+    j = np.arange(segments)[None, :]
+    j2 = (j + 1) % segments
+    a0, a1 = (i * segments + j).ravel(), ((i + 1) * segments + j).ravel()
+    a2, a3 = ((i + 1) * segments + j2).ravel(), (i * segments + j2).ravel()
+    c0, c1 = k * segments, k * segments + 1
+    js, js2 = np.arange(segments), (np.arange(segments) + 1) % segments
+    caps = np.vstack([np.stack([np.full(segments, c0), js, js2], 1),
+                      np.stack([np.full(segments, c1), (k - 1) * segments + js2,
+                                (k - 1) * segments + js], 1)])
+    F = np.vstack([np.stack([a0, a1, a2], 1), np.stack([a0, a2, a3], 1), caps]).astype(np.int64)
+    e1, e2 = V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]
+    if np.einsum("ij,ij->i", np.cross(e1, e2), V[F[:, 0]]).sum() < 0:
+        F = F[:, ::-1].copy()
+    return V, F

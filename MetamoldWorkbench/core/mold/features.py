@@ -114,7 +114,7 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
     pipes = _channels.split_pipes(features, channels, parting.box["pour"])
     channel_solids = [_channels.channel_solid(ch, r, protrude) for ch in channels]
     prog(0.7, "sealing dams and registration keys")
-    seals = _seals.place_seals(V, M, Box, parting, pieces, clearance_mm, wall_thickness_mm)
+    seals = _seals.place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm)
     for k in range(P):
         features[k] += seals.features[k]
     prog(0.8, "booleans")

@@ -7,8 +7,10 @@ in a hole of piece j, between the dam and the box walls. Each is kept only when 
 stay one body of the same genus.
 
 Approximations (README): dams are round tubes (width = diameter, height = radius above the
-surface) along one loop at mid clearance, tried only where one neighbouring piece lies
-under the whole loop; keys are spheres at the footprint's corners and side middles.
+surface) along one loop at mid clearance; where no loop has one neighbouring piece under
+it all (three pieces, or a surface that leaves the loop), an open run, capped, along the
+part of a loop that lies between piece i and each neighbour; keys are spheres at the footprint's corners and side middles, and
+where fewer than two fit there, on the parting surface's own faces that leave them room.
 """
 from dataclasses import dataclass, field
 
@@ -17,6 +19,12 @@ from scipy.spatial import cKDTree
 
 from ..geometry.directions import orthonormal_frame
 from .solids import box_frame, feature_solid, inside, largest_first, tube
+
+DAM_OFFSETS = (0.5, 0.35, 0.65, 0.25, 0.8)   # shares of the clearance a dam's loop is tried at
+DAM_RUN_MM = 15.0   # an open dam shorter than this would hardly stop a leak
+MIN_KEYS = 2        # per parting surface (CONTRACT): below this the surface is searched
+KEY_TILT_DEG = 35.0  # a key sits where the surface faces within this of its plane
+KEY_TRIES = 12       # candidates tested on the surface (each costs two booleans)
 
 
 @dataclass
@@ -39,12 +47,13 @@ class Seals:
     skipped: list = field(default_factory=list)
 
 
-def place_seals(V, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
+def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
     """Dams and keys on the P-1 parting surfaces.
 
     Parameters
     ----------
-    V (n, 3) float64 : the model; M, Box : the model and the mold box as Manifolds.
+    V (n, 3) float64, F (m, 3) int64 : the model (``parting.labels`` per face); M, Box :
+    the model and the mold box as Manifolds.
     parting : parting.Parting (its planes, box and label fields, for ``field.lift``).
     pieces : pieces.SiliconePieces. clearance_mm, wall_thickness_mm : float.
 
@@ -62,6 +71,7 @@ def place_seals(V, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
     cut = [[] for _ in range(P)]
     n_dams = n_keys = 0
     skipped = []
+    dammed = set()      # pairs of pieces (a < b) sealed by a dam
     dam_w = min(3.0, wall_thickness_mm)
     key_d = min(6.0, 0.5 * clearance_mm + 1.0)
     reach = 0.5 * float(np.max(bmax - bmin))
@@ -100,12 +110,14 @@ def place_seals(V, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
         # dam: convex hull of the model footprint offset into the clearance, lifted onto the
         # parting surface; the first offset whose loop stays on the surface is used
         path = None
-        for frac in (0.5, 0.35, 0.65, 0.25, 0.8):
+        loops = []
+        for frac in DAM_OFFSETS:
             hull = m3.CrossSection([mxy[_hull2(mxy)]]).offset(frac * clearance_mm,
                                                                m3.JoinType.Round, 2.0, 0)
             loop2 = np.asarray(max(hull.to_polygons(), key=lambda q: abs(_area(q))))
             loop2 = resample_closed(loop2, max(1.0, dam_w))
             cand = lift(loop2)
+            loops.append(cand)
             if not np.all(np.isfinite(cand)):
                 continue
             ok, j = sides_ok(cand, 0.75 * dam_w)
@@ -117,10 +129,23 @@ def place_seals(V, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
                 place(i, j, dict(type="dam", path=path.tolist(), width=dam_w,
                                  height=dam_w / 2))
                 n_dams += 1
+                dammed.add((min(i, j), max(i, j)))
                 break
         if path is None:
-            skipped.append({"kind": "dam", "reason": f"no sealing dam on parting surface {i}: "
-                            "no loop around the model stays on it"})
+            # no loop stays between piece i and one other piece: runs along the first loop
+            # that has them for each neighbouring piece j, capped at their ends
+            for cand in loops:
+                sealed = set()
+                for j, run in _dam_runs(i, cand, bp_meshes, n, V, dam_w):
+                    if (min(i, j), max(i, j)) in dammed:
+                        continue
+                    D = feature_solid(dict(type="dam", path=run, width=dam_w, closed=False))
+                    if keeps_topology(i, j, D):
+                        place(i, j, dict(type="dam", path=run.tolist(), width=dam_w,
+                                         height=dam_w / 2, closed=False))
+                        n_dams += 1
+                        sealed.add((min(i, j), max(i, j)))
+                dammed |= sealed
         # keys between the dam and the box walls: the footprint's corners, then the
         # middles of its sides, at most four, each on the surface with one piece either side
         ax = int(np.argmax(np.abs(R @ n)))
@@ -159,12 +184,123 @@ def place_seals(V, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
             place(i, j, fk)
             placed_keys.append(kp)
             n_keys += 1
+        room = None
+        if len(placed_keys) < MIN_KEYS:
+            room = _key_room(pieces.parting_surfaces[i], n, V, R, bmin, bmax, key_d, path,
+                             dam_w)
+            for kp, j in _surface_key_spots(i, room, placed_keys,
+                                            lambda q: sides_ok(q[None, :], 0.6 * key_d),
+                                            key_d):
+                fk = dict(type="key", position=kp.tolist(), diameter=key_d)
+                if not keeps_topology(i, j, feature_solid(fk)):
+                    continue
+                place(i, j, fk)
+                placed_keys.append(kp)
+                n_keys += 1
+                if len(placed_keys) == MIN_KEYS:
+                    break
         if len(placed_keys) < 2:
+            why = ("the surface is too steep or borders a third piece where there is room"
+                   if room is not None and len(room) else
+                   f"no place on it lies {key_d + 1:.0f} mm from the model, "
+                   f"{0.5 * key_d + 1.5:.1f} mm inside the box walls and clear of the dam; "
+                   "a larger --clearance gives the keys room")
             skipped.append({"kind": "key", "reason": f"only {len(placed_keys)} registration "
-                            f"keys on parting surface {i}: the surface is too steep or too "
-                            "close to the model at the others"})
+                            f"keys on parting surface {i}: {why}"})
+    for a_, b_ in _neighbours(F, parting.labels):
+        if (a_, b_) not in dammed:
+            skipped.append({"kind": "dam", "reason": f"no sealing dam between pieces {a_} "
+                            f"and {b_}: no loop around the model, nor a run of "
+                            f"{DAM_RUN_MM:.0f} mm or more, stays on their parting surface"})
     return Seals(features=features, added=added, cut=cut, dams=n_dams, keys=n_keys,
                  skipped=skipped)
+
+
+def _neighbours(F, labels):
+    """Pairs of pieces (a < b) whose patches share a parting line on the model."""
+    from ..geometry.mesh import face_adjacency
+    pairs, _ = face_adjacency(F)
+    lab = np.asarray(labels)
+    la, lb = lab[pairs[:, 0]], lab[pairs[:, 1]]
+    d = la != lb
+    return sorted({(int(min(x, y)), int(max(x, y))) for x, y in zip(la[d], lb[d])})
+
+
+def _dam_runs(i, cand, bp_meshes, n, V, dam_w):
+    """Open dams along the loop ``cand`` (k, 3), lifted onto parting surface i (NaN where
+    the lift failed): for each neighbouring piece j, the stretches of the loop (taken
+    round, as a loop) whose points have piece i above and only piece j below, clear of the
+    model, one dam width trimmed from each end; each kept when at least DAM_RUN_MM long.
+    Yields (j, path (r, 3))."""
+    k = len(cand)
+    fin = np.all(np.isfinite(cand), axis=1)
+    Q = np.where(fin[:, None], cand, 0.0)
+    up = inside(bp_meshes, Q + 0.75 * dam_w * n)
+    dn = inside(bp_meshes, Q - 0.75 * dam_w * n)
+    below = np.where(dn.sum(axis=0) == 1, np.argmax(dn, axis=0), -1)
+    clear = cKDTree(V).query(Q)[0] > 0.5 * dam_w + 1.0
+    step = np.linalg.norm(np.roll(Q, -1, axis=0) - Q, axis=1)
+    good = fin & up[i] & clear & (below >= 0) & (below != i) & (step < 3.0 * dam_w)
+    for j in sorted(set(below[good].tolist())):
+        mask = good & (below == j)
+        if mask.all():
+            continue            # the whole loop: the closed dam's case
+        # the cyclic runs of mask, read from just after a point outside it
+        order = (np.arange(k) + int(np.flatnonzero(~mask)[0]) + 1) % k
+        m = np.r_[False, mask[order], False].astype(np.int8)
+        starts, ends = np.flatnonzero(np.diff(m) == 1), np.flatnonzero(np.diff(m) == -1)
+        trim = int(np.ceil(dam_w / max(float(np.median(step)), 1e-9)))
+        for a, b in zip(starts, ends):
+            idx = order[a + trim:b - trim]
+            if len(idx) < 2:
+                continue
+            run = cand[idx]
+            if np.linalg.norm(np.diff(run, axis=0), axis=1).sum() >= DAM_RUN_MM:
+                yield j, run
+
+
+def _key_room(surface, n, V, R, bmin, bmax, key_d, path, dam_w):
+    """(k, 3) float64: the centres of parting-surface faces where a key has room: a key's
+    diameter and a millimetre from the model, its radius and a rim inside the box walls,
+    clear of the dam, facing within KEY_TILT_DEG of the surface's plane."""
+    Vs, Fs = surface
+    if len(Fs) == 0:
+        return np.zeros((0, 3))
+    from ..geometry.mesh import face_normals
+    C = Vs[Fs].mean(axis=1)
+    q = C @ R.T
+    wall = 0.5 * key_d + 1.5
+    ok = np.all(q >= bmin + wall, axis=1) & np.all(q <= bmax - wall, axis=1)
+    ok &= np.abs(face_normals(Vs, Fs) @ n) >= np.cos(np.radians(KEY_TILT_DEG))
+    ok &= cKDTree(V).query(C, distance_upper_bound=key_d + 1.0)[0] == np.inf
+    if path is not None:
+        ok &= cKDTree(path).query(C, distance_upper_bound=key_d / 2 + dam_w)[0] == np.inf
+    return C[ok]
+
+
+def _surface_key_spots(i, room, placed, sides_ok, key_d, tries=KEY_TRIES):
+    """Places for keys on parting surface i among ``room`` (``_key_room``), when the
+    footprint's corners and sides gave fewer than MIN_KEYS: farthest from the keys already
+    placed first, at least 2.5 key diameters apart. Yields (position (3,), neighbouring
+    piece j) that pass ``sides_ok``; at most ``tries`` candidates are tested."""
+    C = room
+    if len(C) == 0:
+        return
+    if placed:
+        near = np.min([np.linalg.norm(C - p, axis=1) for p in placed], axis=0)
+    else:
+        near = np.linalg.norm(C - C.mean(axis=0), axis=1)
+    alive = near >= 2.5 * key_d if placed else np.ones(len(C), bool)
+    for _ in range(tries):
+        if not alive.any():
+            return
+        k = int(np.argmax(np.where(alive, near, -1.0)))
+        kp = C[k]
+        alive &= np.linalg.norm(C - kp, axis=1) >= 2.5 * key_d
+        good, j = sides_ok(kp)
+        if good and j != i:
+            near = np.minimum(near, np.linalg.norm(C - kp, axis=1))
+            yield kp, j
 
 
 def _area(q):

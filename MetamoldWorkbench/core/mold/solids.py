@@ -174,7 +174,10 @@ def feature_solid(f):
         p0 = np.asarray(f["position"], np.float64) - f["embed"] * axis
         return cylinder(p0, axis, f["embed"] + f["length"] + f["extra"], f["diameter"])
     if t == "dam":
-        return tube(f["path"], f["width"])
+        if f.get("closed", True):
+            return tube(f["path"], f["width"])
+        from ..geometry.primitives import open_tube
+        return to_manifold(*open_tube(f["path"], f["width"]))
     if t == "key":
         return m3.Manifold.sphere(f["diameter"] / 2.0, 24).translate(
             np.asarray(f["position"], np.float64).tolist())

@@ -580,10 +580,13 @@ def paint_piece(doc, points, direction, radius):
 
 def add_feature_at(metamold, point, kind, touch_mm=1.0):
     """A Vent (along the resin pour direction, out past the metamold) or a registration key
-    at ``point``, with the project's default sizes; returns the new feature (for a key, the
-    one on ``metamold``). A key is a pair, as the engine makes them: a peg ("Add") on
-    ``metamold`` and the matching hole ("Subtract") on every other Metamold that touches the
-    point (within ``touch_mm``), so the silicone pieces cast on them register."""
+    at ``point``, with the project's default sizes; returns the new feature (the one on
+    ``metamold``). A key is a pair, as the engine makes them: a peg ("Add") on ``metamold``
+    and the matching hole ("Subtract") on every other Metamold that touches the point
+    (within ``touch_mm``), so the silicone pieces cast on them register. A vent is made on
+    every other Metamold whose silicone piece its channel passes through too, from where it
+    enters that piece, so the air reaches the outside of the whole mold
+    (:func:`rod_span_in_piece`)."""
     import json
     from MetamoldWorkbench.objects.base import find
     doc = metamold.Document
@@ -598,6 +601,12 @@ def add_feature_at(metamold, point, kind, touch_mm=1.0):
                      for z in (bb.ZMin, bb.ZMax)) + 5.0
         d = float(project[0].VentDiameter) if project else 3.0
         obj = make_vent(metamold, point, axis, d, length, 1.0)
+        for other in find(doc, "Metamold"):
+            span = None if other is metamold else rod_span_in_piece(
+                doc, int(other.PieceIndex), point, axis, length, d)
+            if span is not None:
+                make_vent(other, FreeCAD.Vector(point) + axis * span[0], axis, d,
+                          length - span[0], 1.0)
     else:
         keys = find(doc, "RegistrationKey")
         d = float(keys[0].Diameter) if keys else 6.0
@@ -608,6 +617,36 @@ def add_feature_at(metamold, point, kind, touch_mm=1.0):
                 make_registration_key(other, p, d, "Subtract")
     doc.recompute()
     return obj
+
+
+def rod_span_in_piece(doc, piece, point, axis, length, diameter):
+    """(t0, t1) mm along ``axis`` from ``point`` where a channel rod of ``diameter`` and
+    ``length`` runs through the silicone of piece ``piece`` (the Segmentation's piece mesh),
+    or None where it does not (less than a quarter millimetre of it) or there is no mesh."""
+    import numpy as np
+    from MetamoldWorkbench.objects.base import find
+    from MetamoldWorkbench.paths import import_manifold3d
+    from MetamoldWorkbench.core.geometry.booleans import NotManifold, to_manifold
+    seg = find(doc, "Segmentation")
+    if not seg or len(seg[0].PieceFaceCounts) <= piece:
+        return None
+    m3 = import_manifold3d()
+    pts, tris = seg[0].Proxy.piece_mesh(seg[0], piece).Topology
+    try:
+        S = to_manifold(np.array([tuple(q) for q in pts], np.float64), np.asarray(tris))
+    except NotManifold:
+        return None
+    a = np.array(tuple(axis), np.float64)
+    a /= np.linalg.norm(a)
+    u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    frame = np.c_[u, np.cross(a, u), a, np.array(tuple(point), np.float64)]
+    r = float(diameter) / 2.0
+    X = m3.Manifold.cylinder(float(length), r, r, 24).transform(frame) ^ S
+    if X.is_empty() or X.volume() < 0.25 * np.pi * r * r:
+        return None
+    t = (np.asarray(X.to_mesh64().vert_properties)[:, :3] - frame[:, 3]) @ a
+    return float(t.min()), float(t.max())
 
 
 def add_dam_through(metamold, points, width=None, touch_mm=1.0):

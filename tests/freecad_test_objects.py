@@ -236,6 +236,35 @@ class TestMoldDocument(unittest.TestCase):
         for mm in self.metamolds():
             self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
 
+    def test_add_vent_runs_through_every_piece_its_channel_crosses(self):
+        """A vent picked on the parting face of the lower metamold rises through the upper
+        piece's silicone: the upper metamold gets the same rod from where it enters."""
+        import json
+        from MetamoldWorkbench import make
+        from freecad_helpers import shared_parting_point
+        result = json.load(open(os.path.join(self.out, "result.json")))
+        up = FreeCAD.Vector(*result["resin_pour_direction"])
+        low, high = sorted(self.metamolds()[:2], key=lambda mm: mm.Direction.dot(up))
+        point = shared_parting_point(low, high)
+        self.assertIsNotNone(point)
+        v_high = high.Shape.Volume
+        before = list(high.Features)
+        vent = make.add_feature_at(low, point, "Vent")
+        self.assertIn(vent, low.Features)
+        (twin,) = [f for f in high.Features if f not in before]
+        self.assertEqual(_type(twin), "Vent")
+        # on the same axis, starting where the channel enters the upper piece: on that
+        # piece's boundary, which its metamold's base body carries (within the decimation
+        # of the piece mesh and of the body)
+        off = (twin.Position - point) - up * (twin.Position - point).dot(up)
+        self.assertLess(off.Length, 1e-6)
+        self.assertGreater((twin.Position - point).dot(up), -1.5)
+        self.assertLess(high.BaseShape.distToShape(Part.Vertex(twin.Position))[0], 1.5)
+        self.assertAlmostEqual(float(twin.Diameter), float(vent.Diameter))
+        for mm in (low, high):
+            self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
+        self.assertGreater(high.Shape.Volume, v_high)
+
     def test_save_close_reopen_recompute_keeps_volumes(self):
         vols = [mm.Shape.Volume for mm in self.metamolds()]
         path = os.path.join(self.tmp, "copy.FCStd")

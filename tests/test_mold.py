@@ -150,7 +150,11 @@ def test_a_piece_with_a_handle_is_refused_before_the_metamolds():
         mm.build_mold(V, F, lab, np.array([[0, 0, 1.0], [1.0, 0, 0]]), grid_cells=40,
                       progress=lambda f, msg: seen.append(msg))
     assert err.value.index in (0, 1) and err.value.exit_code == 3
-    assert f"piece {err.value.index} came out with a handle" in str(err.value)
+    assert f"piece {err.value.index} came out with a handle within x " in str(err.value)
+    # the handle runs round the whole torus: the box it is named by holds the band
+    lo, hi = (np.asarray(x) for x in err.value.box)
+    band = C[lab == 1]
+    assert np.all(band >= lo - 1.0) and np.all(band <= hi + 1.0)
     assert "silicone pieces" in seen and "vents and spout" not in seen
 
 
@@ -159,7 +163,8 @@ def test_a_small_handle_is_found_in_a_small_box_where_it_is_and_moved_away():
     finds it in boxes of at most four cells around the ring, and the repair moves its
     silicone to the neighbouring piece, leaving both pieces balls."""
     import manifold3d as m3
-    from MetamoldWorkbench.core.mold.pieces import _handle_boxes, _repair_small_handles
+    from MetamoldWorkbench.core.mold.pieces import (_handle_boxes, _handle_place,
+                                                    _repair_small_handles)
     ball = m3.Manifold.sphere(10.0, 64)
     ring = m3.Manifold.revolve(m3.CrossSection.circle(0.35, 16).translate([1.0, 0.0]), 32)
     ring = ring.rotate([90.0, 0.0, 0.0]).translate([0.0, 0.0, 10.9])
@@ -168,6 +173,9 @@ def test_a_small_handle_is_found_in_a_small_box_where_it_is_and_moved_away():
     cell = 1.0
     boxes = _handle_boxes(piece, cell)
     assert boxes
+    # the place a refusal names: a box of a few cells round the ring
+    a, b = _handle_place(piece, cell)
+    assert np.max(b - a) <= 4.0 * cell and np.all(a <= [0, 0, 10.9]) and np.all(b >= [0, 0, 10.9])
     for a, b in boxes:
         assert np.max(b - a) <= 4.0 * cell + 1e-9
         assert np.all(a <= [0.0, 0.0, 10.9]) and np.all(b >= [0.0, 0.0, 10.9])

@@ -30,10 +30,15 @@ class LinkedPiece(MetamoldError):
     a topological ball once its channels are plugged). The pipeline retries it on a finer
     parting grid before it gives up with this message."""
 
-    def __init__(self, index):
+    def __init__(self, index, box=None):
+        where = ""
+        if box is not None:
+            lo, hi = box
+            where = " within x {:.0f}..{:.0f}, y {:.0f}..{:.0f}, z {:.0f}..{:.0f} mm".format(
+                *(v for pair in zip(lo, hi) for v in pair))
         super().__init__(
-            f"silicone piece {index} came out with a handle (not a topological ball once its "
-            "channels are plugged), so it could not be pulled off the cast; this version "
-            "cannot part this segmentation: try --max-pieces 3, another --faces, or "
+            f"silicone piece {index} came out with a handle{where} (not a topological ball "
+            "once its channels are plugged), so it could not be pulled off the cast; this "
+            "version cannot part this segmentation: try --max-pieces 3, another --faces, or "
             "--grid-cells 160", exit_code=MetamoldError.ENGINE)
-        self.index = index
+        self.index, self.box = index, box

@@ -377,7 +377,7 @@ class Design:
                 lambda progress: mpc.build_pieces(
                     V, F, directions, parting, membranes=membranes, blade_mm=p.blade_mm,
                     M=M(), progress=progress), mpc.SiliconePieces)
-            linked = pieces.linked
+            linked, where = pieces.linked, pieces.linked_box
             if linked is None:
                 def features(progress):
                     res = mf.build_features(V, F, M(), box_mesh_manifold(parting.box),
@@ -391,11 +391,11 @@ class Design:
                 feats = self._typed("features", "metamold",
                                     {"vent": p.vent_diameter_mm, "spout": p.spout_diameter_mm},
                                     ["pieces"], features, mf.Features)
-                linked = feats.linked
+                linked, where = feats.linked, None
             if linked is None:
                 break
             if attempt == 3:
-                raise LinkedPiece(linked)
+                raise LinkedPiece(linked, where)
             if far and parting.field.far_plane is not None:
                 far = False
                 self.report.info("a silicone piece came out with a handle; rebuilding the "

@@ -136,6 +136,27 @@ def _handle_boxes(Pm, cell, fill=None, max_boxes=24):
     return out
 
 
+def _handle_place(Pm, cell):
+    """The smallest box of the octree of ``_handle_boxes`` (overlapping children, 5/8 of
+    their parent) that still holds a part of Pm with a handle, followed down one child at a
+    time: where to look for the handle (the whole piece's box when it runs round all of
+    it, like a band round the model). Returns (lo (3,), hi (3,)) float64 world mm."""
+    lo, hi = (np.asarray(b, np.float64) for b in np.split(np.asarray(Pm.bounding_box()), 2))
+    a, b, X = lo - 1e-3, hi + 1e-3, Pm
+    while np.max(b - a) > 4.0 * cell:
+        mid, q = 0.5 * (a + b), (b - a) / 8.0
+        for k in range(8):
+            bits = np.array([(k >> 2) & 1, (k >> 1) & 1, k & 1], bool)
+            ca, cb = np.where(bits, mid - q, a), np.where(bits, b, mid + q)
+            Xc = X ^ cube(ca, cb)
+            if any(p.genus() > 0 for p in Xc.decompose()):
+                a, b, X = ca, cb, Xc
+                break
+        else:
+            break
+    return a, b
+
+
 def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
     """Remove handles smaller than the label grid by moving a few cells of silicone (§5).
 
@@ -206,7 +227,8 @@ class SiliconePieces:
     ----------
     solids : list of P manifold3d.Manifold, piece i (box ∩ U_i, membranes cut, handles
         repaired), genus 0. ``linked`` : int or None, the first piece that kept a handle
-        (then the lists below are empty and the pipeline parts again on a finer grid).
+        (then the lists below are empty and the pipeline parts again on a finer grid);
+        ``linked_box`` : [lo, hi] world mm, where it is (``_handle_place``).
     unclipped : list of P manifold3d.Manifold, U_i as the pieces moved it.
     blades : list of P manifold3d.Manifold or None, the membrane blades cut from piece i.
     meshes : list of P (V (n, 3) float64, F (m, 3) int64), the solids as meshes.
@@ -233,6 +255,7 @@ class SiliconePieces:
     slit_area_mm2: float = 0.0
     repaired_handles: int = 0
     linked: object = None
+    linked_box: object = None
     seconds: float = 0.0
 
     def to_cache(self):
@@ -247,6 +270,7 @@ class SiliconePieces:
                         "plane": list(self.plane_area_fraction),
                         "membranes": self.membranes, "slit": self.slit_area_mm2,
                         "repaired": self.repaired_handles, "linked": self.linked,
+                        "linked_box": self.linked_box,
                         "seconds": self.seconds}
 
     @classmethod
@@ -262,6 +286,7 @@ class SiliconePieces:
                    plane_area_fraction=list(meta["plane"]),
                    membranes=int(meta["membranes"]), slit_area_mm2=float(meta["slit"]),
                    repaired_handles=int(meta["repaired"]), linked=meta["linked"],
+                   linked_box=meta.get("linked_box"),
                    seconds=float(meta["seconds"]))
 
 
@@ -346,6 +371,7 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
         if bp.genus() != 0:
             # channels, keys and dams do not remove a handle: stop before the metamolds
             return SiliconePieces([], [], [], [], linked=i,
+                                  linked_box=[x.tolist() for x in _handle_place(bp, fld.h)],
                                   seconds=time.perf_counter() - t_start)
     bp_meshes = [from_manifold(b) for b in base_pieces]
     parting_out, interlock, interlock_mm2, on_plane = [], [], [], []

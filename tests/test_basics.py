@@ -142,34 +142,6 @@ def test_step_merges_coplanar_triangles_into_faces_with_holes():
     assert text.count("=FACE_SURFACE(") == 10 and len(re.findall(r"=FACE_BOUND\(", text)) == 2
 
 
-def test_step_snaps_near_coplanar_facets_onto_one_plane():
-    """A finely triangulated box whose points are jittered off its sides by up to 2 um (as a
-    decimation leaves them) stays triangles, and is six faces once snapped within 5 um,
-    each on a plane within the jitter of its side, corners on three; a sphere's facets
-    (curved by about 2 degrees a facet) are not touched."""
-    import numpy as np
-    from MetamoldWorkbench.core.geometry import primitives
-    from MetamoldWorkbench.core.io import step
-    V, F = primitives.box((30.0, 20.0, 10.0), n=12)
-    half = np.array([15.0, 10.0, 5.0])
-    rng = np.random.default_rng(3)
-    Vj = V.copy()
-    on = np.isclose(np.abs(V), half)
-    Vj[on] += rng.uniform(-2e-3, 2e-3, size=int(on.sum()))    # off its side's plane only
-    single, polygons = step.planar_faces(Vj, F)
-    assert len(single) > 0.9 * len(F)
-    Vs, moved = step.snap_planar(Vj, F, 5e-3)
-    single, polygons = step.planar_faces(Vs, F)
-    assert len(single) == 0 and len(polygons) == 6
-    # one plane per side (planar_faces merges only exactly coplanar facets), fitted to the
-    # jittered points: within the jitter of the side, and no point moved farther than that
-    assert np.abs(np.abs(Vs[on]) - half[np.nonzero(on)[1]]).max() <= 2e-3
-    assert 0.0 < moved <= np.sqrt(3) * 4e-3
-    S, T = primitives.icosphere(20.0, 4)
-    Ss, moved = step.snap_planar(S, T, 5e-3)
-    assert moved == 0.0 and np.array_equal(Ss, S)
-
-
 def test_step_simplified_within_its_tolerance():
     """A sphere of radius 20 mm in 20,480 triangles is written in far fewer within 0.05 mm:
     every point of the file lies within 0.05 mm of the sphere (chords of the exact mesh

@@ -50,95 +50,6 @@ COPLANAR_EPS = 1e-10
 COPLANAR_MM = 1e-6
 
 
-#: near-coplanar facets are moved onto one plane within this share of the STEP tolerance ...
-SNAP_SHARE = 0.1
-#: ... when their normals differ from the region's plane by less than this (1 - cos)
-NEAR_COPLANAR_EPS = 1e-4
-#: ... and the region has at least this many facets
-SNAP_MIN_FACETS = 4
-
-
-def snap_planar(V, F, tol):
-    """Near-coplanar facets moved exactly onto their common plane, so ``planar_faces`` makes
-    one face of them (issue 19: a flat face is one face).
-
-    Regions grow from the largest facets over shared edges, keeping a facet when its
-    normal is within NEAR_COPLANAR_EPS of the region's plane and its corners within ``tol``
-    of it (the plane refitted, area-weighted, as the region doubles, and once at the end). A point of one region goes onto its plane, a point of several onto their
-    common line or corner (least squares) when that is within ``tol``; others stay.
-
-    Returns
-    -------
-    V2 (n, 3) float64, moved (float): the largest distance a point moved (mm).
-    """
-    from scipy.sparse import coo_matrix
-    from ..geometry.mesh import face_adjacency, face_normals, face_areas
-    V2 = np.array(V, np.float64)
-    if tol <= 0 or len(F) == 0:
-        return V2, 0.0
-    m = len(F)
-    N = face_normals(V, F)
-    pairs, _ = face_adjacency(F)
-    adj = coo_matrix((np.ones(2 * len(pairs)), (np.r_[pairs[:, 0], pairs[:, 1]],
-                                                 np.r_[pairs[:, 1], pairs[:, 0]])),
-                     shape=(m, m)).tocsr()
-    A = face_areas(V, F)
-    C = V[F].mean(axis=1)
-
-    def fit(members):
-        w = A[members]
-        n = (w[:, None] * N[members]).sum(axis=0)
-        return n / np.linalg.norm(n), (w[:, None] * C[members]).sum(axis=0) / w.sum()
-    region = -np.ones(m, np.int64)
-    planes = []
-    for seed in np.argsort(-A):
-        if region[seed] >= 0:
-            continue
-        n, c = N[seed], C[seed]
-        rid = len(planes)
-        members, stack, refit = [], [int(seed)], SNAP_MIN_FACETS
-        while stack:
-            f = stack.pop()
-            if region[f] >= 0:
-                continue
-            if N[f] @ n < 1.0 - NEAR_COPLANAR_EPS or np.abs((V[F[f]] - c) @ n).max() > tol:
-                continue
-            region[f] = rid
-            members.append(f)
-            if len(members) == refit:   # the plane of what has grown, not of the seed
-                n, c = fit(members)
-                refit *= 2
-            stack.extend(adj.indices[adj.indptr[f]:adj.indptr[f + 1]].tolist())
-        members = np.asarray(members, np.int64)
-        if len(members) >= SNAP_MIN_FACETS:
-            n, c = fit(members)
-            off = np.abs((V[F[members]] - c) @ n).max(axis=1) > tol
-            region[members[off]] = -2
-            members = members[~off]
-        if len(members) < SNAP_MIN_FACETS:
-            region[members] = -2        # not a region, but free to join a later one
-            continue
-        planes.append((n, c))
-    if not planes:
-        return V2, 0.0
-    keep = region >= 0
-    vr = np.stack([F[keep].ravel(), np.repeat(region[keep], 3)], 1)
-    vr = np.unique(vr, axis=0)
-    moved = 0.0
-    order = np.argsort(vr[:, 0], kind="stable")
-    vr = vr[order]
-    starts = np.flatnonzero(np.r_[True, vr[1:, 0] != vr[:-1, 0]])
-    for a, b in zip(starts, np.r_[starts[1:], len(vr)]):
-        v = int(vr[a, 0])
-        Nk = np.array([planes[r][0] for r in vr[a:b, 1]])
-        rk = np.array([planes[r][0] @ planes[r][1] for r in vr[a:b, 1]]) - Nk @ V2[v]
-        d = np.linalg.lstsq(Nk, rk, rcond=1e-6)[0]
-        if np.linalg.norm(d) <= tol and np.abs(Nk @ (V2[v] + d) - (rk + Nk @ V2[v])).max() < 1e-9:
-            V2[v] += d
-            moved = max(moved, float(np.linalg.norm(d)))
-    return V2, moved
-
-
 def planar_faces(V, F):
     """Edge-connected coplanar triangles merged into polygon faces.
 
@@ -327,21 +238,17 @@ def write_step(path, V, F, name=None, tolerance_mm=0.0):
     """Write one closed mesh as a single faceted solid in a STEP file, atomically.
 
     ``tolerance_mm`` > 0: the mesh simplified within that distance first
-    (core.geometry.simplify), then its near-coplanar facets put onto one plane within
-    SNAP_SHARE of it (:func:`snap_planar`). Returns {"faces", "deviation_mm",
-    "tolerance_mm"}: the file's faces and the largest measured distance to the exact mesh
-    (the simplification's, plus the largest snap).
+    (core.geometry.simplify). Returns {"faces", "deviation_mm", "tolerance_mm"}: the file's
+    faces and the largest measured distance to the exact mesh.
     """
     from ..geometry.simplify import simplified_within
     name = name or os.path.splitext(os.path.basename(path))[0]
     body = simplified_within(V, F, float(tolerance_mm or 0.0))
-    Vs, moved = snap_planar(body.V, body.F, SNAP_SHARE * float(tolerance_mm or 0.0))
     counted = {}
     tmp = f"{path}.part{os.getpid()}"
     with open(tmp, "w") as fh:
-        for chunk in step_chunks(Vs, body.F, name, counted):
+        for chunk in step_chunks(body.V, body.F, name, counted):
             fh.write(chunk)
     os.replace(tmp, path)
-    return {"faces": int(counted["faces"]),
-            "deviation_mm": round(body.deviation_mm + moved, 4),
+    return {"faces": int(counted["faces"]), "deviation_mm": round(body.deviation_mm, 4),
             "tolerance_mm": float(tolerance_mm or 0.0)}

@@ -34,6 +34,9 @@ class Simplified:
     deviation_mm: float
 
 
+PRECHECK_STRIDE = 16   # one sample in this many is measured before all of them
+
+
 def _distances(P, V, F):
     import igl
     d2 = igl.point_mesh_squared_distance(np.ascontiguousarray(P, np.float64),
@@ -86,6 +89,10 @@ def simplified_within(V, F, tolerance_mm, shares=SHARES):
         except MetamoldError:
             break
         if not is_closed_manifold(F1) or abs(signed_volume(V1, F1) - vol0) > 1e-3 * abs(vol0):
+            break
+        # a share that fails usually fails on a few samples: try a sparse subset first
+        S1 = _samples(V1, F1)[::PRECHECK_STRIDE]
+        if float(_distances(S1, V, F).max(initial=0.0)) > tolerance_mm:
             break
         d0, d1 = deviation(V, F, V1, F1)
         worst = max(float(d0.max(initial=0.0)), float(d1.max(initial=0.0)))

@@ -69,6 +69,32 @@ def test_whole_mold_is_built_around_the_scaled_cavity(sphere_file, tmp_path):
     assert_mold_contract(V, F, d.mold, regions=d.mold["base_pieces"])
 
 
+def test_a_piece_linked_with_the_far_field_plane_is_parted_again_without_it(
+        sphere_file, tmp_path, monkeypatch):
+    """When the pieces come out linked with the parting line's plane as their far field,
+    the design parts again on the same grid with a harmonic far field, says so, and goes
+    on (before any finer grid)."""
+    import io
+    from MetamoldWorkbench.core.mold import pieces as mpc
+    real, calls = mpc.build_pieces, []
+
+    def build(V, F, directions, parting, **kw):
+        calls.append((parting.field.far_plane is not None, parting.field.h))
+        if parting.field.far_plane is not None:
+            return mpc.SiliconePieces([], [], [], [], linked=0)
+        return real(V, F, directions, parting, **kw)
+    monkeypatch.setattr(mpc, "build_pieces", build)
+    buf = io.StringIO()
+    path, _, _ = sphere_file
+    d = Design(path, DesignParams(faces=2000, directions=40, grid_cells=50),
+               str(tmp_path / "work"), Reporter("json", buf), use_cache=False)
+    d.run()
+    assert [far for far, _ in calls] == [True, False]
+    assert calls[0][1] == calls[1][1]
+    assert d.mold["parting_far_field"] == [] and len(d.mold["pieces"]) == 2
+    assert "without their far-field plane" in buf.getvalue()
+
+
 def test_masses_from_volumes_densities_and_mix_ratios():
     data = mat.load()
     sil = mat.pick(data, "silicones", "platinum-10to1")

@@ -277,6 +277,39 @@ def _outer_part(mask, shape):
     return np.flatnonzero(np.isin(parts.ravel(), keep))
 
 
+def _far_nodes(X, shape, h, Vx, shell_points, dist, fixed, far_plane):
+    """The grid points that take the plane's indicator (``PartingField``'s far field, S_C).
+
+    Parameters
+    ----------
+    X (N, 3) float64 : the grid points (world); shape, h : the grid's.
+    Vx (k, 3) : the labelled surfaces' points; shell_points (s, 3), dist (2, s) : the shell
+    and its distances to each piece's faces; fixed (N,) bool : the shell's points.
+    far_plane : (c, n, seam, pulls), see ``PartingField``.
+
+    Returns
+    -------
+    far (f,) int64 flat indices; c (3,), n (3,) the plane, n towards piece 0's side;
+    (min, max) of the reach at those points (mm).
+    """
+    c, n, seam, pulls = (np.asarray(a, np.float64) for a in far_plane)
+    dev = np.abs((seam - c) @ n)
+    reach = np.maximum(FAR_CELLS * h, FAR_SLOPE * dev[cKDTree(seam).query(X, workers=-1)[1]])
+    dv = cKDTree(Vx).query(X, distance_upper_bound=float(reach.max()), workers=-1)[0]
+    # the plane's positive side is where the shell is piece 0's
+    if np.sum((dist[1] - dist[0]) * ((shell_points - c) @ n)) < 0:
+        n = -n
+    # each piece's far side must be the one it is pulled towards, or the plane would wrap
+    # one piece's silicone round under the other's
+    if not (pulls[0] @ n >= FAR_PULL_COS and pulls[1] @ n <= -FAR_PULL_COS):
+        return np.zeros(0, np.int64), c, n, None
+    cand = (dv >= reach) & ~fixed
+    side = (X - c) @ n > 0
+    far = np.union1d(_outer_part(cand & side, shape), _outer_part(cand & ~side, shape))
+    span = (float(reach[far].min()), float(reach[far].max())) if len(far) else None
+    return far, c, n, span
+
+
 # ----------------------------------------------------------------------------- the label field
 FAR_CELLS = 4.0       # the far field begins at least this many cells from the model ...
 FAR_SLOPE = 2.0       # ... and this many times its nearest seam point's distance from the plane
@@ -378,30 +411,12 @@ class PartingField:
             dist[i] = np.sqrt(np.asarray(di))
         fixed = np.zeros(N, bool)
         fixed[shell] = True
-        # the far field (S_C): beyond ``far_reach`` of every labelled surface the field is
-        # the plane's own indicator, linear across the zero set so that marching tets cuts
-        # it exactly on the plane
         self.far_plane, self.far_reach, far = None, None, np.zeros(0, np.int64)
         if far_plane is not None and self.P == 2:
-            c, n, seam, pulls = (np.asarray(a, np.float64) for a in far_plane)
-            dev = np.abs((seam - c) @ n)
-            reach = np.maximum(FAR_CELLS * self.h,
-                               FAR_SLOPE * dev[cKDTree(seam).query(X, workers=-1)[1]])
-            dv = cKDTree(Vx).query(X, distance_upper_bound=float(reach.max()), workers=-1)[0]
-            # the plane's positive side is where the shell is piece 0's
-            if np.sum((dist[1] - dist[0]) * ((X[shell] - c) @ n)) < 0:
-                n = -n
-            # each piece's far side must be the one it is pulled towards, or the plane would
-            # wrap one piece's silicone round under the other's
-            cand = (dv >= reach) & ~fixed
-            if not (pulls[0] @ n >= FAR_PULL_COS and pulls[1] @ n <= -FAR_PULL_COS):
-                cand[:] = False
-            side = (X - c) @ n > 0
-            far = np.union1d(_outer_part(cand & side, self.shape),
-                             _outer_part(cand & ~side, self.shape))
+            far, c, n, reach = _far_nodes(X, self.shape, self.h, Vx, X[shell], dist, fixed,
+                                          far_plane)
             if len(far):
-                self.far_reach = (float(reach[far].min()), float(reach[far].max()))
-                self.far_plane = (c, n)
+                self.far_plane, self.far_reach = (c, n), reach
                 fixed[far] = True
         free = np.flatnonzero(~fixed)
         idx = -np.ones(N, np.int64)

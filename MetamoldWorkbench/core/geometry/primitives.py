@@ -160,6 +160,28 @@ def mushroom(cap_radius=2.0, cap_height=1.0, stem_radius=0.6, stem_height=2.0, n
     return union((Vc, Fc), (Vs, Fs))
 
 
+def _tube_rings(path, T, diameter, segments):
+    """(k, segments, 3): a ring of ``segments`` points of ``diameter`` round each point of
+    ``path`` (k, 3), perpendicular to its tangent T (k, 3)."""
+    T = T / np.linalg.norm(T, axis=1, keepdims=True)
+    ref = np.array([0, 0, 1.0])
+    ref = ref if np.all(np.abs(T @ ref) < 0.95) else np.array([1.0, 0, 0])
+    B = np.cross(T, ref)
+    B /= np.linalg.norm(B, axis=1, keepdims=True)
+    N = np.cross(B, T)
+    a = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+    return path[:, None, :] + diameter / 2.0 * (np.cos(a)[None, :, None] * N[:, None, :] +
+                                                np.sin(a)[None, :, None] * B[:, None, :])
+
+
+def _outward(V, F):
+    """F turned round when the closed mesh's signed volume is negative."""
+    e1, e2 = V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]
+    if np.einsum("ij,ij->i", np.cross(e1, e2), V[F[:, 0]]).sum() < 0:
+        return F[:, ::-1].copy()
+    return F
+
+
 def closed_tube(path, diameter, segments=12):
     """Closed tube (a torus-like ring) of ``diameter`` around the closed polyline ``path``
     (k, 3): rings of ``segments`` points perpendicular to the central-difference tangent.
@@ -170,17 +192,7 @@ def closed_tube(path, diameter, segments=12):
     if k < 3:
         raise ValueError("a closed tube needs a path of at least 3 points")
     T = np.roll(path, -1, axis=0) - np.roll(path, 1, axis=0)
-    T /= np.linalg.norm(T, axis=1, keepdims=True)
-    ref = np.array([0, 0, 1.0])
-    ref = ref if np.all(np.abs(T @ ref) < 0.95) else np.array([1.0, 0, 0])
-    B = np.cross(T, ref)
-    B /= np.linalg.norm(B, axis=1, keepdims=True)
-    N = np.cross(B, T)
-    a = np.linspace(0, 2 * np.pi, segments, endpoint=False)
-    r = diameter / 2.0
-    P = path[:, None, :] + r * (np.cos(a)[None, :, None] * N[:, None, :] +
-                                np.sin(a)[None, :, None] * B[:, None, :])
-    V = P.reshape(-1, 3)
+    V = _tube_rings(path, T, diameter, segments).reshape(-1, 3)
     i = np.arange(k)[:, None]
     j = np.arange(segments)[None, :]
     i2, j2 = (i + 1) % k, (j + 1) % segments
@@ -189,10 +201,7 @@ def closed_tube(path, diameter, segments=12):
     a2 = (i2 * segments + j2).ravel()
     a3 = (i * segments + j2).ravel()
     F = np.vstack([np.stack([a0, a1, a2], 1), np.stack([a0, a2, a3], 1)]).astype(np.int64)
-    e1, e2 = V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]
-    if np.einsum("ij,ij->i", np.cross(e1, e2), V[F[:, 0]]).sum() < 0:
-        F = F[:, ::-1].copy()
-    return V, F
+    return V, _outward(V, F)
 
 
 def open_tube(path, diameter, segments=12):
@@ -203,17 +212,7 @@ def open_tube(path, diameter, segments=12):
     k = len(path)
     if k < 2:
         raise ValueError("an open tube needs a path of at least 2 points")
-    T = np.gradient(path, axis=0)
-    T /= np.linalg.norm(T, axis=1, keepdims=True)
-    ref = np.array([0, 0, 1.0])
-    ref = ref if np.all(np.abs(T @ ref) < 0.95) else np.array([1.0, 0, 0])
-    B = np.cross(T, ref)
-    B /= np.linalg.norm(B, axis=1, keepdims=True)
-    N = np.cross(B, T)
-    a = np.linspace(0, 2 * np.pi, segments, endpoint=False)
-    r = diameter / 2.0
-    P = path[:, None, :] + r * (np.cos(a)[None, :, None] * N[:, None, :] +
-                                np.sin(a)[None, :, None] * B[:, None, :])
+    P = _tube_rings(path, np.gradient(path, axis=0), diameter, segments)
     V = np.vstack([P.reshape(-1, 3), path[[0, -1]]])
     i = np.arange(k - 1)[:, None]
     j = np.arange(segments)[None, :]
@@ -226,7 +225,4 @@ def open_tube(path, diameter, segments=12):
                       np.stack([np.full(segments, c1), (k - 1) * segments + js2,
                                 (k - 1) * segments + js], 1)])
     F = np.vstack([np.stack([a0, a1, a2], 1), np.stack([a0, a2, a3], 1), caps]).astype(np.int64)
-    e1, e2 = V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]]
-    if np.einsum("ij,ij->i", np.cross(e1, e2), V[F[:, 0]]).sum() < 0:
-        F = F[:, ::-1].copy()
-    return V, F
+    return V, _outward(V, F)

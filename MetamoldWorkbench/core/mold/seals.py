@@ -154,6 +154,15 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
         spots = [(s1, s2) for s1 in (0.0, 1.0) for s2 in (0.0, 1.0)] + \
             [(0.5, 0.0), (0.5, 1.0), (0.0, 0.5), (1.0, 0.5)]
         placed_keys = []
+
+        def place_key(kp, j):
+            """A key at kp between pieces i and j, when it keeps their topology; 1 if made."""
+            fk = dict(type="key", position=kp.tolist(), diameter=key_d)
+            if not keeps_topology(i, j, feature_solid(fk)):
+                return 0
+            place(i, j, fk)
+            placed_keys.append(kp)
+            return 1
         for s1, s2 in spots:
             if len(placed_keys) == 4:
                 break
@@ -176,14 +185,8 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
             if any(np.linalg.norm(kp - q) < 2.5 * key_d for q in placed_keys):
                 continue
             ok, j = sides_ok(kp[None, :], 0.6 * key_d)
-            if not ok:
-                continue
-            fk = dict(type="key", position=kp.tolist(), diameter=key_d)
-            if not keeps_topology(i, j, feature_solid(fk)):
-                continue
-            place(i, j, fk)
-            placed_keys.append(kp)
-            n_keys += 1
+            if ok:
+                n_keys += place_key(kp, j)
         room = None
         if len(placed_keys) < MIN_KEYS:
             room = _key_room(pieces.parting_surfaces[i], n, V, R, bmin, bmax, key_d, path,
@@ -191,12 +194,7 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
             for kp, j in _surface_key_spots(i, room, placed_keys,
                                             lambda q: sides_ok(q[None, :], 0.6 * key_d),
                                             key_d):
-                fk = dict(type="key", position=kp.tolist(), diameter=key_d)
-                if not keeps_topology(i, j, feature_solid(fk)):
-                    continue
-                place(i, j, fk)
-                placed_keys.append(kp)
-                n_keys += 1
+                n_keys += place_key(kp, j)
                 if len(placed_keys) == MIN_KEYS:
                     break
         if len(placed_keys) < 2:

@@ -256,18 +256,13 @@ class TestMoldDocument(unittest.TestCase):
         # on the same axis, starting where the channel enters the upper piece: on that
         # piece's boundary, which its metamold's base mesh carries (within the decimation
         # of the piece mesh and of the body)
-        import numpy as np
-        from MetamoldWorkbench.paths import import_manifold3d
-        import_manifold3d()     # the engine's packages on sys.path: libigl for the distance
-        import igl
+        from freecad_helpers import point_mesh_distance
         off = (twin.Position - point) - up * (twin.Position - point).dot(up)
         self.assertLess(off.Length, 1e-6)
         self.assertGreater((twin.Position - point).dot(up), -1.5)
         pts, tris = high.BaseMesh.Topology
-        d2 = igl.point_mesh_squared_distance(np.array([tuple(twin.Position)]),
-                                             np.array([tuple(q) for q in pts]),
-                                             np.array(tris, np.int64))[0]
-        self.assertLess(float(np.sqrt(d2[0])), 1.5)
+        self.assertLess(point_mesh_distance(tuple(twin.Position), [tuple(q) for q in pts],
+                                            tris), 1.5)
         self.assertAlmostEqual(float(twin.Diameter), float(vent.Diameter))
         for mm in (low, high):
             self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)

@@ -95,7 +95,7 @@ def test_fifty_metre_model_asks_for_size_and_writes_nothing(tmp_path):
     # with --size the same file is a 200 mm model and gets designed
     r = run(["design", p, "-o", str(tmp_path / "out"), "--size", "200", "--faces", "2000",
              "--directions", "40", "--grid-cells", "50", "--work", str(tmp_path / "w"),
-             "--progress", "quiet"])
+             "--progress", "quiet", "--document-spec"])
     assert r.returncode == 0, r.stderr[-800:]
 
 

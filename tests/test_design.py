@@ -172,7 +172,8 @@ def test_a_second_cold_run_gives_the_same_result(sphere_run):
     fixed OpenBLAS at one thread, this run's piece_1.stl and volumes differed."""
     tmp, model, out, res, _ = sphere_run
     out2 = str(tmp / "out2")
-    res2 = design(model, out2, str(tmp / "work2"), "--no-cache", env={"OMP_NUM_THREADS": "1"})
+    res2 = design(model, out2, str(tmp / "work2"), "--no-cache", "--document-spec",
+                  env={"OMP_NUM_THREADS": "1"})
     for r in (res, res2):
         r.pop("timings_s")
     assert res2 == res

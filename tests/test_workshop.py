@@ -27,6 +27,9 @@ from MetamoldWorkbench.core.prepare.model import prepare_model, shrinkage_factor
 from MetamoldWorkbench.core.progress import Reporter
 
 SMALL = ["--faces", "2000", "--directions", "40", "--grid-cells", "50"]
+# the batch tests check result.json and the summary; FreeCAD's document (tested on its own)
+# would take most of each design's time
+BATCH = SMALL + ["--document-spec"]
 
 
 @pytest.fixture
@@ -148,7 +151,7 @@ def test_batch_matches_single_runs_and_survives_a_bad_model(tmp_path):
     bad.write_bytes(os.urandom(2000))
     out = tmp_path / "batch"
     p = _batch(models + [str(bad), "-o", str(out), "-j", "2", "--work",
-                         str(tmp_path / "w1")] + SMALL)
+                         str(tmp_path / "w1")] + BATCH)
     stdout, stderr = p.communicate(timeout=900)
     assert p.returncode == 3, stderr          # one model failed, the others did not stop
     rows = json.load(open(out / "summary.json"))
@@ -159,7 +162,7 @@ def test_batch_matches_single_runs_and_survives_a_bad_model(tmp_path):
     # the same result as one `metamold design` run with its own cache (timings aside)
     single = tmp_path / "single"
     r = subprocess.run([os.path.join(ROOT, "metamold"), "design", models[1], "-o", str(single),
-                        "--work", str(tmp_path / "w2"), "--progress", "quiet"] + SMALL,
+                        "--work", str(tmp_path / "w2"), "--progress", "quiet"] + BATCH,
                        capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     assert _result_without_timings(out / "ring") == _result_without_timings(single)
@@ -168,7 +171,7 @@ def test_batch_matches_single_runs_and_survives_a_bad_model(tmp_path):
 def test_killed_batch_resumes_with_only_the_missing_models(tmp_path):
     models = _models(tmp_path)[:2]
     out = tmp_path / "batch"
-    args = models + ["-o", str(out), "-j", "1", "--work", str(tmp_path / "w")] + SMALL
+    args = models + ["-o", str(out), "-j", "1", "--work", str(tmp_path / "w")] + BATCH
     p = _batch(args, start_new_session=True)
     deadline = time.time() + 600
     while not (out / "ball" / "result.json").exists():
@@ -195,12 +198,12 @@ def test_batch_on_a_dask_local_cluster(tmp_path):
     from MetamoldWorkbench.core.workshop import batch
     models = _models(tmp_path)[:2]
     work = ["--work", str(tmp_path / "w")]
-    local = batch.run_batch(models, str(tmp_path / "local"), SMALL + work, jobs=2)
+    local = batch.run_batch(models, str(tmp_path / "local"), BATCH + work, jobs=2)
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                        dashboard_address=None)
     try:
         with distributed.Client(cluster) as client:
-            rows = batch.run_batch(models, str(tmp_path / "dask"), SMALL + work,
+            rows = batch.run_batch(models, str(tmp_path / "dask"), BATCH + work,
                                    dask_address=client)
     finally:
         cluster.close()

@@ -106,7 +106,8 @@ def _add_param(parser, p):
 
 def batch_options():
     """The design options `metamold batch` passes on to each model's design."""
-    return [p.flag for p in PARAMS if p.batch] + ["--materials", "--work", "--no-cache"]
+    return [p.flag for p in PARAMS if p.batch] + ["--materials", "--work", "--no-cache",
+                                                  "--document-spec"]
 
 
 def build_parser():

@@ -16,6 +16,7 @@ from conftest import SHARED_MODELS, assert_mold_contract
 from MetamoldWorkbench.core.verify import checks as ck
 from MetamoldWorkbench.core.io import meshio
 from MetamoldWorkbench.core.geometry import primitives as pr
+from MetamoldWorkbench.core.geometry import mesh as M
 from MetamoldWorkbench.core.pipeline import Design, DesignParams
 from MetamoldWorkbench.core.progress import Reporter
 
@@ -88,6 +89,40 @@ def test_double_torus_and_pretzel(g, tmp_path):
     meshio.write_stl(path, V, F)
     d = run_design(path, tmp_path / "work", size=60 * g)
     assert d.r["prepare"][1]["genus"] == g
+    check(d)
+
+
+def _two_legs(gap_mm):
+    """A 40 x 20 x 15 mm block on two 10 mm legs 40 mm long, ``gap_mm`` apart: a CAD part's
+    few long facets (396 triangles), genus 0."""
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    x = 5.0 + gap_mm / 2.0
+    body = m3.Manifold.cube([40, 20, 15], True).translate([0, 0, 30])
+    legs = [m3.Manifold.cylinder(40, 5.0, 5.0, 48).translate([s * x, 0, -12])
+            for s in (-1, 1)]
+    return from_manifold(body + legs[0] + legs[1])
+
+
+def test_two_legs_3_mm_apart_are_parted_without_a_retry(tmp_path):
+    """Close parallel limbs (#18): the labels carried on the model's 40 mm facets zigzag
+    across the segmentation's seam and a piece got a handle between the legs (two rebuilds
+    of the parting field); on the split full mesh the first parting is the mold."""
+    V, F = _two_legs(3.0)
+    assert len(F) < 400 and M.genus(V, F) == 0
+    path = str(tmp_path / "legs.stl")
+    meshio.write_stl(path, V, F)
+    lines = []
+
+    class Listen(Reporter):
+        def info(self, message):
+            lines.append(message)
+    d = Design(path, DesignParams(faces=8000, directions=120, grid_cells=80),
+               str(tmp_path / "work"), Listen("quiet"), use_cache=False)
+    d.run()
+    assert not [ln for ln in lines if "rebuilding the parting" in ln], lines
+    assert [s for s, _, _ in d.ran].count("parting") == 1
+    assert len(d.r["prepare"][0]["F_full"]) > 10 * len(F)
     check(d)
 
 

@@ -292,3 +292,28 @@ def test_remesh_hits_requested_count_on_a_torus():
     V, F = primitives.torus(20.0, 7.0, 48, 24)
     V2, F2 = prepare.remesh_to_faces(V, F, 5000)
     assert abs(len(F2) - 5000) <= 250 and M.genus(V2, F2) == 1
+
+
+def test_a_coarse_model_is_split_to_carry_the_segmentations_parting_lines(tmp_path):
+    """A 12-triangle box (a CAD part's facets) is split until no edge is longer than three
+    of the segmentation mesh's: the same closed surface (every vertex on a face of the box,
+    the volume exact), and a fine model is kept as it is."""
+    V, F = primitives.box((60.0, 30.0, 20.0), 1)
+    assert len(F) == 12
+    path = str(tmp_path / "box.stl")
+    meshio.write_stl(path, V, F)
+    P = prepare.prepare_model(path, faces=3000)
+    Vf, Ff = P.V_full, P.F_full
+    L = np.linalg.norm(P.V[P.F] - P.V[np.roll(P.F, -1, axis=1)], axis=2).mean()
+    longest = np.linalg.norm(Vf[Ff] - Vf[np.roll(Ff, -1, axis=1)], axis=2).max()
+    assert len(Ff) > 100 and longest <= prepare.FULL_EDGE_FACTOR * L
+    assert M.is_closed_manifold(Ff) and M.genus(Vf, Ff) == 0
+    assert M.signed_volume(Vf, Ff) == pytest.approx(60.0 * 30.0 * 20.0, rel=1e-12)
+    # on the box: each vertex on one of its six planes, within the box
+    half = np.array([30.0, 15.0, 10.0])
+    assert np.all(np.abs(Vf) <= half + 1e-9)
+    assert np.all(np.min(np.abs(np.abs(Vf) - half), axis=1) < 1e-9)
+    # an icosphere finer than its segmentation mesh: not touched
+    Vs, Fs = primitives.icosphere(20.0, 5)
+    Vk, Fk = prepare.refine_full_mesh(Vs, Fs, *primitives.icosphere(20.0, 3))
+    assert Vk is Vs and Fk is Fs

@@ -36,6 +36,21 @@ def pure(value):
     return _ml().PureValue(float(value))
 
 
+def split_long_edges(V, F, max_len):
+    """Midpoint subdivision of every edge longer than ``max_len``, repeated until none is:
+    each new vertex lies on its edge, so the surface is the same (planar triangles split
+    in their plane)."""
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    longest = float(np.max(np.linalg.norm(V[F] - V[np.roll(F, -1, axis=1)], axis=2)))
+    if longest <= max_len:
+        return V, F
+    ms = meshset(V, F)
+    ms.meshing_surface_subdivision_midpoint(
+        iterations=int(np.ceil(np.log2(longest / max_len))) + 1, threshold=pure(max_len))
+    return current(ms)
+
+
 def isotropic_remesh(V, F, target_len, iterations=6, feature_deg=30.0):
     """Isotropic explicit remeshing (split, collapse, flip, smooth, reproject) to edge length."""
     ms = meshset(V, F)

@@ -7,7 +7,10 @@
    unrepairable non-manifold geometry, zero volume, a size that needs ``--size``;
 4. scale to millimetres;
 5. keep the repaired full-resolution mesh (parting lines, cavity) and remesh isotropically to
-   ``faces`` triangles for segmentation, as the paper does (60K faces).
+   ``faces`` triangles for segmentation, as the paper does (60K faces);
+6. split the full mesh's edges that are longer than ``FULL_EDGE_FACTOR`` times the
+   segmentation mesh's (``refine_full_mesh``): the same surface, fine enough to carry the
+   segmentation's parting lines.
 """
 from dataclasses import dataclass, field
 
@@ -19,6 +22,9 @@ from ..errors import MetamoldError
 
 MIN_SIDE_MM = 1.0
 MAX_SIDE_MM = 2000.0
+# the full mesh's edges at most this many times the segmentation mesh's mean edge (three
+# parted two legs 3 mm apart at 8,000 faces without a retry, four did not)
+FULL_EDGE_FACTOR = 3.0
 HOLE_FRACTION = 0.25  # a hole whose rim is longer than this fraction of the bbox diagonal is "large"
 
 
@@ -337,6 +343,36 @@ def remesh_to_faces(V, F, faces, tries=4, log=None):
     return best[0], best[1]
 
 
+def refine_full_mesh(V, F, Vs, Fs, log=None):
+    """The full mesh (V, F) with every edge longer than ``FULL_EDGE_FACTOR`` times the mean
+    edge of the segmentation mesh (Vs, Fs) split at its midpoint; unchanged if none is.
+
+    The segmentation's labels are transferred to the full mesh (§4.4), whose faces carry
+    the parting lines. A CAD part or a coarse model (1,000 faces, triangles tens of mm
+    long) would carry them only along its few long edges: the seam zigzags across the
+    segmentation's, and the parting field closes handles at the grid's scale. The split
+    triangles lie in their originals' planes, so the cavity is the same surface.
+    """
+    edges = lambda V_, F_: np.linalg.norm(V_[F_] - V_[np.roll(F_, -1, axis=1)], axis=2)
+    max_len = FULL_EDGE_FACTOR * float(edges(Vs, Fs).mean())
+    if float(edges(V, F).max()) <= max_len:
+        return V, F
+    from . import meshlab
+    try:
+        V2, F2 = meshlab.split_long_edges(V, F, max_len)
+    except Exception:       # pymeshlab's own errors: keep the model as it is
+        return V, F
+    g = M.genus(V, F)
+    if not (M.is_closed_manifold(F2) and M.genus(V2, F2) == g
+            and abs(M.signed_volume(V2, F2) - M.signed_volume(V, F))
+            <= 1e-9 * abs(M.signed_volume(V, F))):
+        return V, F
+    if log:
+        log(f"split the model's edges longer than {max_len:.2g} mm: {len(F)} -> {len(F2)} "
+            "faces, the same surface")
+    return V2, F2
+
+
 def shrinkage_factor(linear_shrinkage):
     """The cavity's scale for a resin that shrinks by ``linear_shrinkage`` (0.02 = 2%) as it
     cures: the cast is the cavity times (1 - s), so the cavity is the model / (1 - s)."""
@@ -375,5 +411,6 @@ def prepare_model(path, size=None, faces=60000, largest=False, log=None, shrinka
     if faces is None or faces <= 0:
         raise MetamoldError(f"--faces must be a positive number of triangles, got {faces}")
     Vs, Fs = remesh_to_faces(V, F, int(faces), log=log)
+    V, F = refine_full_mesh(V, F, Vs, Fs, log=log)
     return Prepared(V_full=V, F_full=F, V=Vs, F=Fs, scale=float(scale), genus=int(g),
                     repairs=repairs, input_faces=input_faces)

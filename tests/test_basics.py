@@ -184,3 +184,35 @@ def test_maxima_finder_large_scan_path_finds_the_same_maxima(monkeypatch):
         a, b = graph.maxima(up), scan.maxima(up)
         assert len(a) > 3 and np.array_equal(a, b)
         assert np.array_equal(graph.tilt_tolerant(up), scan.tilt_tolerant(up))
+
+
+def _box_with_a_sliver(t):
+    """A 20 x 10 x 6 mm box (12 triangles) whose triangle (a, b, c) is split at m = a + t (b - a)
+    into (a, m, c), (m, b, c) and the zero-area (a, b, m) that closes it against its
+    neighbour across a-b: a cap for t = 0.5, a needle for t = 1e-5, corners that float32
+    makes one for t = 1e-9."""
+    V, F = primitives.box((20.0, 10.0, 6.0), 1)
+    a, b, c = F[0]
+    m = len(V)
+    V = np.vstack([V, V[a] + t * (V[b] - V[a])])
+    F = np.vstack([F[1:], [[a, m, c], [m, b, c], [a, b, m]]])
+    return V, F
+
+
+@pytest.mark.parametrize("t", [0.5, 1e-5, 1e-9])
+def test_stl_ready_removes_a_sliver_and_keeps_the_solid(t):
+    from MetamoldWorkbench.core.io import meshio
+    from MetamoldWorkbench.core.verify import checks as ck
+    V, F = _box_with_a_sliver(t)
+    before = ck.stl_defects(V[F])
+    assert before["slivers"] >= 1 and before["open_edges"] == before["nonmanifold_edges"] == 0
+    V2, F2 = meshio.stl_ready(V, F)
+    assert ck.stl_defects(V2[F2]) == {"slivers": 0, "nonmanifold_edges": 0, "open_edges": 0,
+                                      "misoriented_edges": 0}
+    assert np.array_equal(V2, V2.astype(np.float32))           # what the STL stores
+    # a collapse moves a corner by the needle's short edge (0.2 um at t = 1e-5)
+    assert M.signed_volume(V2, F2) == pytest.approx(20.0 * 10.0 * 6.0, abs=60.0 * 2.1e-4)
+    assert np.abs(V2).max(axis=0) == pytest.approx([10.0, 5.0, 3.0], abs=2.1e-4)
+    assert M.genus(V2, F2) == 0
+    # a cap is flipped (the split box keeps its 14 triangles), a needle collapsed (the box)
+    assert len(F2) == {0.5: 14, 1e-5: 12, 1e-9: 12}[t]

@@ -74,13 +74,13 @@ def test_every_contract_file_is_written(sphere_run):
     assert isinstance(res["unvented_pockets"], list)
     assert len(res["interlock_area_fraction"]) == P - 1
     # every STL as written (32-bit corners) is closed and oriented, no edge shared by more
-    # than two triangles
+    # than two triangles, no zero-area sliver
     for name in names:
         if name.endswith(".stl"):
             Vs, Fs = meshio.read_mesh(os.path.join(out, name))
             d = ck.stl_defects(Vs[Fs])
-            assert d["nonmanifold_edges"] == d["open_edges"] == d["misoriented_edges"] == 0, \
-                (name, d)
+            assert d == {"slivers": 0, "nonmanifold_edges": 0, "open_edges": 0,
+                         "misoriented_edges": 0}, (name, d)
     assert set(res["timings_s"]) == {"prepare", "visibility", "tubeness", "moldability",
                                      "segmentation", "topology", "parting", "metamold",
                                      "export", "total"}

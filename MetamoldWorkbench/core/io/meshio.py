@@ -287,6 +287,103 @@ def write_stl(path, V, F):
     _atomic_write(path, header + struct.pack("<I", len(F)) + rec.tobytes())
 
 
+def stl_ready(V, F, rel_area=1e-12, rounds=6):
+    """(V, F) as an STL will store it, with no zero-area triangle (CONTRACT: every STL is a
+    closed oriented 2-manifold as written, without slivers).
+
+    The corners are rounded to float32 and those that coincide become one vertex. A triangle
+    whose area is at most ``rel_area`` times the squared bounding-box diagonal is then a
+    needle (one edge far shorter than the others) or a crumb (every edge under 100 times
+    the sliver's side: 0.01 mm on a 100 mm mold), whose shortest edge is collapsed where
+    the link condition keeps the surface a 2-manifold, or a cap (a corner on its longest edge: that
+    edge is flipped, which splits the neighbour across it at the corner). A booleans' sliver
+    moves nothing by more than its own width. Slivers that neither fixes are left as they are.
+
+    Returns
+    -------
+    V (n, 3) float64 holding float32 values, F (m, 3) int64.
+    """
+    V = np.asarray(V, np.float64).astype(np.float32).astype(np.float64)
+    F = np.asarray(F, np.int64)
+    V, inv = np.unique(V, axis=0, return_inverse=True)
+    F = inv.reshape(-1)[F]
+    # a triangle whose corners float32 made one: its two remaining edges twin each other
+    F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])]
+    diag2 = float(np.sum(np.ptp(V, axis=0) ** 2)) if len(V) else 0.0
+    for _ in range(rounds):
+        T = V[F]
+        area = 0.5 * np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1)
+        bad = np.flatnonzero(area <= rel_area * diag2)
+        if not len(bad):
+            break
+        F, changed = _fix_slivers(V, F, bad, crumb=100.0 * np.sqrt(rel_area * diag2))
+        if not changed:
+            break
+    used = np.zeros(len(V), bool)
+    used[F.ravel()] = True
+    remap = np.cumsum(used) - 1
+    return V[used], remap[F]
+
+
+def _fix_slivers(V, F, bad, crumb):
+    """One pass of ``stl_ready`` over the slivers ``bad``, each unless a sliver fixed before
+    it in this pass shares a face with it. ``crumb``: a triangle whose longest edge is below
+    this (mm) is collapsed like a needle."""
+    F = F.copy()
+
+    def faces_of(v):
+        return set(np.flatnonzero((F == v).any(axis=1)).tolist())
+
+    def face_with_edge(a, b):
+        hit = np.flatnonzero(((F[:, 0] == a) & (F[:, 1] == b)) | ((F[:, 1] == a) & (F[:, 2] == b))
+                             | ((F[:, 2] == a) & (F[:, 0] == b)))
+        return int(hit[0]) if len(hit) else None
+
+    dead, touched, changed = set(), set(), False
+    for t in bad.tolist():
+        if t in touched:
+            continue
+        tri = F[t].tolist()
+        lens = [float(np.linalg.norm(V[tri[(k + 1) % 3]] - V[tri[k]])) for k in range(3)]
+        k_long, k_short = int(np.argmax(lens)), int(np.argmin(lens))
+        if lens[k_short] <= 1e-3 * lens[k_long] or lens[k_long] <= crumb:
+            # needle (or crumb): collapse its shortest edge p-q onto p (a crumb: the next
+            # shortest where that one fails the link condition)
+            for k in sorted(range(3), key=lambda k: lens[k])[:1 if lens[k_long] > crumb else 3]:
+                p, q = tri[k], tri[(k + 1) % 3]
+                t2 = face_with_edge(q, p)
+                if t2 is None or t2 in touched:
+                    continue
+                fp, fq = faces_of(p), faces_of(q)
+                ring_p = {u for f in fp for u in F[f].tolist()} - {p}
+                ring_q = {u for f in fq for u in F[f].tolist()} - {q}
+                opposite = {tri[(k + 2) % 3]} | (set(F[t2].tolist()) - {p, q})
+                if ring_p & ring_q != opposite or (fp | fq) & touched:
+                    continue
+                for f in fq:
+                    F[f] = np.where(F[f] == q, p, F[f])
+                dead |= {t, t2}
+                touched |= fp | fq
+                changed = True
+                break
+        else:
+            # cap: corner c lies on the longest edge a-b; flip a-b to c-d
+            a, b, c = tri[k_long], tri[(k_long + 1) % 3], tri[(k_long + 2) % 3]
+            t2 = face_with_edge(b, a)
+            if t2 is None or t2 in touched:
+                continue
+            d = (set(F[t2].tolist()) - {a, b}).pop()
+            if d == c or face_with_edge(c, d) is not None or face_with_edge(d, c) is not None:
+                continue
+            F[t] = (a, d, c)
+            F[t2] = (d, b, c)
+            touched |= {t, t2}
+            changed = True
+    if dead:
+        F = F[np.setdiff1d(np.arange(len(F)), sorted(dead))]
+    return F, changed
+
+
 def write_ply(path, V, F, face_int_props=None):
     """Write a binary little-endian PLY with optional integer face properties, atomically.
 

@@ -28,18 +28,20 @@ def write_outdir(design, folder, reporter):
     mold = design.mold
     render_exploded_png(os.path.join(folder, "exploded.png"), prep_a["V_full"], prep_a["F_full"],
                         mold, seg_a["directions"])
+    # every STL as it is stored (float32 corners) without slivers: meshio.stl_ready
     for i, (V, F) in enumerate(mold["pieces"]):
-        meshio.write_stl(os.path.join(folder, f"piece_{i}.stl"), V, F)
+        meshio.write_stl(os.path.join(folder, f"piece_{i}.stl"), *meshio.stl_ready(V, F))
     design.step_files = []
     for i, (V, F) in enumerate(mold["metamolds"]):
+        V, F = meshio.stl_ready(V, F)
         meshio.write_stl(os.path.join(folder, f"metamold_{i}.stl"), V, F)
         design.step_files.append(step.write_step(
             os.path.join(folder, f"metamold_{i}.step"), V, F,
             tolerance_mm=design.params.step_tolerance_mm))
     for i, (V, F) in enumerate(mold["walls"]):
-        meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), V, F)
+        meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), *meshio.stl_ready(V, F))
     for k, (V, F) in enumerate(mold.get("pipes", [])):
-        meshio.write_stl(os.path.join(folder, f"pipe_{k}.stl"), V, F)
+        meshio.write_stl(os.path.join(folder, f"pipe_{k}.stl"), *meshio.stl_ready(V, F))
     if design.params.bed:
         design.print_plan = write_print(design, os.path.join(folder, "print"))
     if getattr(design, "document_spec_only", False):
@@ -117,6 +119,7 @@ def write_print(design, folder):
         files = []
         for k, (Vp, Fp) in enumerate(fit["placed"]):
             fname = f"{name}.stl" if len(fit["placed"]) == 1 else f"{name}_part{k}.stl"
+            Vp, Fp = meshio.stl_ready(Vp, Fp)
             meshio.write_stl(os.path.join(folder, fname), Vp, Fp)
             files.append({"file": fname, "size_mm": [round(float(x), 2)
                                                     for x in np.ptp(Vp, axis=0)],
@@ -124,7 +127,8 @@ def write_print(design, folder):
         n_dowels = sum(len(c["dowels"]) for c in fit["cuts"])
         dowels += n_dowels
         if fit["dowel"] is not None and not os.path.exists(os.path.join(folder, "dowel.stl")):
-            meshio.write_stl(os.path.join(folder, "dowel.stl"), *fit["dowel"])
+            meshio.write_stl(os.path.join(folder, "dowel.stl"),
+                             *meshio.stl_ready(*fit["dowel"]))
         entries.append({"part": name, "turned": fit["turned"], "files": files,
                         "cuts": fit["cuts"], "dowels": n_dowels})
     plan = {"bed_mm": list(design.params.bed), "parts": entries, "dowels": dowels}

@@ -1,5 +1,5 @@
-"""Benchmark of a late change on a warm cache (issue 20): which stages a vent-diameter
-change runs again.
+"""Benchmark of a late change on a warm cache (issues 20, 21): which stages a vent-diameter
+change, and a clearance change, run again and how long each re-run takes.
 
 `metamold design` on the bundled spot (80 mm) fills a fresh stage cache; the same command
 with `--vent-diameter 4` then runs on that cache. Each run's stages come from its JSON
@@ -50,8 +50,10 @@ def main():
         work = os.path.join(tmp, "cache")
         cold = design(os.path.join(tmp, "a"), work, [])
         vent = design(os.path.join(tmp, "b"), work, ["--vent-diameter", "4"])
+        clearance = design(os.path.join(tmp, "c"), work, ["--clearance", "12"])
     print(json.dumps({"model": "spot.obj, 80 mm, defaults", "cold": cold,
-                      "vent_diameter_4_on_warm_cache": vent}))
+                      "vent_diameter_4_on_warm_cache": vent,
+                      "clearance_12_on_warm_cache": clearance}))
 
 
 if __name__ == "__main__":

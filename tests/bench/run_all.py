@@ -69,9 +69,15 @@ def run_case(name, size, faces, k, work):
     if r.returncode == 0:
         with open(os.path.join(out, "result.json")) as fh:
             res = json.load(fh)
+        chans = [res["spout"]] + res["vents"]
         row.update(timings=res["timings_s"], pieces=len(res["pieces"]), ilp=res["ilp"],
                    genus=res["input"]["genus"], membranes=res["membranes"],
-                   vents=len(res["vents"]))
+                   vents=len(res["vents"]), pipes=len(res.get("pipes", [])),
+                   rods=sum(1 for c in chans if c and not c.get("pipe")),
+                   unvented=len(res.get("unvented_pockets", [])), dams=res.get("dams"),
+                   keys=res.get("registration_keys"),
+                   skipped=[s["reason"] for s in res.get("skipped_features", [])],
+                   interlock_mm2=res.get("interlock_area_mm2"))
     else:
         row["error"] = (r.stderr.strip().splitlines() or ["?"])[-1]
         row["timings"] = {st: round(b - a, 3) for st, (a, b) in seen.items()}
@@ -157,6 +163,26 @@ def markdown(info, rows, stage_figures=(), document=None):
     for stage, target in targets:
         val = arm.get("timings", {}).get(stage)
         L.append(f"| {stage} | ≤ {target} s | {'-' if val is None else f'{val:.1f} s'} |")
+    L += ["", "## The mold on the bench (issue 18)", "",
+          "From each design's result.json: channels (spout and vents) fused as rods and "
+          "printed as pipes, vents and the pockets left without one (`unvented_pockets`), "
+          "sealing dams and registration keys, what was left out, interlocking area per "
+          "parting surface.", "",
+          "| model | rods | pipes | vents | unvented pockets | dams | keys | skipped | "
+          "interlock (mm²) | parting (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["exit"] != 0:
+            L.append(f"| {r['model']} | failed | | | | | | | | |")
+            continue
+        L.append(f"| {r['model']} | {r['rods']} | {r['pipes']} | {r['vents']} | "
+                 f"{r['unvented']} | {r['dams']} | {r['keys']} | "
+                 f"{len(r['skipped'])} | "
+                 f"{', '.join(f'{a:.0f}' for a in r['interlock_mm2'] or [])} | "
+                 f"{r['timings'].get('parting', 0):.1f} |")
+    skipped = [(r["model"], s) for r in rows if r["exit"] == 0 for s in r["skipped"]]
+    if skipped:
+        L += [""] + [f"- {m}: {s}" for m, s in skipped]
+    L += issue21_targets(rows, stage_figures)
     L += ["", "## Editing mold.FCStd (armadillo, issue 7)", "",
           "`tests/bench/bench_document.py` under freecadcmd on the armadillo design above: "
           "recompute after one feature edit on one Metamold (the recompute alone: the bench's "
@@ -190,6 +216,46 @@ def markdown(info, rows, stage_figures=(), document=None):
               "```", ""]
     L.append("")
     return "\n".join(L)
+
+
+def _met(value, target):
+    if value is None:
+        return "not measured"
+    return "met" if value <= target else "not met"
+
+
+def issue21_targets(rows, stage_figures, fullres=None):
+    """Issue 21's targets, one line each with the figure of this run and met or not."""
+    L = ["", "## Issue 21: speed targets (this run)", "",
+         "| target | model | here | |", "|---|---|---|---|"]
+    fields = ("visibility", "tubeness", "moldability")
+    for r in rows:
+        t = r.get("timings", {})
+        total = t.get("total") if r["exit"] == 0 else None
+        L.append(f"| whole design ≤ 60 s (cold cache) | {r['model']} | "
+                 f"{'-' if total is None else f'{total:.1f} s'} | {_met(total, 60)} |")
+    for r in rows:
+        ex = r.get("timings", {}).get("export") if r["exit"] == 0 else None
+        L.append(f"| export ≤ 10 s | {r['model']} | {'-' if ex is None else f'{ex:.1f} s'} "
+                 f"| {_met(ex, 10)} |")
+    for r in rows:
+        t = r.get("timings", {})
+        f = sum(t[s] for s in fields) if all(s in t for s in fields) else None
+        L.append(f"| fields (visibility + tubeness + moldability) ≤ 15 s | {r['model']} | "
+                 f"{'-' if f is None else f'{f:.1f} s'} | {_met(f, 15)} |")
+    rerun = dict(stage_figures).get("a vent change on a warm cache (issue 20)", {})
+    for key, label, target in (("clearance_12_on_warm_cache", "re-run after a clearance change",
+                                15), ("vent_diameter_4_on_warm_cache",
+                                      "re-run after a vent change", 10)):
+        w = rerun.get(key, {}).get("wall_s")
+        L.append(f"| {label} ≤ {target} s (engine, `--document-spec`) | spot.obj | "
+                 f"{'-' if w is None else f'{w:.1f} s'} | {_met(w, target)} |")
+    L += ["", "The 100K-face scan of the issue is armadillo's own 86,482-face file above. Not "
+          "measured by this bench: each field beside the simplest implementation of the "
+          "same computation (a plain z-buffer, one multi-source Dijkstra), and the fields on "
+          "a GPU (this machine has none; the OpenCL path runs on PoCL in the tests). The "
+          "1.4M-face armadillo (target ≤ 120 s, peak ≤ 3 GB) is in its own section below."]
+    return L
 
 
 SCALING_FACES = (15000, 30000, 60000, 120000)
@@ -319,7 +385,10 @@ def fullres_markdown(row):
         L += ["| stage | seconds |", "|---|---|"]
         L += [f"| {s} | {t.get(s, 0):.1f} |" for s in STAGES]
         L += ["", f"- pieces: {row['pieces']}; peak memory {row['peak_rss_mb']} MB "
-              f"(target ≤ 4096 MB); wall {row['wall_s']} s", ""]
+              f"(target ≤ 4096 MB); wall {row['wall_s']} s", "",
+              f"- issue 21: whole design ≤ 120 s: {_met(t.get('total'), 120)} "
+              f"({t.get('total', 0):.1f} s); peak ≤ 3 GB: "
+              f"{_met(row['peak_rss_mb'], 3072)} ({row['peak_rss_mb']} MB)", ""]
     else:
         L += [f"- failed (exit {row['exit']}) after {row['wall_s']} s: {row['error']}; peak "
               f"memory {row['peak_rss_mb']} MB", ""]

@@ -353,7 +353,8 @@ def refine_full_mesh(V, F, Vs, Fs, log=None):
     segmentation's, and the parting field closes handles at the grid's scale. The split
     triangles lie in their originals' planes, so the cavity is the same surface.
     """
-    edges = lambda V_, F_: np.linalg.norm(V_[F_] - V_[np.roll(F_, -1, axis=1)], axis=2)
+    def edges(V_, F_):
+        return np.linalg.norm(V_[F_] - V_[np.roll(F_, -1, axis=1)], axis=2)
     max_len = FULL_EDGE_FACTOR * float(edges(Vs, Fs).mean())
     if float(edges(V, F).max()) <= max_len:
         return V, F

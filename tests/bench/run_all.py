@@ -183,6 +183,7 @@ def markdown(info, rows, stage_figures=(), document=None):
     if skipped:
         L += [""] + [f"- {m}: {s}" for m, s in skipped]
     L += issue21_targets(rows, stage_figures)
+    doc_at = len(L)
     L += ["", "## Editing mold.FCStd (armadillo, issue 7)", "",
           "`tests/bench/bench_document.py` under freecadcmd on the armadillo design above: "
           "recompute after one feature edit on one Metamold (the recompute alone: the bench's "
@@ -208,6 +209,8 @@ def markdown(info, rows, stage_figures=(), document=None):
         met = "met" if st["read_s"] <= 10.0 else "not met"
         L.append(f"| `{st['file']}` read by FreeCAD (s; {st['faces']} faces, {st['mb']} MB, "
                  f"{'valid' if st['valid'] else 'INVALID'}) | ≤ 10 ({met}) | {st['read_s']} |")
+    if not document:
+        L[doc_at:] = ["", "(The armadillo document bench was not run: BENCH_SKIP_DOCUMENT.)"]
     L += ["", "## Stage benchmarks", "",
           "Each stage on its own (`tests/bench/bench_*.py`), on armadillo at 60,000 faces and "
           "k = 650 unless the figures say otherwise; every figure as the script printed it.", ""]
@@ -423,13 +426,15 @@ def main():
             print(f"bench: {name} ...", flush=True)
             rows.append(run_case(name, size, faces, k, work))
             print(json.dumps(rows[-1]), flush=True)
-            if name == "armadillo.obj":
+            if name == "armadillo.obj" and not os.environ.get("BENCH_SKIP_DOCUMENT"):
                 print("bench: editing armadillo's mold.FCStd ...", flush=True)
                 document = run_document_bench(os.path.join(work, "armadillo", "mold.FCStd"))
                 print(json.dumps(document), flush=True)
     stage_figures = []
     if not os.environ.get("BENCH_SKIP_STAGES"):
-        for title, script, args in STAGE_BENCHES:
+        only = os.environ.get("BENCH_ONLY_STAGES")     # e.g. "bench_rerun.py"
+        for title, script, args in [b for b in STAGE_BENCHES
+                                    if not only or b[1] in only.split(",")]:
             print(f"bench: {script} ...", flush=True)
             stage_figures.append((title, run_stage_bench(script, args)))
             print(json.dumps(stage_figures[-1][1])[:400], flush=True)
@@ -440,7 +445,7 @@ def main():
         with tempfile.TemporaryDirectory(prefix="metamold-bench-") as work:
             fullres = run_fullres(work)
         print(json.dumps(fullres), flush=True)
-    path = os.path.join(ROOT, "docs", "benchmarks.md")
+    path = os.environ.get("BENCH_OUT") or os.path.join(ROOT, "docs", "benchmarks.md")
     text = (markdown(info, rows, stage_figures, document) + "\n".join(scaling_markdown(scaling))
             + "\n" + "\n".join(fullres_markdown(fullres)))
     with open(path + ".part", "w") as fh:

@@ -315,5 +315,5 @@ def test_a_coarse_model_is_split_to_carry_the_segmentations_parting_lines(tmp_pa
     assert np.all(np.min(np.abs(np.abs(Vf) - half), axis=1) < 1e-9)
     # an icosphere finer than its segmentation mesh: not touched
     Vs, Fs = primitives.icosphere(20.0, 5)
-    Vk, Fk = prepare.refine_full_mesh(Vs, Fs, *primitives.icosphere(20.0, 3))
+    Vk, Fk = prepare.refine_full_mesh(Vs, Fs, *primitives.icosphere(20.0, 3), genus=0)
     assert Vk is Vs and Fk is Fs

@@ -12,6 +12,7 @@ import struct
 import numpy as np
 
 from ..errors import MetamoldError
+from ..geometry import mesh as _mesh
 
 FORMATS = (".stl", ".obj", ".off", ".ply")
 
@@ -309,20 +310,16 @@ def stl_ready(V, F, rel_area=1e-12, rounds=6):
     F = inv.reshape(-1)[F]
     # a triangle whose corners float32 made one: its two remaining edges twin each other
     F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])]
-    diag2 = float(np.sum(np.ptp(V, axis=0) ** 2)) if len(V) else 0.0
+    diag2 = _mesh.bbox_diagonal(V) ** 2 if len(V) else 0.0
     for _ in range(rounds):
-        T = V[F]
-        area = 0.5 * np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1)
-        bad = np.flatnonzero(area <= rel_area * diag2)
+        bad = np.flatnonzero(_mesh.face_areas(V, F) <= rel_area * diag2)
         if not len(bad):
             break
         F, changed = _fix_slivers(V, F, bad, crumb=100.0 * np.sqrt(rel_area * diag2))
         if not changed:
             break
-    used = np.zeros(len(V), bool)
-    used[F.ravel()] = True
-    remap = np.cumsum(used) - 1
-    return V[used], remap[F]
+    V, F, _ = _mesh.compact(V, F)
+    return V, F
 
 
 def _fix_slivers(V, F, bad, crumb):

@@ -343,8 +343,8 @@ def remesh_to_faces(V, F, faces, tries=4, log=None):
     return best[0], best[1]
 
 
-def refine_full_mesh(V, F, Vs, Fs, log=None):
-    """The full mesh (V, F) with every edge longer than ``FULL_EDGE_FACTOR`` times the mean
+def refine_full_mesh(V, F, Vs, Fs, genus, log=None):
+    """The full mesh (V, F) of ``genus`` with every edge longer than ``FULL_EDGE_FACTOR`` times the mean
     edge of the segmentation mesh (Vs, Fs) split at its midpoint; unchanged if none is.
 
     The segmentation's labels are transferred to the full mesh (§4.4), whose faces carry
@@ -363,10 +363,9 @@ def refine_full_mesh(V, F, Vs, Fs, log=None):
         V2, F2 = meshlab.split_long_edges(V, F, max_len)
     except Exception:       # pymeshlab's own errors: keep the model as it is
         return V, F
-    g = M.genus(V, F)
-    if not (M.is_closed_manifold(F2) and M.genus(V2, F2) == g
-            and abs(M.signed_volume(V2, F2) - M.signed_volume(V, F))
-            <= 1e-9 * abs(M.signed_volume(V, F))):
+    vol = M.signed_volume(V, F)
+    if not (M.is_closed_manifold(F2) and M.genus(V2, F2) == genus
+            and abs(M.signed_volume(V2, F2) - vol) <= 1e-9 * abs(vol)):
         return V, F
     if log:
         log(f"split the model's edges longer than {max_len:.2g} mm: {len(F)} -> {len(F2)} "
@@ -412,6 +411,6 @@ def prepare_model(path, size=None, faces=60000, largest=False, log=None, shrinka
     if faces is None or faces <= 0:
         raise MetamoldError(f"--faces must be a positive number of triangles, got {faces}")
     Vs, Fs = remesh_to_faces(V, F, int(faces), log=log)
-    V, F = refine_full_mesh(V, F, Vs, Fs, log=log)
+    V, F = refine_full_mesh(V, F, Vs, Fs, g, log=log)
     return Prepared(V_full=V, F_full=F, V=Vs, F=Fs, scale=float(scale), genus=int(g),
                     repairs=repairs, input_faces=input_faces)

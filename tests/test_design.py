@@ -213,3 +213,24 @@ def test_export_from_the_document_matches_the_engine_stl(tmp_path, sphere_run):
     r = subprocess.run([os.path.join(ROOT, "metamold"), "export", str(tmp_path / "none.FCStd"),
                         "-o", str(tmp_path / "y")], capture_output=True, text=True)
     assert r.returncode == 2 and "document not found" in r.stderr
+
+
+def test_a_document_build_that_fails_leaves_nothing(tmp_path, sphere_run):
+    """freecadcmd builds mold.FCStd while the engine writes the other files; when it
+    reports an error (freecadcmd 0.20 exits 0 then), the design fails with that one line,
+    status 3, and the output folder is not written."""
+    tmp, model, _, _, _ = sphere_run
+    bin_ = tmp_path / "bin"
+    bin_.mkdir()
+    fake = bin_ / "freecadcmd"
+    fake.write_text("#!/bin/sh\nsleep 2\necho 'metamold: error: the document broke here'\n")
+    fake.chmod(0o755)
+    out = tmp_path / "out"
+    r = subprocess.run([os.path.join(ROOT, "metamold"), "design", model, "-o", str(out),
+                        "--faces", "3000", "--directions", "40", "--grid-cells", "50",
+                        "--work", str(tmp / "work"), "--progress", "quiet"],
+                       capture_output=True, text=True, timeout=900,
+                       env=dict(os.environ, PATH=f"{bin_}:{os.environ['PATH']}"))
+    assert r.returncode == 3, r.stderr[-2000:]
+    assert r.stderr.strip().splitlines()[-1].endswith("the document broke here")
+    assert sorted(os.listdir(tmp_path)) == ["bin"]

@@ -27,32 +27,54 @@ def run_headless(script, env, reporter=None):
     exception, so a script reports failure as a ``metamold: error: ...`` line, which
     becomes a MetamoldError here. Progress JSON lines on its stderr go to ``reporter``.
     """
-    from .. import ROOT as root
-    env = dict(os.environ, METAMOLD_ROOT=root, **env)
-    proc = subprocess.Popen([freecadcmd(), os.path.join(root, "MetamoldWorkbench", "headless",
-                                                        script)],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    out = []
-    t = threading.Thread(target=lambda: out.append(proc.stdout.read()), daemon=True)
-    t.start()
-    err = []
-    for line in proc.stderr:
-        if line.startswith("{") and reporter is not None:
-            try:
-                ev = json.loads(line)
-                if ev.get("stage") and reporter.stage_name != ev["stage"]:
-                    reporter.stage(ev["stage"])
-                reporter.update(float(ev.get("fraction") or 0.0), ev.get("message", ""))
-                continue
-            except (ValueError, TypeError):
-                pass
-        err.append(line)
-    code = proc.wait()
-    t.join()
-    stdout = "".join(out)
-    errors = re.findall(r"metamold: error: (.*)", "".join(err) + "\n" + stdout)
-    if code != 0 or errors:
-        raise MetamoldError(errors[-1].strip() if errors else
-                            f"freecadcmd exited with status {code} running {script}",
-                            exit_code=3)
-    return stdout
+    return Headless(script, env, reporter).wait()
+
+
+class Headless:
+    """A headless script started under freecadcmd (:func:`run_headless`), so that the
+    caller can work while it runs; ``wait()`` returns its stdout or raises, ``kill()``
+    stops it."""
+
+    def __init__(self, script, env, reporter=None):
+        from .. import ROOT as root
+        self.script = script
+        env = dict(os.environ, METAMOLD_ROOT=root, **env)
+        self.proc = subprocess.Popen(
+            [freecadcmd(), os.path.join(root, "MetamoldWorkbench", "headless", script)],
+            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self._out, self._err = [], []
+        self._readers = [threading.Thread(target=lambda: self._out.append(
+            self.proc.stdout.read()), daemon=True),
+            threading.Thread(target=self._read_stderr, args=(reporter,), daemon=True)]
+        for t in self._readers:
+            t.start()
+
+    def _read_stderr(self, reporter):
+        for line in self.proc.stderr:
+            if line.startswith("{") and reporter is not None:
+                try:
+                    ev = json.loads(line)
+                    if ev.get("stage") and reporter.stage_name != ev["stage"]:
+                        reporter.stage(ev["stage"])
+                    reporter.update(float(ev.get("fraction") or 0.0), ev.get("message", ""))
+                    continue
+                except (ValueError, TypeError):
+                    pass
+            self._err.append(line)
+
+    def wait(self):
+        code = self.proc.wait()
+        for t in self._readers:
+            t.join()
+        stdout = "".join(self._out)
+        errors = re.findall(r"metamold: error: (.*)", "".join(self._err) + "\n" + stdout)
+        if code != 0 or errors:
+            raise MetamoldError(errors[-1].strip() if errors else
+                                f"freecadcmd exited with status {code} running {self.script}",
+                                exit_code=3)
+        return stdout
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()

@@ -14,41 +14,61 @@ RESULT_VERSION = 2
 
 
 def write_outdir(design, folder, reporter):
-    """Write every CONTRACT file of a finished design into ``folder``."""
-    prep_a, prep_m = design.r["prepare"]
-    topo_a, _ = design.r["topology"]
+    """Write every CONTRACT file of a finished design into ``folder``.
+
+    mold.FCStd is built by freecadcmd, a process of its own, started as soon as the
+    document's bodies are coarsened; the pictures, STLs and STEP files are written here
+    while it runs (issue 21). They stay in this thread: pymeshlab corrupted the heap when
+    called from a second one.
+    """
+    prep_a = design.r["prepare"][0]
     seg_a, _ = design.r["segmentation"]
-    nmodel = len(prep_a["F"])
-    labels = seg_a["labels"][:nmodel]
-    meshio.write_ply(os.path.join(folder, "segmentation.ply"), prep_a["V"], prep_a["F"],
-                     {"label": labels})
+    labels = seg_a["labels"][:len(prep_a["F"])]
+    segmentation_ply = os.path.join(folder, "segmentation.ply")
+    meshio.write_ply(segmentation_ply, prep_a["V"], prep_a["F"], {"label": labels})
+    if design.params.bed:
+        design.print_plan = write_print(design, os.path.join(folder, "print"))
+    if getattr(design, "document_spec_only", False):
+        write_document_spec(design, os.path.join(folder, "document"), labels,
+                            segmentation_ply)
+        write_pictures_and_meshes(design, folder, labels)
+        return
+    fcstd = start_fcstd(design, folder, labels)
+    try:
+        write_pictures_and_meshes(design, folder, labels)
+        fcstd.wait()
+    finally:
+        fcstd.kill()    # on failure: the folder is removed, nothing may still write into it
+    if not os.path.isfile(os.path.join(folder, "mold.FCStd")):
+        raise MetamoldError("freecadcmd wrote no mold.FCStd", exit_code=3)
+
+
+def write_pictures_and_meshes(design, folder, labels):
+    """preview.png, exploded.png and every STL and STEP of OUTDIR.
+
+    Every STL as it is stored (float32 corners) without slivers: meshio.stl_ready."""
+    prep_a = design.r["prepare"][0]
+    seg_a = design.r["segmentation"][0]
     from ..segmentation import render_segmentation_png
     render_segmentation_png(os.path.join(folder, "preview.png"), prep_a["V"], prep_a["F"],
                             labels, seg_a["directions"])
     mold = design.mold
     render_exploded_png(os.path.join(folder, "exploded.png"), prep_a["V_full"], prep_a["F_full"],
                         mold, seg_a["directions"])
-    # every STL as it is stored (float32 corners) without slivers: meshio.stl_ready
     for i, (V, F) in enumerate(mold["pieces"]):
         meshio.write_stl(os.path.join(folder, f"piece_{i}.stl"), *meshio.stl_ready(V, F))
-    design.step_files = []
+    step_files = []
     for i, (V, F) in enumerate(mold["metamolds"]):
         V, F = meshio.stl_ready(V, F)
         meshio.write_stl(os.path.join(folder, f"metamold_{i}.stl"), V, F)
-        design.step_files.append(step.write_step(
+        step_files.append(step.write_step(
             os.path.join(folder, f"metamold_{i}.step"), V, F,
             tolerance_mm=design.params.step_tolerance_mm))
+    design.step_files = step_files
     for i, (V, F) in enumerate(mold["walls"]):
         meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), *meshio.stl_ready(V, F))
     for k, (V, F) in enumerate(mold.get("pipes", [])):
         meshio.write_stl(os.path.join(folder, f"pipe_{k}.stl"), *meshio.stl_ready(V, F))
-    if design.params.bed:
-        design.print_plan = write_print(design, os.path.join(folder, "print"))
-    if getattr(design, "document_spec_only", False):
-        write_document_spec(design, os.path.join(folder, "document"), labels,
-                            os.path.join(folder, "segmentation.ply"))
-    else:
-        write_fcstd(design, folder, labels)
 
 
 def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
@@ -208,16 +228,15 @@ def write_document_spec(design, build, labels, segmentation_ply):
     return spec_path
 
 
-def write_fcstd(design, folder, labels):
-    """Build mold.FCStd with the headless FreeCAD script (objects stay parametric)."""
-    from .freecad import run_headless
+def start_fcstd(design, folder, labels):
+    """Start building mold.FCStd with the headless FreeCAD script (objects stay
+    parametric); returns the running freecad.Headless."""
+    from .freecad import Headless
     build = os.path.join(design.cache.root, "fcbuild", design.keys["metamolds"])
     spec_path = write_document_spec(design, build, labels,
                                     os.path.join(folder, "segmentation.ply"))
-    fcstd = os.path.join(folder, "mold.FCStd")
-    run_headless("build_document.py", {"METAMOLD_BUILD": spec_path, "METAMOLD_FCSTD": fcstd})
-    if not os.path.isfile(fcstd):
-        raise MetamoldError("freecadcmd wrote no mold.FCStd", exit_code=3)
+    return Headless("build_document.py", {"METAMOLD_BUILD": spec_path,
+                                          "METAMOLD_FCSTD": os.path.join(folder, "mold.FCStd")})
 
 
 def result_dict(design):

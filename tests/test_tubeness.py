@@ -46,6 +46,21 @@ def test_torus_is_a_tube_everywhere():
     np.testing.assert_allclose(R, 0.5 * 32 * np.sin(np.pi / 32), rtol=1e-9)
 
 
+def test_worker_processes_give_the_same_radii():
+    """The sweeps shared by two worker processes give the same R at every centre as here.
+    One mesh of two bodies, a torus (R = pi 0.5) and a capped cylinder of radius 1 (pi
+    mid-height, no hole near its caps), so a radius given to the wrong centre shows."""
+    Vt, Ft = primitives.torus(R=2.0, r=0.5, nu=96, nv=32)
+    Vc, Fc = primitives.cylinder(radius=1.0, height=16.0, segments=48, rings=120)
+    V, F = np.vstack([Vt, Vc + [10.0, 0.0, 0.0]]), np.vstack([Ft, Fc + len(Vt)])
+    centres = np.arange(0, len(V), 11)
+    here = T.tube_radius(V, F, centres, workers=0)
+    shared = T.tube_radius(V, F, centres, workers=2)
+    assert np.array_equal(here, shared)
+    finite = np.unique(np.round(here[np.isfinite(here)], 6))
+    assert len(finite) >= 2 and (~np.isfinite(here)).any()
+
+
 def test_cylinder_tubeness_field_sampled(long_cylinder):
     V, F = long_cylinder
     t = T.compute_tubeness(V, F, samples=300)  # 300 of 5810 vertices, the rest interpolated

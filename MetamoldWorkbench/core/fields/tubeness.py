@@ -28,7 +28,8 @@ Approximations (README-ready)
   sampling, and t is interpolated to the other vertices harmonically (graph Laplacian with
   positive 1/length weights, the samples as Dirichlet values): smooth, and never outside the
   range of the sampled values (maximum principle). Meshes with at most ``samples`` vertices are
-  computed exactly at every vertex.
+  computed exactly at every vertex. The sweeps are independent: worker processes, one per
+  CPU, share them (:class:`SweepPool`), with the same result.
 - Limb ends: from a point less than about pi * rho from the tip of a limb the disk covers the
   tip before it wraps, so it never has a hole: t falls to 0 over the last pi * rho of fingers
   and tails (this is the paper's definition, not an artefact; the interpolation softens it).
@@ -122,22 +123,24 @@ def _first_hole_radius(d, G, vf, limit, persistence):
     if len(idx) < 3:
         return np.inf
     du = d[idx]
-
-    # total order (d, index): w is earlier than u
-    def earlier(w, ow):
-        dw, dv = d[w], du[ow]
-        return (dw < dv) | ((dw == dv) & (w < idx[ow]))
+    # total order (d, index) as ranks: w is earlier than u when rank[w] < rank[u]; idx is
+    # increasing, so a stable sort breaks ties by index; vertices beyond the limit come last
+    order = np.argsort(du, kind="stable")
+    rank = np.full(len(d), len(idx), dtype=np.int64)
+    rank[idx[order]] = np.arange(len(idx))
+    ru = rank[idx]
 
     # chi change when u enters: +1 vertex, -1 per earlier neighbour, +1 per completed face
     pos, owner, lens = _gather(G.indptr, idx)
-    lower_e = np.bincount(owner, weights=earlier(G.indices[pos], owner), minlength=len(idx))
+    lower_e = np.bincount(owner, weights=rank[G.indices[pos]] < ru[owner],
+                          minlength=len(idx))
     ptr, fa, fb = vf
     pos, owner, _ = _gather(ptr, idx)
-    done = earlier(fa[pos], owner) & earlier(fb[pos], owner)
+    ro = ru[owner]
+    done = (rank[fa[pos]] < ro) & (rank[fb[pos]] < ro)
     lower_f = np.bincount(owner, weights=done, minlength=len(idx))
     delta = 1.0 - lower_e + lower_f
 
-    order = np.argsort(du, kind="stable")  # idx is increasing: ties broken by index
     chi = np.cumsum(delta[order])
     r = du[order]
     holed = chi <= 0.5
@@ -154,7 +157,117 @@ def _first_hole_radius(d, G, vf, limit, persistence):
     return float(r[np.argmax(lasting)])
 
 
-def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _graph_data=None):
+#: fewer sweeps than this run in this process: a worker process costs about a second to start
+PARALLEL_MIN = 300
+
+
+def sweep_workers(count):
+    """Worker processes for ``count`` sweeps: one per CPU this process may use (at most 4),
+    or 0 (sweep here) for a few sweeps, one CPU, or an interpreter that is not Python's
+    (FreeCAD's would start FreeCADs)."""
+    import os
+    import sys
+    if count < PARALLEL_MIN or not os.path.basename(sys.executable).lower().startswith("python"):
+        return 0
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:      # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    return min(cpus, 4) if cpus > 1 else 0
+
+
+def _sweep(centres, limit, G, vf, persistence):
+    """R of each centre: one Dijkstra to ``limit`` and the topology sweep."""
+    D = dijkstra(G, directed=True, indices=centres, limit=limit)
+    return np.array([_first_hole_radius(d, G, vf, limit, persistence) for d in D])
+
+
+class SweepPool:
+    """Worker processes for the sweeps (plain ``python -c``, not multiprocessing, whose
+    spawn would run the caller's main script again in every worker, and whose fork would
+    copy the OpenCL threads' locks). Each gets the graph once; chunk i goes to worker
+    i mod W and its R comes back as soon as it is swept."""
+
+    def __init__(self, workers, G, vf, persistence):
+        import os
+        import pickle
+        import subprocess
+        import sys
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        code = "from MetamoldWorkbench.core.fields.tubeness import _worker_main; _worker_main()"
+        self.procs = [subprocess.Popen([sys.executable, "-c", code], env=env,
+                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+                      for _ in range(int(workers))]
+        for p in self.procs:
+            pickle.dump((G, vf, persistence), p.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            p.stdin.flush()
+
+    def map(self, chunks, limit):
+        """Yields (chunk index, R of its centres), in the order they are done."""
+        import pickle
+        import queue
+        import threading
+        done = queue.Queue()
+        W = len(self.procs)
+
+        def read(p, count):
+            try:
+                for _ in range(count):
+                    done.put(pickle.load(p.stdout))
+            except Exception as exc:        # a worker that died: EOFError
+                done.put(exc)
+        readers = []
+        for w, p in enumerate(self.procs):
+            mine = list(range(w, len(chunks), W))
+            pickle.dump((limit, [(i, chunks[i]) for i in mine]), p.stdin,
+                        protocol=pickle.HIGHEST_PROTOCOL)
+            p.stdin.flush()
+            readers.append(threading.Thread(target=read, args=(p, len(mine)), daemon=True))
+            readers[-1].start()
+        for _ in range(len(chunks)):
+            item = done.get()
+            if isinstance(item, Exception):
+                from ..errors import MetamoldError
+                raise MetamoldError(f"a tubeness worker process stopped ({item!r}); its "
+                                    "message, if any, is above; run the design again",
+                                    exit_code=3)
+            yield item
+        for t in readers:
+            t.join()
+
+    def close(self):
+        for p in self.procs:
+            try:
+                p.stdin.close()
+            except OSError:
+                pass
+        for p in self.procs:
+            try:
+                p.wait(timeout=5)
+            except Exception:
+                p.kill()
+                p.wait()
+
+
+def _worker_main():
+    """A SweepPool worker: the graph, then (limit, [(i, centres)]) messages until EOF."""
+    import pickle
+    import sys
+    inp, out = sys.stdin.buffer, sys.stdout.buffer
+    G, vf, persistence = pickle.load(inp)
+    while True:
+        try:
+            limit, tasks = pickle.load(inp)
+        except EOFError:
+            return
+        for i, centres in tasks:
+            pickle.dump((i, _sweep(centres, limit, G, vf, persistence)), out,
+                        protocol=pickle.HIGHEST_PROTOCOL)
+            out.flush()
+
+
+def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _graph_data=None,
+                workers=None):
     """Exact R_v (mesh units) at the given vertices by a geodesic-disk topology sweep.
 
     Parameters
@@ -164,6 +277,9 @@ def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _grap
     max_radius : float
         Sweep cap in bounding-box diagonals.
     progress : callable(fraction, message), optional
+    workers : int, optional
+        Processes that share the sweeps (default :func:`sweep_workers`; 0 sweeps here).
+        Each sweep is independent, so the result does not depend on it.
 
     Returns
     -------
@@ -178,6 +294,8 @@ def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _grap
     persistence = PERSISTENCE_EDGES * mean_edge
     cap = max_radius * _mesh.bbox_diagonal(V)
     R = np.full(len(vertices), np.inf)
+    workers = sweep_workers(len(vertices)) if workers is None else int(workers)
+    pool = SweepPool(workers, G, vf, persistence) if workers > 1 else None
     # two passes: most holes (limbs, fingers) appear well below the cap, so a short sweep
     # settles them and only the rest is swept to the cap (plus the persistence, so that a
     # hole born at the cap can prove it lasts)
@@ -185,22 +303,30 @@ def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _grap
     todo = np.arange(len(vertices))
     chunk = 32
     done_count = 0
-    for limit in (first, cap + persistence):
-        still = []
-        for c0 in range(0, len(todo), chunk):
-            sel = todo[c0:c0 + chunk]
-            D = dijkstra(G, directed=True, indices=vertices[sel], limit=limit)
-            for r, d in zip(sel, D):
-                R[r] = _first_hole_radius(d, G, vf, limit, persistence)
-                if not np.isfinite(R[r]):
-                    still.append(r)
-            done_count += len(sel) - int(np.isin(sel, still).sum()) if limit == first else len(sel)
-            if progress is not None:
-                progress(min(1.0, done_count / max(len(vertices), 1)),
-                         "tubeness: geodesic disks")
-        todo = np.asarray(still, dtype=np.int64)
-        if limit >= cap + persistence or not len(todo):
-            break
+    try:
+        for limit in (first, cap + persistence):
+            chunks = [todo[c0:c0 + chunk] for c0 in range(0, len(todo), chunk)]
+            if pool is None:
+                results = enumerate(_sweep(vertices[sel], limit, G, vf, persistence)
+                                    for sel in chunks)
+            else:
+                results = pool.map([vertices[sel] for sel in chunks], limit)
+            still = []
+            for i, Rs in results:
+                sel = chunks[i]
+                R[sel] = Rs
+                open_ = sel[~np.isfinite(Rs)]
+                still.extend(open_.tolist())
+                done_count += len(sel) - len(open_) if limit == first else len(sel)
+                if progress is not None:
+                    progress(min(1.0, done_count / max(len(vertices), 1)),
+                             "tubeness: geodesic disks")
+            todo = np.sort(np.asarray(still, dtype=np.int64))
+            if limit >= cap + persistence or not len(todo):
+                break
+    finally:
+        if pool is not None:
+            pool.close()
     R[R > cap] = np.inf
     return R
 

@@ -174,6 +174,21 @@ def test_unreachable_component_is_capped():
     assert m[:len(A[1]), 0].max() < 1.0
 
 
+def test_worker_processes_give_the_same_field(sphere):
+    """The directions shared by two worker processes: the same field, per face and per
+    vertex, as here; one direction sees nothing (capped), the others differ."""
+    V, F = sphere
+    D = directions.fibonacci_directions(40)
+    vis = facing(V, F, D)
+    vis[:, 7] = False
+    t = np.linspace(0.0, 1.0, len(V))
+    here = M.compute_moldability(V, F, vis, t, return_vertex=True, workers=0)
+    shared = M.compute_moldability(V, F, vis, t, return_vertex=True, workers=2)
+    assert np.array_equal(here[0], shared[0]) and np.array_equal(here[1], shared[1])
+    assert here[0][:, 7].min() == pytest.approx(np.expm1(M.DIST_CAP))
+    assert len(np.unique(here[0].max(axis=0))) > 10
+
+
 def test_bad_inputs_are_rejected(sphere):
     V, F = sphere
     with pytest.raises(ValueError):

@@ -86,8 +86,38 @@ def visible_distance(G, F, visible_j, n):
     return dijkstra(G, directed=True, indices=idx, min_only=True)
 
 
+#: fewer directions than this are computed in this process (core.parallel.workers_for)
+PARALLEL_MIN = 200
+
+
+def _block(G, F, n, return_vertex, visible_block):
+    """m of one block of directions: per face (b, m) and per vertex (b, n) or None, float32,
+    the directions that see no face and the (vertex, direction) pairs that reach none."""
+    b = visible_block.shape[1]
+    faces = np.empty((b, len(F)), dtype=np.float32)
+    verts = np.empty((b, n), dtype=np.float32) if return_vertex else None
+    empty = unreached = 0
+    for j in range(b):
+        dist = visible_distance(G, F, visible_block[:, j], n)
+        if dist is None:
+            empty += 1
+            dist = np.full(n, DIST_CAP)
+        else:
+            unreached += int(np.count_nonzero(~np.isfinite(dist)))
+            np.minimum(dist, DIST_CAP, out=dist)   # inf -> cap too
+        mj = np.expm1(dist).astype(np.float32)
+        if verts is not None:
+            verts[j] = mj
+        # per-face value: mean over the face's vertices
+        fj = faces[j]
+        np.add(mj[F[:, 0]], mj[F[:, 1]], out=fj)
+        fj += mj[F[:, 2]]
+        fj *= np.float32(1.0 / 3.0)
+    return faces, verts, empty, unreached
+
+
 def compute_moldability(V, F, visible, tubeness, unit_mm=None, progress=None,
-                        return_vertex=False):
+                        return_vertex=False, workers=None):
     """Per-face moldability m_ij = exp(dist_ij) - 1 for every direction (paper §4.2.2).
 
     Parameters
@@ -103,6 +133,9 @@ def compute_moldability(V, F, visible, tubeness, unit_mm=None, progress=None,
     progress : callable(fraction, message), optional
     return_vertex : bool
         Also return the per-vertex field.
+    workers : int, optional
+        Processes that share the directions (default ``core.parallel.workers_for``; 0:
+        all here). Each direction is independent, so the result does not depend on it.
 
     Returns
     -------
@@ -119,33 +152,31 @@ def compute_moldability(V, F, visible, tubeness, unit_mm=None, progress=None,
     if not unit > 0:
         raise ValueError("the mesh has no extent (zero bounding box)")
     G = shape_aware_graph(V, F, tubeness, unit)
-
     m = np.empty((len(F), k), dtype=np.float32)
     mv = np.empty((n, k), dtype=np.float32) if return_vertex else None
     empty, unreached = 0, 0
     block = 16       # directions per block: columns are written 16 at a time
-    buf = np.empty((block, len(F)), dtype=np.float32)
-    for j0 in range(0, k, block):
-        j1 = min(k, j0 + block)
-        for j in range(j0, j1):
-            dist = visible_distance(G, F, visible[:, j], n)
-            if dist is None:
-                empty += 1
-                dist = np.full(n, DIST_CAP)
-            else:
-                unreached += int(np.count_nonzero(~np.isfinite(dist)))
-                np.minimum(dist, DIST_CAP, out=dist)   # inf -> cap too
-            mj = np.expm1(dist).astype(np.float32)
+    blocks = [(j0, min(k, j0 + block)) for j0 in range(0, k, block)]
+    from .. import parallel
+    workers = parallel.workers_for(k, PARALLEL_MIN) if workers is None else int(workers)
+    pool = parallel.Pool(workers, "MetamoldWorkbench.core.fields.moldability:_block",
+                         (G, F, n, return_vertex)) if workers > 1 else None
+    try:
+        tasks = [(visible[:, j0:j1],) for j0, j1 in blocks]
+        results = pool.map(tasks) if pool is not None else \
+            enumerate(_block(G, F, n, return_vertex, *t) for t in tasks)
+        for count, (b, (faces, verts, e, u)) in enumerate(results):
+            j0, j1 = blocks[b]
+            m[:, j0:j1] = faces.T
             if mv is not None:
-                mv[:, j] = mj
-            # per-face value: mean over the face's vertices
-            fj = buf[j - j0]
-            np.add(mj[F[:, 0]], mj[F[:, 1]], out=fj)
-            fj += mj[F[:, 2]]
-            fj *= np.float32(1.0 / 3.0)
-        m[:, j0:j1] = buf[:j1 - j0].T
-        if progress is not None:
-            progress(j1 / k, "moldability: shape-aware distances")
+                mv[:, j0:j1] = verts.T
+            empty += e
+            unreached += u
+            if progress is not None:
+                progress((count + 1) / len(blocks), "moldability: shape-aware distances")
+    finally:
+        if pool is not None:
+            pool.close()
     m[visible] = 0.0     # exactly 0 on visible faces (their vertices are sources already)
     if progress is not None and (empty or unreached):
         progress(1.0, f"moldability: {empty} direction(s) see no face and {unreached} "

@@ -29,7 +29,7 @@ Approximations (README-ready)
   positive 1/length weights, the samples as Dirichlet values): smooth, and never outside the
   range of the sampled values (maximum principle). Meshes with at most ``samples`` vertices are
   computed exactly at every vertex. The sweeps are independent: worker processes, one per
-  CPU, share them (:class:`SweepPool`), with the same result.
+  CPU, share them (``core.parallel``), with the same result.
 - Limb ends: from a point less than about pi * rho from the tip of a limb the disk covers the
   tip before it wraps, so it never has a hole: t falls to 0 over the last pi * rho of fingers
   and tails (this is the paper's definition, not an artefact; the interpolation softens it).
@@ -157,113 +157,14 @@ def _first_hole_radius(d, G, vf, limit, persistence):
     return float(r[np.argmax(lasting)])
 
 
-#: fewer sweeps than this run in this process: a worker process costs about a second to start
+#: fewer sweeps than this run in this process (core.parallel.workers_for)
 PARALLEL_MIN = 300
 
 
-def sweep_workers(count):
-    """Worker processes for ``count`` sweeps: one per CPU this process may use (at most 4),
-    or 0 (sweep here) for a few sweeps, one CPU, or an interpreter that is not Python's
-    (FreeCAD's would start FreeCADs)."""
-    import os
-    import sys
-    if count < PARALLEL_MIN or not os.path.basename(sys.executable).lower().startswith("python"):
-        return 0
-    try:
-        cpus = len(os.sched_getaffinity(0))
-    except AttributeError:      # pragma: no cover - not Linux
-        cpus = os.cpu_count() or 1
-    return min(cpus, 4) if cpus > 1 else 0
-
-
-def _sweep(centres, limit, G, vf, persistence):
+def _sweep(G, vf, persistence, centres, limit):
     """R of each centre: one Dijkstra to ``limit`` and the topology sweep."""
     D = dijkstra(G, directed=True, indices=centres, limit=limit)
     return np.array([_first_hole_radius(d, G, vf, limit, persistence) for d in D])
-
-
-class SweepPool:
-    """Worker processes for the sweeps (plain ``python -c``, not multiprocessing, whose
-    spawn would run the caller's main script again in every worker, and whose fork would
-    copy the OpenCL threads' locks). Each gets the graph once; chunk i goes to worker
-    i mod W and its R comes back as soon as it is swept."""
-
-    def __init__(self, workers, G, vf, persistence):
-        import os
-        import pickle
-        import subprocess
-        import sys
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-        code = "from MetamoldWorkbench.core.fields.tubeness import _worker_main; _worker_main()"
-        self.procs = [subprocess.Popen([sys.executable, "-c", code], env=env,
-                                       stdin=subprocess.PIPE, stdout=subprocess.PIPE)
-                      for _ in range(int(workers))]
-        for p in self.procs:
-            pickle.dump((G, vf, persistence), p.stdin, protocol=pickle.HIGHEST_PROTOCOL)
-            p.stdin.flush()
-
-    def map(self, chunks, limit):
-        """Yields (chunk index, R of its centres), in the order they are done."""
-        import pickle
-        import queue
-        import threading
-        done = queue.Queue()
-        W = len(self.procs)
-
-        def read(p, count):
-            try:
-                for _ in range(count):
-                    done.put(pickle.load(p.stdout))
-            except Exception as exc:        # a worker that died: EOFError
-                done.put(exc)
-        readers = []
-        for w, p in enumerate(self.procs):
-            mine = list(range(w, len(chunks), W))
-            pickle.dump((limit, [(i, chunks[i]) for i in mine]), p.stdin,
-                        protocol=pickle.HIGHEST_PROTOCOL)
-            p.stdin.flush()
-            readers.append(threading.Thread(target=read, args=(p, len(mine)), daemon=True))
-            readers[-1].start()
-        for _ in range(len(chunks)):
-            item = done.get()
-            if isinstance(item, Exception):
-                from ..errors import MetamoldError
-                raise MetamoldError(f"a tubeness worker process stopped ({item!r}); its "
-                                    "message, if any, is above; run the design again",
-                                    exit_code=3)
-            yield item
-        for t in readers:
-            t.join()
-
-    def close(self):
-        for p in self.procs:
-            try:
-                p.stdin.close()
-            except OSError:
-                pass
-        for p in self.procs:
-            try:
-                p.wait(timeout=5)
-            except Exception:
-                p.kill()
-                p.wait()
-
-
-def _worker_main():
-    """A SweepPool worker: the graph, then (limit, [(i, centres)]) messages until EOF."""
-    import pickle
-    import sys
-    inp, out = sys.stdin.buffer, sys.stdout.buffer
-    G, vf, persistence = pickle.load(inp)
-    while True:
-        try:
-            limit, tasks = pickle.load(inp)
-        except EOFError:
-            return
-        for i, centres in tasks:
-            pickle.dump((i, _sweep(centres, limit, G, vf, persistence)), out,
-                        protocol=pickle.HIGHEST_PROTOCOL)
-            out.flush()
 
 
 def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _graph_data=None,
@@ -278,7 +179,8 @@ def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _grap
         Sweep cap in bounding-box diagonals.
     progress : callable(fraction, message), optional
     workers : int, optional
-        Processes that share the sweeps (default :func:`sweep_workers`; 0 sweeps here).
+        Processes that share the sweeps (default ``core.parallel.workers_for``; 0 sweeps
+        here).
         Each sweep is independent, so the result does not depend on it.
 
     Returns
@@ -294,8 +196,11 @@ def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _grap
     persistence = PERSISTENCE_EDGES * mean_edge
     cap = max_radius * _mesh.bbox_diagonal(V)
     R = np.full(len(vertices), np.inf)
-    workers = sweep_workers(len(vertices)) if workers is None else int(workers)
-    pool = SweepPool(workers, G, vf, persistence) if workers > 1 else None
+    from .. import parallel
+    workers = parallel.workers_for(len(vertices), PARALLEL_MIN) if workers is None else \
+        int(workers)
+    pool = parallel.Pool(workers, "MetamoldWorkbench.core.fields.tubeness:_sweep",
+                         (G, vf, persistence)) if workers > 1 else None
     # two passes: most holes (limbs, fingers) appear well below the cap, so a short sweep
     # settles them and only the rest is swept to the cap (plus the persistence, so that a
     # hole born at the cap can prove it lasts)
@@ -307,10 +212,10 @@ def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _grap
         for limit in (first, cap + persistence):
             chunks = [todo[c0:c0 + chunk] for c0 in range(0, len(todo), chunk)]
             if pool is None:
-                results = enumerate(_sweep(vertices[sel], limit, G, vf, persistence)
+                results = enumerate(_sweep(G, vf, persistence, vertices[sel], limit)
                                     for sel in chunks)
             else:
-                results = pool.map([vertices[sel] for sel in chunks], limit)
+                results = pool.map([(vertices[sel], limit) for sel in chunks])
             still = []
             for i, Rs in results:
                 sel = chunks[i]

@@ -1,0 +1,127 @@
+"""Worker processes for the independent parts of a stage (issue 21): the tubeness sweeps,
+the moldability distances of each direction.
+
+Plain ``python -c`` processes talking pickle over pipes, not multiprocessing: its spawn
+runs the caller's main script again in every worker, and its fork would copy the locks of
+the OpenCL threads the engine has by then. A worker gets the stage's shared data once, then
+tasks; each result comes back as soon as it is done. The tasks are independent, so the
+result does not depend on the number of workers.
+"""
+import os
+import pickle
+import queue
+import subprocess
+import sys
+import threading
+
+from .errors import MetamoldError
+
+#: most workers a stage starts, whatever the machine
+MAX_WORKERS = 4
+
+
+def workers_for(tasks, minimum):
+    """Workers for ``tasks`` tasks: one per CPU this process may use (at most MAX_WORKERS),
+    or 0 (run here) below ``minimum`` tasks (a worker costs about a second to start), with
+    one CPU, or under an interpreter that is not Python's (FreeCAD's would start FreeCADs)."""
+    if tasks < minimum or not os.path.basename(sys.executable).lower().startswith("python"):
+        return 0
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:      # pragma: no cover - not Linux
+        cpus = os.cpu_count() or 1
+    return min(cpus, MAX_WORKERS) if cpus > 1 else 0
+
+
+class Pool:
+    """``workers`` processes that call ``function`` ("module:name") as
+    ``function(*shared, *task)``; use as a context manager."""
+
+    def __init__(self, workers, function, shared):
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        code = "from MetamoldWorkbench.core.parallel import _worker_main; _worker_main()"
+        self.procs = []
+        try:
+            for _ in range(int(workers)):
+                self.procs.append(subprocess.Popen([sys.executable, "-c", code], env=env,
+                                                   stdin=subprocess.PIPE,
+                                                   stdout=subprocess.PIPE))
+            for p in self.procs:
+                self._send(p, (function, tuple(shared)))
+        except BaseException:
+            self.close()
+            raise
+
+    @staticmethod
+    def _send(p, obj):
+        pickle.dump(obj, p.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+        p.stdin.flush()
+
+    def map(self, tasks):
+        """Yields (task index, result) in the order the tasks are done; task i runs on
+        worker i mod W."""
+        done = queue.Queue()
+        W = len(self.procs)
+
+        def read(p, count):
+            try:
+                for _ in range(count):
+                    done.put(pickle.load(p.stdout))
+            except Exception as exc:        # a worker that died: EOFError
+                done.put(exc)
+        readers = []
+        for w, p in enumerate(self.procs):
+            mine = list(range(w, len(tasks), W))
+            self._send(p, [(i, tasks[i]) for i in mine])
+            readers.append(threading.Thread(target=read, args=(p, len(mine)), daemon=True))
+            readers[-1].start()
+        for _ in range(len(tasks)):
+            item = done.get()
+            if isinstance(item, Exception):
+                raise MetamoldError(f"a worker process stopped ({item!r}); its message, if "
+                                    "any, is above; run the design again", exit_code=3)
+            if isinstance(item, tuple) and len(item) == 3 and item[0] == "error":
+                raise MetamoldError(f"a worker process failed: {item[2]}", exit_code=3)
+            yield item
+        for t in readers:
+            t.join()
+
+    def close(self):
+        for p in self.procs:
+            try:
+                p.stdin.close()
+            except OSError:
+                pass
+        for p in self.procs:
+            try:
+                p.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _worker_main():
+    """A Pool worker: (function, shared), then lists of (i, task) until its input ends."""
+    import importlib
+    inp, out = sys.stdin.buffer, sys.stdout.buffer
+    name, shared = pickle.load(inp)
+    module, attr = name.split(":")
+    function = getattr(importlib.import_module(module), attr)
+    while True:
+        try:
+            tasks = pickle.load(inp)
+        except EOFError:
+            return
+        for i, task in tasks:
+            try:
+                result = (i, function(*shared, *task))
+            except Exception as exc:
+                result = ("error", i, f"{exc.__class__.__name__}: {exc}")
+            pickle.dump(result, out, protocol=pickle.HIGHEST_PROTOCOL)
+            out.flush()

@@ -248,3 +248,18 @@ def test_keys_are_found_on_the_parting_surface_where_the_footprint_corners_are_t
     assert np.all(d >= keys[0]["diameter"] + 1.0 - 1e-6)
     gaps = np.linalg.norm(P[:, None] - P[None], axis=2) + 1e9 * np.eye(len(P))
     assert gaps.min() >= 2.5 * keys[0]["diameter"] - 1e-6
+
+
+def test_document_bodies_coarsened_in_worker_processes_are_the_same(monkeypatch):
+    """The document's bodies coarsened by two worker processes (core.parallel) are the
+    bodies coarsened here, each closed, within MAX_FACES and its volume kept."""
+    from MetamoldWorkbench.core.mold import document as md
+    bodies = [pr.icosphere(30.0, 5), pr.torus(R=30.0, r=10.0, nu=160, nv=64)]
+    monkeypatch.setattr(md, "PARALLEL_FACES", 0)
+    shared = md.coarsened_all(bodies)
+    monkeypatch.setattr(md, "PARALLEL_FACES", 10 ** 12)
+    here = md.coarsened_all(bodies)
+    for (V0, F0), (Vs, Fs), (Vh, Fh) in zip(bodies, shared, here):
+        assert np.array_equal(Vs, Vh) and np.array_equal(Fs, Fh)
+        assert len(Fh) <= md.MAX_FACES < len(F0) and mh.is_closed_manifold(Fh)
+        assert abs(mh.signed_volume(Vh, Fh) / mh.signed_volume(V0, F0) - 1) < 0.01

@@ -427,20 +427,24 @@ class Design:
         from .mold import document as md
         prev = self.report.stage_name
 
-        def coarsened(V, F):
+        def key(V, F):
             h = hashlib.sha256(np.ascontiguousarray(V, np.float64).tobytes())
             h.update(np.ascontiguousarray(F, np.int64).tobytes())
-            key = self.cache.key("coarsened", {"mesh": h.hexdigest(), "tol": md.TOLERANCE_MM,
-                                               "faces": md.MAX_FACES})
-            hit = self.cache.get("coarsened", key)
-            if hit is not None:
-                return hit[0]["V"], hit[0]["F"]
-            Vc, Fc = md.coarsened(V, F)
-            self.cache.put("coarsened", key, {"V": Vc, "F": Fc}, {})
-            return Vc, Fc
+            return self.cache.key("coarsened", {"mesh": h.hexdigest(),
+                                                "tol": md.TOLERANCE_MM, "faces": md.MAX_FACES})
+
+        def coarsened_all(bodies):
+            keys = [key(V, F) for V, F in bodies]
+            out = [self.cache.get("coarsened", k) for k in keys]
+            out = [None if hit is None else (hit[0]["V"], hit[0]["F"]) for hit in out]
+            todo = [i for i, body in enumerate(out) if body is None]
+            for i, (Vc, Fc) in zip(todo, md.coarsened_all([bodies[i] for i in todo])):
+                self.cache.put("coarsened", keys[i], {"V": Vc, "F": Fc}, {})
+                out[i] = (Vc, Fc)
+            return out
         bodies = self._typed("document", "export", {"tol": md.TOLERANCE_MM,
                                                     "faces": md.MAX_FACES}, ["metamolds"],
-                             lambda progress: md.document_bodies(self.mold, coarsened),
+                             lambda progress: md.document_bodies(self.mold, coarsened_all),
                              md.DocumentBodies)
         if prev:
             self.report.stage(prev, "writing files")

@@ -64,17 +64,43 @@ class DocumentBodies:
                    pieces=unpack_meshes(arrays, "piece", n), seconds=float(meta["seconds"]))
 
 
-def document_bodies(mold, coarsen=None):
+#: below this many faces in all, the bodies are coarsened in this process
+PARALLEL_FACES = 100_000
+
+
+def coarsened_all(bodies):
+    """:func:`coarsened` of each (V, F) of ``bodies``, shared by worker processes
+    (core.parallel) where they are large; the same bodies either way."""
+    from .. import parallel
+    workers = min(len(bodies), parallel.workers_for(sum(len(F) for _, F in bodies),
+                                                    PARALLEL_FACES))
+    if workers < 2:
+        return [coarsened(V, F) for V, F in bodies]
+    out = [None] * len(bodies)
+    with parallel.Pool(workers, "MetamoldWorkbench.core.mold.document:coarsened", ()) as pool:
+        for i, body in pool.map([(V, F) for V, F in bodies]):
+            out[i] = body
+    return out
+
+
+def document_bodies(mold, coarsen_all=None):
     """DocumentBodies of a mold (``metamold.build_mold``'s dict, ``Design.mold``);
-    ``coarsen`` (default :func:`coarsened`) turns one body into its coarse copy."""
+    ``coarsen_all`` (default :func:`coarsened_all`) turns a list of bodies into their
+    coarse copies."""
     from .metamold import apply_features
-    coarsened_ = coarsen or coarsened
     t0 = time.perf_counter()
-    bases, with_dams = [], []
+    P = len(mold["metamold_bases"])
+    bodies, with_dams = list(mold["metamold_bases"]), []
     for i, (V, F) in enumerate(mold["metamold_bases"]):
-        bases.append(coarsened_(V, F))
         dams = [f for f in mold["features"][i] if f["type"] == "dam"]
-        with_dams.append(coarsened_(*apply_features((V, F), dams)) if dams else None)
-    pieces = [coarsened_(V, F) for V, F in mold["pieces"]]
-    return DocumentBodies(bases=bases, bases_with_dams=with_dams, pieces=pieces,
-                          seconds=time.perf_counter() - t0)
+        if dams:
+            with_dams.append(len(bodies))
+            bodies.append(apply_features((V, F), dams))
+        else:
+            with_dams.append(None)
+    first_piece = len(bodies)
+    bodies += list(mold["pieces"])
+    coarse = (coarsen_all or coarsened_all)(bodies)
+    return DocumentBodies(bases=coarse[:P],
+                          bases_with_dams=[None if k is None else coarse[k] for k in with_dams],
+                          pieces=coarse[first_piece:], seconds=time.perf_counter() - t0)

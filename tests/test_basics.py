@@ -101,6 +101,26 @@ def test_legend_text_is_drawn_glyph_by_glyph():
     assert np.any(other != legend)          # the values are printed
 
 
+def test_pictures_get_a_legend_band_with_each_piece_colour(tmp_path):
+    """preview.png: a band above the unchanged picture names each piece with a swatch of
+    its colour, its share of the area and its direction."""
+    from MetamoldWorkbench.core.io import render
+    from MetamoldWorkbench.core.segmentation import render_segmentation_png
+    V, F = primitives.icosphere(20.0, 3)
+    labels = (M.face_centroids(V, F)[:, 2] < 0).astype(np.int64)
+    img = render_segmentation_png(str(tmp_path / "p.png"), V, F, labels,
+                                  [[0, 0, 1.0], [0, 0, -1.0]])
+    assert img.shape == (600 + 4 * 22 + 12, 800, 3)
+    band, picture = img[:100], img[100:]
+    for c in render.PIECE_COLORS[:2]:
+        swatch = np.all(band == c, axis=2)
+        assert swatch.sum() == 12 * 12 and np.all(picture == c, axis=2).sum() > 1000
+    assert np.array_equal(render.read_png(str(tmp_path / "p.png")), img)
+    plain = render.with_legend(np.full((10, 800, 3), 7, np.uint8), [((1, 2, 3), "50%, +0.5")])
+    assert plain.shape == (22 + 12 + 10, 800, 3) and (plain[-10:] == 7).all()
+    assert np.all(plain[:-10] == (1, 2, 3), axis=2).sum() == 12 * 12
+
+
 def test_step_streamed_in_blocks_is_the_same_file(monkeypatch):
     """write_step streams blocks of rows (memory of a 1M-face metamold); the bytes do not
     depend on the block size, including reference lines split across blocks."""

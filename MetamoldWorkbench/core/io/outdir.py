@@ -108,6 +108,17 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
     if abs(up @ D[0]) > 0.9:   # directions along the resin axis: look from the side, z up
         up = np.cross(side, D[0])
     img = render_image(Vall, Fall, np.vstack(colors), view_dir=view, up=up, size=size)
+    from .render import with_legend
+    entries = [((200, 200, 200), "THE MODEL")]
+    for i in range(len(D)):
+        c = np.asarray(PIECE_COLORS[i % len(PIECE_COLORS)], np.float64)
+        entries += [(tuple(int(x) for x in np.clip(c * 0.55 + 255 * 0.45, 0, 255)),
+                     f"SILICONE PIECE {i}"),
+                    (tuple(int(x) for x in c), f"METAMOLD {i} (PRINTED)")]
+    img = with_legend(img, entries + [(None, "EACH PART MOVED ALONG THE DIRECTION OF ITS "
+                                             "PIECE"),
+                                      (None, "UP: THE RESIN POUR DIRECTION")],
+                      title="EXPLODED ASSEMBLY")
     write_png(path, img)
 
 

@@ -255,6 +255,8 @@ FONT = {
     "=": ("00000", "00000", "11111", "00000", "11111", "00000", "00000"),
     ":": ("00000", "01100", "01100", "00000", "01100", "01100", "00000"),
     "/": ("00001", "00010", "00010", "00100", "01000", "01000", "10000"),
+    ",": ("00000", "00000", "00000", "00000", "01100", "00100", "01000"),
+    "%": ("11001", "11010", "00010", "00100", "01000", "01011", "10011"),
     " ": ("00000",) * 7,
 }
 _GLYPH = {c: np.array([[ch == "1" for ch in row] for row in rows]) for c, rows in FONT.items()}
@@ -278,6 +280,31 @@ def draw_text(img, x, y, text, scale=2, color=(0, 0, 0)):
         ys, xs = ys + y0, xs + x0
         keep = (ys >= 0) & (ys < H) & (xs >= 0) & (xs < W)
         img[ys[keep], xs[keep]] = color
+
+
+def with_legend(img, entries, title=""):
+    """The picture with a legend band above it: ``title``, then one line per (colour, text)
+    of ``entries``, with a swatch of that colour (None: no swatch, a note)."""
+    W = img.shape[1]
+    scale = 2 if W >= 600 else 1
+    line = 9 * scale + 4
+    rows = len(entries) + (1 if title else 0)
+    band = np.full((rows * line + 12, W, 3), 255, np.uint8)
+    x, y = 10, 8
+    if title:
+        draw_text(band, x, y, title, scale)
+        y += line
+    for color, text in entries:
+        tx = x
+        if color is not None:
+            s = 7 * scale
+            band[y:y + s, x:x + s] = np.asarray(color, np.uint8)
+            band[y:y + s, [x, x + s - 1]] = 0
+            band[[y, y + s - 1], x:x + s] = 0
+            tx = x + s + 3 * scale
+        draw_text(band, tx, y, text, scale)
+        y += line
+    return np.vstack([band, img])
 
 
 def _label(v):

@@ -42,5 +42,13 @@ def render_segmentation_png(path, V, F, labels, directions, size=(800, 600), vie
                        "length": 0.6 * diag, "color": tuple(int(x) for x in colors[p % len(colors)])})
     kw = {} if view_dir is None else {"view_dir": view_dir}
     img = render.render_image(V, F, face_colors=fc, size=size, arrows=arrows, **kw)
+    total = max(float(A.sum()), 1e-300)
+    entries = [(tuple(int(x) for x in colors[p % len(colors)]),
+                f"PIECE {p}: {100.0 * A[labels == p].sum() / total:.0f}% OF THE AREA, "
+                "PULLED ALONG " + ",".join(f"{x:+.2f}" for x in d / np.linalg.norm(d)))
+               for p, d in enumerate(np.asarray(directions, np.float64))]
+    img = render.with_legend(img, entries + [(None, "ARROWS: THE DIRECTION EACH PIECE "
+                                                   "COMES OFF")],
+                             title=f"SEGMENTATION: {len(entries)} PIECES")
     render.write_png(path, img)
     return img

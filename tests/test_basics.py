@@ -236,3 +236,23 @@ def test_stl_ready_removes_a_sliver_and_keeps_the_solid(t):
     assert M.genus(V2, F2) == 0
     # a cap is flipped (the split box keeps its 14 triangles), a needle collapsed (the box)
     assert len(F2) == {0.5: 14, 1e-5: 12, 1e-9: 12}[t]
+
+
+def test_worker_pool_reports_errors_in_one_line_and_stops_at_once():
+    """core.parallel: a task's MetamoldError comes back with its message and exit code;
+    leaving ``map`` with tasks pending ends the workers at once, not after their tasks."""
+    import time
+    from MetamoldWorkbench.core import parallel
+    from MetamoldWorkbench.core.errors import MetamoldError
+    with parallel.Pool(2, "MetamoldWorkbench.core.io.meshio:read_mesh", ()) as pool:
+        with pytest.raises(MetamoldError) as err:
+            list(pool.map([("/nonexistent/model.stl",)]))
+    assert "model file not found: /nonexistent/model.stl" in str(err.value)
+    assert err.value.exit_code == MetamoldError("x").exit_code
+    pool = parallel.Pool(2, "time:sleep", ())
+    t0 = time.perf_counter()
+    results = pool.map([(0.0,), (0.0,), (30.0,), (30.0,)])
+    first = next(results)
+    pool.close()
+    assert first[0] in (0, 1) and time.perf_counter() - t0 < 4.0
+    assert all(p.poll() is not None for p in pool.procs)

@@ -253,11 +253,12 @@ def test_keys_are_found_on_the_parting_surface_where_the_footprint_corners_are_t
 def test_document_bodies_coarsened_in_worker_processes_are_the_same(monkeypatch):
     """The document's bodies coarsened by two worker processes (core.parallel) are the
     bodies coarsened here, each closed, within MAX_FACES and its volume kept."""
+    from MetamoldWorkbench.core import parallel
     from MetamoldWorkbench.core.mold import document as md
     bodies = [pr.icosphere(30.0, 5), pr.torus(R=30.0, r=10.0, nu=160, nv=64)]
-    monkeypatch.setattr(md, "PARALLEL_FACES", 0)
+    monkeypatch.setattr(parallel, "workers_for", lambda tasks, minimum: 2)
     shared = md.coarsened_all(bodies)
-    monkeypatch.setattr(md, "PARALLEL_FACES", 10 ** 12)
+    monkeypatch.setattr(parallel, "workers_for", lambda tasks, minimum: 0)
     here = md.coarsened_all(bodies)
     for (V0, F0), (Vs, Fs), (Vh, Fh) in zip(bodies, shared, here):
         assert np.array_equal(Vs, Vh) and np.array_equal(Fs, Fh)

@@ -41,6 +41,7 @@ class Pool:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
         code = "from MetamoldWorkbench.core.parallel import _worker_main; _worker_main()"
         self.procs = []
+        self._pending = 0
         try:
             for _ in range(int(workers)):
                 self.procs.append(subprocess.Popen([sys.executable, "-c", code], env=env,
@@ -54,8 +55,12 @@ class Pool:
 
     @staticmethod
     def _send(p, obj):
-        pickle.dump(obj, p.stdin, protocol=pickle.HIGHEST_PROTOCOL)
-        p.stdin.flush()
+        try:
+            pickle.dump(obj, p.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+            p.stdin.flush()
+        except OSError as exc:      # it died before reading: an import failed, say
+            raise MetamoldError(f"a worker process stopped ({exc!r}); its message, if any, "
+                                "is above; run the design again", exit_code=3) from None
 
     def map(self, tasks):
         """Yields (task index, result) in the order the tasks are done; task i runs on
@@ -75,19 +80,30 @@ class Pool:
             self._send(p, [(i, tasks[i]) for i in mine])
             readers.append(threading.Thread(target=read, args=(p, len(mine)), daemon=True))
             readers[-1].start()
+        self._pending = len(tasks)
         for _ in range(len(tasks)):
             item = done.get()
             if isinstance(item, Exception):
                 raise MetamoldError(f"a worker process stopped ({item!r}); its message, if "
                                     "any, is above; run the design again", exit_code=3)
-            if isinstance(item, tuple) and len(item) == 3 and item[0] == "error":
-                raise MetamoldError(f"a worker process failed: {item[2]}", exit_code=3)
+            if isinstance(item, tuple) and len(item) == 5 and item[0] == "error":
+                _, _, kind, message, code = item
+                if kind == "MemoryError":
+                    raise MemoryError(message)
+                raise MetamoldError(message if code is not None else
+                                    f"a worker process failed: {kind}: {message}",
+                                    exit_code=code if code is not None else 3)
+            self._pending -= 1
             yield item
         for t in readers:
             t.join()
 
     def close(self):
+        """Ends the workers: at once when tasks are still pending (the caller left ``map``
+        on an error or an interrupt), else once they have read the end of their input."""
         for p in self.procs:
+            if self._pending:
+                p.kill()
             try:
                 p.stdin.close()
             except OSError:
@@ -109,7 +125,13 @@ class Pool:
 def _worker_main():
     """A Pool worker: (function, shared), then lists of (i, task) until its input ends."""
     import importlib
-    inp, out = sys.stdin.buffer, sys.stdout.buffer
+    import signal
+    # Ctrl-C reaches the whole process group: the parent says it in one line, not each worker
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # the results go over a copy of stdout; anything a library prints goes to stderr
+    out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    inp = sys.stdin.buffer
     name, shared = pickle.load(inp)
     module, attr = name.split(":")
     function = getattr(importlib.import_module(module), attr)
@@ -122,6 +144,8 @@ def _worker_main():
             try:
                 result = (i, function(*shared, *task))
             except Exception as exc:
-                result = ("error", i, f"{exc.__class__.__name__}: {exc}")
+                result = ("error", i, exc.__class__.__name__, str(exc),
+                          getattr(exc, "exit_code", None) if isinstance(exc, MetamoldError)
+                          else None)
             pickle.dump(result, out, protocol=pickle.HIGHEST_PROTOCOL)
             out.flush()

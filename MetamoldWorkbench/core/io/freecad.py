@@ -58,7 +58,7 @@ class Headless:
                         reporter.stage(ev["stage"])
                     reporter.update(float(ev.get("fraction") or 0.0), ev.get("message", ""))
                     continue
-                except (ValueError, TypeError):
+                except Exception:    # never stop reading: freecadcmd would block on the pipe
                     pass
             self._err.append(line)
 

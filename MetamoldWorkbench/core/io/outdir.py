@@ -105,8 +105,10 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
         side = np.cross(D[0], [1.0, 0, 0] if abs(D[0][0]) < 0.9 else [0, 1.0, 0])
     side /= np.linalg.norm(side)
     view = side + 0.3 * up + 0.1 * D[0]
+    up_note = "UP: THE RESIN POUR DIRECTION"
     if abs(up @ D[0]) > 0.9:   # directions along the resin axis: look from the side, z up
         up = np.cross(side, D[0])
+        up_note = "THE PIECES COME OFF ALONG THE RESIN POUR DIRECTION"
     img = render_image(Vall, Fall, np.vstack(colors), view_dir=view, up=up, size=size)
     from .render import with_legend
     entries = [((200, 200, 200), "THE MODEL")]
@@ -117,7 +119,7 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
                     (tuple(int(x) for x in c), f"METAMOLD {i} (PRINTED)")]
     img = with_legend(img, entries + [(None, "EACH PART MOVED ALONG THE DIRECTION OF ITS "
                                              "PIECE"),
-                                      (None, "UP: THE RESIN POUR DIRECTION")],
+                                      (None, up_note)],
                       title="EXPLODED ASSEMBLY")
     write_png(path, img)
 

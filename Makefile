@@ -35,7 +35,7 @@ test-freecad-objects:
 	METAMOLD_TESTS=freecad_test_workbench,freecad_test_objects $(FREECADCMD) tests/run_freecad_tests.py
 
 test-freecad-models:
-	METAMOLD_TESTS=freecad_test_models $(FREECADCMD) tests/run_freecad_tests.py
+	METAMOLD_TESTS=freecad_test_models,freecad_test_print $(FREECADCMD) tests/run_freecad_tests.py
 
 test-gui:
 	QTWEBENGINE_DISABLE_SANDBOX=1 METAMOLD_TESTS=gui_test_workbench \

@@ -256,3 +256,23 @@ def test_worker_pool_reports_errors_in_one_line_and_stops_at_once():
     pool.close()
     assert first[0] in (0, 1) and time.perf_counter() - t0 < 4.0
     assert all(p.poll() is not None for p in pool.procs)
+
+
+def test_step_pairs_of_coplanar_triangles_are_merged_as_one_by_one(monkeypatch):
+    """planar_faces merges the regions of two coplanar triangles (what a split edge leaves)
+    all at once; the file is the one the region-by-region path writes, and each pair is one
+    quadrilateral face."""
+    from MetamoldWorkbench.core.io import step
+    from MetamoldWorkbench.core.prepare import meshlab
+    V, F = primitives.icosphere(20.0, 3)
+    edge = np.linalg.norm(V[F[:, 0]] - V[F[:, 1]], axis=1)
+    V, F = meshlab.split_long_edges(V, F, np.quantile(edge, 0.8))   # 480 pairs here
+    for Vm, Fm in [(V, F), primitives.box((10.0, 10.0, 10.0), n=4)]:
+        fast = step.step_text(Vm, Fm, "m")
+        monkeypatch.setattr(step, "_pair_loops", lambda *a: {})
+        slow = step.step_text(Vm, Fm, "m")
+        monkeypatch.undo()
+        assert fast == slow
+    single, polys = step.planar_faces(*step.clean_for_step(V, F))
+    quads = [p for p in polys if len(p[1]) == 1 and len(p[1][0]) == 4]
+    assert len(quads) > 100 and len(single) + 2 * len(quads) <= len(F)

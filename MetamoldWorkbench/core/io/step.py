@@ -79,15 +79,59 @@ def planar_faces(V, F):
     polygons = []
     order = np.argsort(region, kind="stable")
     starts = np.concatenate([[0], np.cumsum(sizes)])
+    pairs = _pair_loops(V, F, N, order, starts, np.flatnonzero(sizes == 2))
     for r in np.flatnonzero(sizes > 1):
         faces = order[starts[r]:starts[r + 1]]
-        loops = _region_loops(V, F[faces], N[faces[0]])
+        loops = pairs[r] if r in pairs else _region_loops(V, F[faces], N[faces[0]])
         if loops is None:
             single += list(faces)
         else:
             polygons.append((N[faces].mean(axis=0) / np.linalg.norm(N[faces].mean(axis=0)),
                              loops))
     return np.sort(np.asarray(single, np.int64)), polygons
+
+
+def _pair_loops(V, F, N, order, starts, regions):
+    """:func:`_region_loops` of the regions of two triangles, all at once (a split edge
+    leaves thousands of them): {region: [loop]} for those whose two triangles share exactly
+    one edge and lie in one plane; the others are left to :func:`_region_loops`. The loop
+    starts where that function's would (the last boundary half-edge of the region's
+    triangles in its order), so the file is the same."""
+    if not len(regions):
+        return {}
+    f1, f2 = order[starts[regions]], order[starts[regions] + 1]
+    T1, T2 = F[f1], F[f2]
+    # shared edge: T1's edge k (T1[k] -> T1[k+1]) is T2's edge q reversed
+    hit = np.zeros((len(regions), 3, 3), bool)
+    for k in range(3):
+        for q in range(3):
+            hit[:, k, q] = (T1[:, k] == T2[:, (q + 1) % 3]) & (T1[:, (k + 1) % 3] == T2[:, q])
+    ok = hit.reshape(len(regions), 9).sum(axis=1) == 1
+    kq = hit.reshape(len(regions), 9).argmax(axis=1)
+    k, q = kq // 3, kq % 3
+    rows = np.arange(len(regions))
+    # T1 = (b, c, a) from its shared edge b -> c, T2 = (c, b, d): the boundary is a b d c
+    b, c, a = T1[rows, k], T1[rows, (k + 1) % 3], T1[rows, (k + 2) % 3]
+    d = T2[rows, (q + 2) % 3]
+    ok &= (a != d)
+    n = N[f1]
+    P = np.stack([a, b, d, c], axis=1)
+    ok &= (np.abs(np.einsum("rpj,rj->rp", V[P] - V[T1[:, 0]][:, None, :], n)) <=
+           COPLANAR_MM).all(axis=1)
+    area = (np.einsum("rj,rj->r", np.cross(V[b] - V[a], V[c] - V[a]), n) +
+            np.einsum("rj,rj->r", np.cross(V[d] - V[c], V[b] - V[c]), n))
+    ok &= area > 0
+    # where _region_loops would start: the last boundary half-edge in the order
+    # T1(0,1), T2(0,1), T1(1,2), T2(1,2), T1(2,0), T2(2,0)
+    start = np.full(len(regions), -1)
+    for e in range(3):
+        for T, kk in ((T1, k), (T2, q)):
+            boundary = e != kk
+            start = np.where(boundary, T[rows, e], start)
+    pos = np.argmax(P == start[:, None], axis=1)
+    loops = np.take_along_axis(P, (pos[:, None] + np.arange(4)) % 4, axis=1)
+    return {int(r): ([loops[i]] if ok[i] else None) for i, r in enumerate(regions)
+            if ok[i]}
 
 
 def _region_loops(V, G, n):

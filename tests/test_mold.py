@@ -264,3 +264,11 @@ def test_document_bodies_coarsened_in_worker_processes_are_the_same(monkeypatch)
         assert np.array_equal(Vs, Vh) and np.array_equal(Fs, Fh)
         assert len(Fh) <= md.MAX_FACES < len(F0) and mh.is_closed_manifold(Fh)
         assert abs(mh.signed_volume(Vh, Fh) / mh.signed_volume(V0, F0) - 1) < 0.01
+    # a body at a scan's full detail is coarsened here: two at once would double the peak
+    monkeypatch.setattr(parallel, "workers_for", lambda tasks, minimum: 2)
+    monkeypatch.setattr(md, "PARALLEL_MAX_BODY_FACES", len(bodies[1][1]) - 1)
+
+    def no_pool(*args):
+        raise AssertionError("a worker pool was started")
+    monkeypatch.setattr(parallel, "Pool", no_pool)
+    assert all(np.array_equal(a[1], b[1]) for a, b in zip(md.coarsened_all(bodies), here))

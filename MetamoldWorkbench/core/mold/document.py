@@ -66,15 +66,19 @@ class DocumentBodies:
 
 #: below this many faces in all, the bodies are coarsened in this process
 PARALLEL_FACES = 100_000
+#: ... and also above this many in one body (a scan at full detail): two such decimations
+#: at once would about double the design's peak memory
+PARALLEL_MAX_BODY_FACES = 400_000
 
 
 def coarsened_all(bodies):
     """:func:`coarsened` of each (V, F) of ``bodies``, shared by worker processes
-    (core.parallel) where they are large; the same bodies either way."""
+    (core.parallel) where they are large but none is a scan at full detail; the same bodies
+    either way."""
     from .. import parallel
     workers = min(len(bodies), parallel.workers_for(sum(len(F) for _, F in bodies),
                                                     PARALLEL_FACES))
-    if workers < 2:
+    if workers < 2 or max(len(F) for _, F in bodies) > PARALLEL_MAX_BODY_FACES:
         return [coarsened(V, F) for V, F in bodies]
     out = [None] * len(bodies)
     with parallel.Pool(workers, "MetamoldWorkbench.core.mold.document:coarsened", ()) as pool:

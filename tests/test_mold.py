@@ -268,7 +268,7 @@ def test_document_bodies_coarsened_in_worker_processes_are_the_same(monkeypatch)
     monkeypatch.setattr(parallel, "workers_for", lambda tasks, minimum: 2)
     monkeypatch.setattr(md, "PARALLEL_MAX_BODY_FACES", len(bodies[1][1]) - 1)
 
-    def no_pool(*args):
-        raise AssertionError("a worker pool was started")
-    monkeypatch.setattr(parallel, "Pool", no_pool)
+    def no_worker(*args, **kwargs):
+        raise AssertionError("a worker process was started")
+    monkeypatch.setattr(parallel.subprocess, "Popen", no_worker)
     assert all(np.array_equal(a[1], b[1]) for a, b in zip(md.coarsened_all(bodies), here))

@@ -1,5 +1,5 @@
 """Worker processes for the independent parts of a stage (issue 21): the tubeness sweeps,
-the moldability distances of each direction.
+the moldability distances of each direction, the document's coarsened bodies.
 
 Plain ``python -c`` processes talking pickle over pipes, not multiprocessing: its spawn
 runs the caller's main script again in every worker, and its fork would copy the locks of
@@ -35,13 +35,18 @@ def workers_for(tasks, minimum):
 
 class Pool:
     """``workers`` processes that call ``function`` ("module:name") as
-    ``function(*shared, *task)``; use as a context manager."""
+    ``function(*shared, *task)``; use as a context manager. Fewer than two workers: the
+    tasks run here, one after another, and their exceptions are raised as they are."""
 
     def __init__(self, workers, function, shared):
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-        code = "from MetamoldWorkbench.core.parallel import _worker_main; _worker_main()"
         self.procs = []
         self._pending = 0
+        self._local = None
+        if int(workers) < 2:
+            self._local = (_function(function), tuple(shared))
+            return
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+        code = "from MetamoldWorkbench.core.parallel import _worker_main; _worker_main()"
         try:
             for _ in range(int(workers)):
                 self.procs.append(subprocess.Popen([sys.executable, "-c", code], env=env,
@@ -65,6 +70,11 @@ class Pool:
     def map(self, tasks):
         """Yields (task index, result) in the order the tasks are done; task i runs on
         worker i mod W."""
+        if self._local is not None:
+            function, shared = self._local
+            for i, task in enumerate(tasks):
+                yield i, function(*shared, *task)
+            return
         done = queue.Queue()
         W = len(self.procs)
 
@@ -122,9 +132,15 @@ class Pool:
         self.close()
 
 
+def _function(name):
+    """The function named "module:name"."""
+    import importlib
+    module, attr = name.split(":")
+    return getattr(importlib.import_module(module), attr)
+
+
 def _worker_main():
     """A Pool worker: (function, shared), then lists of (i, task) until its input ends."""
-    import importlib
     import signal
     # Ctrl-C reaches the whole process group: the parent says it in one line, not each worker
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -133,8 +149,7 @@ def _worker_main():
     os.dup2(2, 1)
     inp = sys.stdin.buffer
     name, shared = pickle.load(inp)
-    module, attr = name.split(":")
-    function = getattr(importlib.import_module(module), attr)
+    function = _function(name)
     while True:
         try:
             tasks = pickle.load(inp)

@@ -159,13 +159,10 @@ def compute_moldability(V, F, visible, tubeness, unit_mm=None, progress=None,
     blocks = [(j0, min(k, j0 + block)) for j0 in range(0, k, block)]
     from .. import parallel
     workers = parallel.workers_for(k, PARALLEL_MIN) if workers is None else int(workers)
-    pool = parallel.Pool(workers, "MetamoldWorkbench.core.fields.moldability:_block",
-                         (G, F, n, return_vertex)) if workers > 1 else None
-    try:
+    with parallel.Pool(workers, "MetamoldWorkbench.core.fields.moldability:_block",
+                       (G, F, n, return_vertex)) as pool:
         tasks = [(visible[:, j0:j1],) for j0, j1 in blocks]
-        results = pool.map(tasks) if pool is not None else \
-            enumerate(_block(G, F, n, return_vertex, *t) for t in tasks)
-        for count, (b, (faces, verts, e, u)) in enumerate(results):
+        for count, (b, (faces, verts, e, u)) in enumerate(pool.map(tasks)):
             j0, j1 = blocks[b]
             m[:, j0:j1] = faces.T
             if mv is not None:
@@ -174,9 +171,6 @@ def compute_moldability(V, F, visible, tubeness, unit_mm=None, progress=None,
             unreached += u
             if progress is not None:
                 progress((count + 1) / len(blocks), "moldability: shape-aware distances")
-    finally:
-        if pool is not None:
-            pool.close()
     m[visible] = 0.0     # exactly 0 on visible faces (their vertices are sources already)
     if progress is not None and (empty or unreached):
         progress(1.0, f"moldability: {empty} direction(s) see no face and {unreached} "

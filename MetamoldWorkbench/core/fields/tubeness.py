@@ -179,9 +179,8 @@ def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _grap
         Sweep cap in bounding-box diagonals.
     progress : callable(fraction, message), optional
     workers : int, optional
-        Processes that share the sweeps (default ``core.parallel.workers_for``; 0 sweeps
-        here).
-        Each sweep is independent, so the result does not depend on it.
+        Processes that share the sweeps (default ``core.parallel.workers_for``; 0: all
+        here). Each sweep is independent, so the result does not depend on it.
 
     Returns
     -------
@@ -199,8 +198,6 @@ def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _grap
     from .. import parallel
     workers = parallel.workers_for(len(vertices), PARALLEL_MIN) if workers is None else \
         int(workers)
-    pool = parallel.Pool(workers, "MetamoldWorkbench.core.fields.tubeness:_sweep",
-                         (G, vf, persistence)) if workers > 1 else None
     # two passes: most holes (limbs, fingers) appear well below the cap, so a short sweep
     # settles them and only the rest is swept to the cap (plus the persistence, so that a
     # hole born at the cap can prove it lasts)
@@ -208,16 +205,12 @@ def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _grap
     todo = np.arange(len(vertices))
     chunk = 32
     done_count = 0
-    try:
+    with parallel.Pool(workers, "MetamoldWorkbench.core.fields.tubeness:_sweep",
+                       (G, vf, persistence)) as pool:
         for limit in (first, cap + persistence):
             chunks = [todo[c0:c0 + chunk] for c0 in range(0, len(todo), chunk)]
-            if pool is None:
-                results = enumerate(_sweep(G, vf, persistence, vertices[sel], limit)
-                                    for sel in chunks)
-            else:
-                results = pool.map([(vertices[sel], limit) for sel in chunks])
             still = []
-            for i, Rs in results:
+            for i, Rs in pool.map([(vertices[sel], limit) for sel in chunks]):
                 sel = chunks[i]
                 R[sel] = Rs
                 open_ = sel[~np.isfinite(Rs)]
@@ -229,9 +222,6 @@ def tube_radius(V, F, vertices=None, max_radius=MAX_RADIUS, progress=None, _grap
             todo = np.sort(np.asarray(still, dtype=np.int64))
             if limit >= cap + persistence or not len(todo):
                 break
-    finally:
-        if pool is not None:
-            pool.close()
     R[R > cap] = np.inf
     return R
 

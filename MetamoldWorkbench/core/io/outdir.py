@@ -83,19 +83,22 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
     ----------
     path : str; V, F : the model; mold : ``Design.mold``; directions : (P, 3) unit.
     """
-    from .render import PIECE_COLORS, render_image, write_png
+    from .render import PIECE_COLORS, render_image, with_legend, write_png
     D = np.asarray(directions, np.float64)
     b = mold["box"]
     span = float(np.max(np.asarray(b["max"]) - np.asarray(b["min"])))
     parts, colors = [(V, F)], [np.full((len(F), 3), 200, np.uint8)]
+    entries = [((200, 200, 200), "THE MODEL")]
     for i, d in enumerate(D):
         c = np.asarray(PIECE_COLORS[i % len(PIECE_COLORS)], np.float64)
-        for key, k, shade in (("pieces", 0.6, 0.55), ("metamolds", 1.4, 1.0)):
+        for key, k, shade, name in (("pieces", 0.6, 0.55, f"SILICONE PIECE {i}"),
+                                    ("metamolds", 1.4, 1.0, f"METAMOLD {i} (PRINTED)")):
             Vi, Fi = mold[key][i]
             parts.append((np.asarray(Vi) + k * span * d, Fi))
             # silicone in a pale tint of the piece's colour, the printed metamold full
-            colors.append(np.tile(np.clip(c * shade + 255 * (1 - shade), 0, 255)
-                                  .astype(np.uint8), (len(Fi), 1)))
+            tint = np.clip(c * shade + 255 * (1 - shade), 0, 255).astype(np.uint8)
+            colors.append(np.tile(tint, (len(Fi), 1)))
+            entries.append((tuple(int(x) for x in tint), name))
     off = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
     Vall = np.vstack([p[0] for p in parts])
     Fall = np.vstack([np.asarray(p[1]) + o for p, o in zip(parts, off)])
@@ -110,13 +113,6 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
         up = np.cross(side, D[0])
         up_note = "THE PIECES COME OFF ALONG THE RESIN POUR DIRECTION"
     img = render_image(Vall, Fall, np.vstack(colors), view_dir=view, up=up, size=size)
-    from .render import with_legend
-    entries = [((200, 200, 200), "THE MODEL")]
-    for i in range(len(D)):
-        c = np.asarray(PIECE_COLORS[i % len(PIECE_COLORS)], np.float64)
-        entries += [(tuple(int(x) for x in np.clip(c * 0.55 + 255 * 0.45, 0, 255)),
-                     f"SILICONE PIECE {i}"),
-                    (tuple(int(x) for x in c), f"METAMOLD {i} (PRINTED)")]
     img = with_legend(img, entries + [(None, "EACH PART MOVED ALONG THE DIRECTION OF ITS "
                                              "PIECE"),
                                       (None, up_note)],

@@ -130,8 +130,7 @@ def _pair_loops(V, F, N, order, starts, regions):
             start = np.where(boundary, T[rows, e], start)
     pos = np.argmax(P == start[:, None], axis=1)
     loops = np.take_along_axis(P, (pos[:, None] + np.arange(4)) % 4, axis=1)
-    return {int(r): ([loops[i]] if ok[i] else None) for i, r in enumerate(regions)
-            if ok[i]}
+    return {int(r): [loops[i]] for i, r in enumerate(regions) if ok[i]}
 
 
 def _region_loops(V, G, n):

@@ -78,8 +78,8 @@ def coarsened_all(bodies):
     from .. import parallel
     workers = min(len(bodies), parallel.workers_for(sum(len(F) for _, F in bodies),
                                                     PARALLEL_FACES))
-    if workers < 2 or max(len(F) for _, F in bodies) > PARALLEL_MAX_BODY_FACES:
-        return [coarsened(V, F) for V, F in bodies]
+    if max(len(F) for _, F in bodies) > PARALLEL_MAX_BODY_FACES:
+        workers = 0
     out = [None] * len(bodies)
     with parallel.Pool(workers, "MetamoldWorkbench.core.mold.document:coarsened", ()) as pool:
         for i, body in pool.map([(V, F) for V, F in bodies]):

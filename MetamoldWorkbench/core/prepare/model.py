@@ -344,8 +344,9 @@ def remesh_to_faces(V, F, faces, tries=4, log=None):
 
 
 def refine_full_mesh(V, F, Vs, Fs, genus, log=None):
-    """The full mesh (V, F) of ``genus`` with every edge longer than ``FULL_EDGE_FACTOR`` times the mean
-    edge of the segmentation mesh (Vs, Fs) split at its midpoint; unchanged if none is.
+    """The full mesh (V, F) of ``genus`` with every edge longer than ``FULL_EDGE_FACTOR``
+    times the mean edge of the segmentation mesh (Vs, Fs) split at its midpoint; unchanged
+    if none is.
 
     The segmentation's labels are transferred to the full mesh (§4.4), whose faces carry
     the parting lines. A CAD part or a coarse model (1,000 faces, triangles tens of mm

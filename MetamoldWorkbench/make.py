@@ -651,22 +651,58 @@ def rod_span_in_piece(doc, piece, point, axis, length, diameter):
 
 def add_dam_through(metamold, points, width=None, touch_mm=1.0):
     """A sealing dam along the closed loop through ``points`` (picked on the metamold's
-    parting face, in order): a ridge ("Add") on ``metamold`` and the matching groove
-    ("Subtract") on every other Metamold that all the points touch (within ``touch_mm``),
-    so the two still fit together. ``width`` defaults to the mold's dams'. Returns them."""
+    parting face, in order), laid on that face between the picks
+    (core.geometry.surface_path, samples at most one width apart, as the engine's): a
+    ridge ("Add") on
+    ``metamold`` and the matching groove ("Subtract") on every other Metamold that all the
+    points touch (within ``touch_mm``), so the two still fit together. ``width`` defaults to
+    the mold's dams'. Returns them."""
     from MetamoldWorkbench.objects.base import find
     if len(points) < 3:
         raise ValueError("a dam needs at least 3 points for its loop")
     doc = metamold.Document
     dams = find(doc, "SealingDam")
     width = float(width or (dams[0].Width if dams else 3.0))
-    pts = [FreeCAD.Vector(p) for p in points]
+    picks = [FreeCAD.Vector(p) for p in points]
+    pts = _laid_on_base(metamold, picks, step=width)
     made = [make_sealing_dam(metamold, pts, width, "Add")]
     for other in find(doc, "Metamold"):
-        if other is not metamold and all(other.Shape.isInside(p, touch_mm, True) for p in pts):
+        if other is not metamold and _touches(other, picks, touch_mm):
             made.append(make_sealing_dam(other, pts, width, "Subtract"))
     doc.recompute()
     return made
+
+
+def _base_arrays(metamold):
+    """(V, F) numpy arrays of a Metamold's BaseMesh (F empty when it has none)."""
+    import numpy as np
+    points, facets = metamold.BaseMesh.Topology
+    return (np.array([[p.x, p.y, p.z] for p in points], np.float64).reshape(-1, 3),
+            np.array(facets, np.int64).reshape(-1, 3))
+
+
+def _touches(metamold, picks, touch_mm):
+    """Whether every pick lies within ``touch_mm`` of the Metamold's base body; measured on
+    its mesh: Shape.isInside's tolerance missed a pick 0.16 mm off the face, and
+    Shape.distToShape took 20 s a point on an 8,000-face metamold."""
+    import numpy as np
+    from MetamoldWorkbench.core.geometry.surface_path import _closest
+    V, F = _base_arrays(metamold)
+    if not len(F):
+        return all(metamold.Shape.isInside(p, touch_mm, True) for p in picks)
+    P = np.array([[p.x, p.y, p.z] for p in picks])
+    return bool((np.linalg.norm(_closest(P, V, F)[0] - P, axis=1) <= touch_mm).all())
+
+
+def _laid_on_base(metamold, picks, step):
+    """The loop through ``picks`` laid on the Metamold's base body (its BaseMesh), as
+    FreeCAD vectors; the picks themselves when it has no base body."""
+    from MetamoldWorkbench.core.geometry.surface_path import path_on_surface
+    V, F = _base_arrays(metamold)
+    if not len(F):
+        return picks
+    path = path_on_surface([[p.x, p.y, p.z] for p in picks], V, F, step)
+    return [FreeCAD.Vector(*p) for p in path.tolist()]
 
 
 def write_casting_sheet(doc, folder):

@@ -236,6 +236,38 @@ class TestMoldDocument(unittest.TestCase):
         for mm in self.metamolds():
             self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
 
+    def test_a_dam_picked_at_four_points_is_laid_on_the_parting_face(self):
+        """Four points picked on a metamold's parting face, 3 mm outside the engine's ridge:
+        the new dam's path runs through them on that metamold's base body (every sample
+        within 0.01 mm of it, at most one width apart), with the groove on the other metamold,
+        both still one solid."""
+        import numpy as np
+        from MetamoldWorkbench import make
+        from MetamoldWorkbench.core.geometry import surface_path
+        ridge = [o for o in self.doc.Objects if _type(o) == "SealingDam"
+                 and o.Operation == "Add"][0]
+        mm = [m for m in self.metamolds() if ridge in m.Features][0]
+        points, facets = mm.BaseMesh.Topology
+        V = np.array([[p.x, p.y, p.z] for p in points])
+        path = np.array([[p.x, p.y, p.z] for p in ridge.Path])
+        c = path.mean(axis=0)
+        out = [path[k * len(path) // 4] for k in range(4)]
+        out = [p + 3.0 * (p - c) / np.linalg.norm(p - c) for p in out]
+        on, _ = surface_path._closest(np.array(out), V, np.array(facets))
+        picks = [FreeCAD.Vector(*p) for p in on.tolist()]
+        made = make.add_dam_through(mm, picks)
+        self.assertEqual([d.Operation for d in made], ["Add", "Subtract"])
+        new = np.array([[p.x, p.y, p.z] for p in made[0].Path])
+        self.assertGreater(len(new), 20)
+        on, _ = surface_path._closest(new, V, np.array(facets))
+        self.assertLess(float(np.linalg.norm(on - new, axis=1).max()), 0.01)
+        gaps = np.linalg.norm(np.roll(new, -1, axis=0) - new, axis=1)
+        self.assertLessEqual(float(gaps.max()), float(made[0].Width) + 1e-6)
+        for p in picks:
+            self.assertLess(float(np.linalg.norm(new - [p.x, p.y, p.z], axis=1).min()), 0.01)
+        for m in self.metamolds():
+            self.assertTrue(m.Shape.isValid() and len(m.Shape.Solids) == 1)
+
     def test_add_vent_runs_through_every_piece_its_channel_crosses(self):
         """A vent picked on the parting face of the lower metamold rises through the upper
         piece's silicone: the upper metamold gets the same rod from where it enters."""

@@ -230,6 +230,44 @@ def test_step_edge_split_is_conforming_and_lands_on_the_surface():
     assert np.linalg.norm(V2[6:], axis=1) == pytest.approx(10.0, abs=2e-3)
 
 
+def test_dam_path_picked_on_a_curved_face_follows_it_not_the_far_side():
+    """A loop picked at four points round a tube wall 1 mm thick (outer radius 20, inner 19,
+    48 sides) is laid on the outer face: the chords between the picks pass 14.1 mm from the
+    axis, nearer the inner face, yet every sample ends on the outer face (within the polygon's
+    0.043 mm sagitta of radius 20), at most 1 mm from the next, in the picks' order; the
+    same loop laid on every face regardless of normals falls on the inner face."""
+    import numpy as np
+    from MetamoldWorkbench.core.geometry import primitives, surface_path
+    Vo, Fo = primitives.cylinder(20.0, 30.0, segments=48, rings=6)
+    Vi, Fi = primitives.cylinder(19.0, 40.0, segments=48, rings=6)
+    V = np.vstack([Vo, Vi])
+    F = np.vstack([Fo, Fi[:, ::-1] + len(Vo)])       # the inner wall faces the axis
+    picks = [(20.0 * np.cos(a), 20.0 * np.sin(a), 3.0) for a in np.radians([10, 100, 190, 280])]
+    path = surface_path.path_on_surface(picks, V, F, step=1.0)
+    r = np.hypot(path[:, 0], path[:, 1])
+    assert r.min() >= 20.0 - 0.044 and r.max() <= 20.0 + 1e-9
+    assert np.allclose(path[:, 2], 3.0)
+    gaps = np.linalg.norm(np.roll(path, -1, axis=0) - path, axis=1)
+    assert gaps.max() <= 1.0 + 1e-9 and len(path) >= 2 * np.pi * 20.0
+    angle = np.unwrap(np.arctan2(path[:, 1], path[:, 0]))
+    assert (np.diff(angle) > 0).all() and np.radians(355) < angle[-1] - angle[0] < 2 * np.pi
+    anywhere = surface_path.path_on_surface(picks, V, F, step=1.0, max_angle_deg=180.0)
+    assert np.hypot(anywhere[:, 0], anywhere[:, 1]).min() < 19.1
+
+
+def test_closest_point_on_triangle_in_each_region():
+    """Ericson's seven regions of the triangle (0,0,0), (4,0,0), (0,4,0): inside (lifted),
+    past each corner, beyond each edge."""
+    import numpy as np
+    from MetamoldWorkbench.core.geometry.surface_path import closest_on_triangles
+    A, B, C = (np.array([[0.0, 0, 0]]), np.array([[4.0, 0, 0]]), np.array([[0.0, 4, 0]]))
+    P = np.array([[1, 1, 5], [-1, -1, 0], [6, -1, 2], [-1, 6, 0], [2, -3, 0], [-2, 2, 1],
+                  [3, 3, 0]], float)
+    want = np.array([[1, 1, 0], [0, 0, 0], [4, 0, 0], [0, 4, 0], [2, 0, 0], [0, 2, 0],
+                     [2, 2, 0]], float)
+    assert np.allclose(closest_on_triangles(P, A, B, C)[:, 0], want)
+
+
 def test_maxima_finder_large_scan_path_finds_the_same_maxima(monkeypatch):
     """The candidate path (1-ring maxima checked against their balls, for scans whose balls
     do not fit in memory) gives exactly the maxima of the sparse ball graph."""

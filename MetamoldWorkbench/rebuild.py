@@ -139,10 +139,13 @@ def apply_result(doc, out):
     doc.recompute()
 
 
-def export(doc, folder, fmt):
+def export(doc, folder, fmt, progress=None):
     """Every Metamold (after a recompute) as ``<Label>.<fmt>`` and each of its side walls
     as ``Wall<n>.<fmt>`` in ``folder``, in mm; files are written then renamed. Returns the
-    paths. PrintSplit parts go out one file each."""
+    paths. PrintSplit parts go out one file each.
+
+    ``progress(done, total, label)`` is called before each file; when it returns False the
+    export stops there (the files already written are whole)."""
     import Mesh
     import MeshPart
     if fmt not in ("step", "stl", "3mf"):
@@ -165,7 +168,9 @@ def export(doc, folder, fmt):
         for k, solid in enumerate(sp.Shape.Solids):
             todo.append((f"{name}_part{k}", solid))
     written = []
-    for label, shape in todo:
+    for k, (label, shape) in enumerate(todo):
+        if progress is not None and progress(k, len(todo), label) is False:
+            break
         path = os.path.join(folder, f"{label}.{fmt}")
         tmp = os.path.join(folder, f".{label}.part.{fmt}")
         if fmt == "step":

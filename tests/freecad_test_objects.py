@@ -367,6 +367,30 @@ class TestMoldDocument(unittest.TestCase):
                 self.assertAlmostEqual(got / v, 1.0, delta=0.01, msg=f"{label}.{fmt}")
 
 
+    def test_export_reports_each_file_and_stops_when_asked(self):
+        """The GUI's Export shows a step per file: ``progress`` sees (done, total, label)
+        before each, in order; returning False after two files leaves exactly those two,
+        whole (each reads back as one mesh of its solid's volume)."""
+        from MetamoldWorkbench import rebuild
+        seen = []
+
+        def progress(done, total, label):
+            seen.append((done, total, label))
+            return done < 2
+        folder = os.path.join(self.tmp, "export-progress")
+        written = rebuild.export(self.doc, folder, "stl", progress=progress)
+        self.assertEqual([d for d, _, _ in seen], [0, 1, 2])
+        self.assertEqual({t for _, t, _ in seen}, {2 + 8})
+        self.assertEqual([os.path.basename(p) for p in written],
+                         [f"{label}.stl" for _, _, label in seen[:2]])
+        self.assertEqual(sorted(os.listdir(folder)), sorted(os.path.basename(p) for p in written))
+        from MetamoldWorkbench.objects.base import find
+        first = find(self.doc, "Metamold")[0]
+        self.assertEqual(seen[0][2], first.Label)
+        self.assertAlmostEqual(Mesh.Mesh(written[0]).Volume / first.Shape.Volume, 1.0,
+                               delta=0.01)
+
+
 class TestParameterTable(unittest.TestCase):
     """MoldProject's properties and a rebuild's engine arguments come from core.params."""
 

@@ -378,6 +378,20 @@ class TestCommandsOnAMold(unittest.TestCase):
             n_walls = sum(len(m.WallIndices) for m in rebuild.find(doc, "Metamold"))
             self.assertEqual(n_walls, 8)
             self.assertEqual(len(files), 2 + n_walls)      # metamolds and their side walls
+            # the toolbar's Export, its format and folder dialogs answered: a progress
+            # dialog steps through the files and closes
+            gui_folder = os.path.join(self.tmp, "export-gui")
+            asked = (QtGui.QInputDialog.getItem, QtGui.QFileDialog.getExistingDirectory)
+            QtGui.QInputDialog.getItem = staticmethod(lambda *a, **k: ("stl", True))
+            QtGui.QFileDialog.getExistingDirectory = staticmethod(lambda *a, **k: gui_folder)
+            try:
+                FreeCAD.setActiveDocument(doc.Name)
+                commands.CommandExport().Activated()
+            finally:
+                QtGui.QInputDialog.getItem, QtGui.QFileDialog.getExistingDirectory = asked
+            self.assertEqual(len(os.listdir(gui_folder)), 2 + n_walls)
+            self.assertFalse([w for w in QtGui.QApplication.topLevelWidgets()
+                              if isinstance(w, QtGui.QProgressDialog) and w.isVisible()])
             # Exploded view (Fig. 2): on, a screenshot with both pieces' colours, off again
             FreeCADGui.runCommand("Metamold_ExplodedView")
             ev = rebuild.find(doc, "ExplodedView")

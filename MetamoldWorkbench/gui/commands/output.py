@@ -36,13 +36,33 @@ class CommandExport:
                                                                        "Export folder"))
         if not folder:
             return
+        dialog = QtGui.QProgressDialog(
+            translate("Metamold", "Exporting the metamolds to {0}...").format(folder),
+            translate("Metamold", "Cancel"), 0, 1, win)
+        dialog.setWindowTitle(translate("Metamold", "Export"))
+        dialog.setWindowModality(QtCore.Qt.WindowModal)
+        dialog.setMinimumDuration(0)
+
+        def step(done, total, label):
+            dialog.setMaximum(total)
+            dialog.setValue(done)
+            dialog.setLabelText(translate("Metamold", "Writing {0}.{1} ({2} of {3})").format(
+                label, fmt, done + 1, total))
+            QtGui.QApplication.processEvents()
+            return not dialog.wasCanceled()
         try:
             with busy(translate("Metamold", "Exporting the metamolds to {0}...").format(
                     folder)):
-                for path in rebuild.export(doc, folder, fmt):
-                    FreeCAD.Console.PrintMessage(f"Metamold: wrote {path}\n")
+                written = rebuild.export(doc, folder, fmt, progress=step)
+            for path in written:
+                FreeCAD.Console.PrintMessage(f"Metamold: wrote {path}\n")
+            if dialog.wasCanceled():
+                FreeCAD.Console.PrintWarning(
+                    f"Metamold: export cancelled after {len(written)} files\n")
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
+        finally:
+            dialog.close()
 
 
 class CommandExplodedView:

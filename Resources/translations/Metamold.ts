@@ -514,6 +514,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Writing {0}.{1} ({2} of {3})</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Longest side</source>
         <translation type="unfinished"></translation>
     </message>

@@ -238,35 +238,38 @@ class TestMoldDocument(unittest.TestCase):
 
     def test_a_dam_picked_at_four_points_is_laid_on_the_parting_face(self):
         """Four points picked on a metamold's parting face, 3 mm outside the engine's ridge:
-        the new dam's path runs through them on that metamold's base body (every sample
-        within 0.01 mm of it, at most one width apart), with the groove on the other metamold,
-        both still one solid."""
+        Add dam's path runs through them on that metamold's base body (every sample within
+        0.01 mm of it, at most one width apart), and both metamolds count as touched there,
+        so the ridge gets its groove. (The dam's recompute is the GUI test's Add dam and
+        test_a_dam_opened_into_a_run's.)"""
         import numpy as np
         from MetamoldWorkbench import make
         from MetamoldWorkbench.core.geometry import surface_path
         ridge = [o for o in self.doc.Objects if _type(o) == "SealingDam"
                  and o.Operation == "Add"][0]
         mm = [m for m in self.metamolds() if ridge in m.Features][0]
-        points, facets = mm.BaseMesh.Topology
-        V = np.array([[p.x, p.y, p.z] for p in points])
+        V, F = make._base_arrays(mm)
         path = np.array([[p.x, p.y, p.z] for p in ridge.Path])
         c = path.mean(axis=0)
         out = [path[k * len(path) // 4] for k in range(4)]
         out = [p + 3.0 * (p - c) / np.linalg.norm(p - c) for p in out]
-        on, _ = surface_path._closest(np.array(out), V, np.array(facets))
+        on, _ = surface_path._closest(np.array(out), V, F)
         picks = [FreeCAD.Vector(*p) for p in on.tolist()]
-        made = make.add_dam_through(mm, picks)
-        self.assertEqual([d.Operation for d in made], ["Add", "Subtract"])
-        new = np.array([[p.x, p.y, p.z] for p in made[0].Path])
+        width = float(ridge.Width)
+        laid = make._laid_on_base(mm, picks, step=width)
+        new = np.array([[p.x, p.y, p.z] for p in laid])
         self.assertGreater(len(new), 20)
-        on, _ = surface_path._closest(new, V, np.array(facets))
-        self.assertLess(float(np.linalg.norm(on - new, axis=1).max()), 0.01)
+        back, _ = surface_path._closest(new, V, F)
+        self.assertLess(float(np.linalg.norm(back - new, axis=1).max()), 0.01)
         gaps = np.linalg.norm(np.roll(new, -1, axis=0) - new, axis=1)
-        self.assertLessEqual(float(gaps.max()), float(made[0].Width) + 1e-6)
+        self.assertLessEqual(float(gaps.max()), width + 1e-6)
         for p in picks:
             self.assertLess(float(np.linalg.norm(new - [p.x, p.y, p.z], axis=1).min()), 0.01)
-        for m in self.metamolds():
-            self.assertTrue(m.Shape.isValid() and len(m.Shape.Solids) == 1)
+        self.assertTrue(all(make._touches(m, picks, 1.0) for m in self.metamolds()))
+        # a pick 2 mm beyond the corner of both bases' bounding box touches no metamold
+        top = np.max([make._base_arrays(m)[0].max(axis=0) for m in self.metamolds()], axis=0)
+        corner = FreeCAD.Vector(*(top + 2.0 / np.sqrt(3.0)))
+        self.assertFalse(any(make._touches(m, picks + [corner], 1.0) for m in self.metamolds()))
 
     def test_add_vent_runs_through_every_piece_its_channel_crosses(self):
         """A vent picked on the parting face of the lower metamold rises through the upper

@@ -480,11 +480,8 @@ def import_model(path, doc=None):
 def face_graph(mesh):
     """(centroids (n, 3), edge-adjacent face pairs (p, 2)) of a FreeCAD mesh, for
     core.segmentation.brush.stroke_faces (the engine grows painted strokes with the same code)."""
-    import numpy as np
     from MetamoldWorkbench.core.segmentation.brush import face_pairs
-    pts, facets = mesh.Topology
-    P = np.array([(p.x, p.y, p.z) for p in pts], np.float64)
-    F = np.array(facets, np.int64).reshape(-1, 3)
+    P, F = mesh_arrays(mesh)
     return P[F].mean(axis=1), face_pairs(F)
 
 
@@ -653,10 +650,9 @@ def add_dam_through(metamold, points, width=None, touch_mm=1.0):
     """A sealing dam along the closed loop through ``points`` (picked on the metamold's
     parting face, in order), laid on that face between the picks
     (core.geometry.surface_path, samples at most one width apart, as the engine's): a
-    ridge ("Add") on
-    ``metamold`` and the matching groove ("Subtract") on every other Metamold that all the
-    points touch (within ``touch_mm``), so the two still fit together. ``width`` defaults to
-    the mold's dams'. Returns them."""
+    ridge ("Add") on ``metamold`` and the matching groove ("Subtract") on every other
+    Metamold that all the points touch (within ``touch_mm``), so the two still fit
+    together. ``width`` defaults to the mold's dams'. Returns them."""
     from MetamoldWorkbench.objects.base import find
     if len(points) < 3:
         raise ValueError("a dam needs at least 3 points for its loop")
@@ -673,11 +669,11 @@ def add_dam_through(metamold, points, width=None, touch_mm=1.0):
     return made
 
 
-def _base_arrays(metamold):
-    """(V, F) numpy arrays of a Metamold's BaseMesh (F empty when it has none)."""
+def mesh_arrays(mesh):
+    """(V (n, 3) float64, F (m, 3) int64) of a FreeCAD mesh (F empty when it has none)."""
     import numpy as np
-    points, facets = metamold.BaseMesh.Topology
-    return (np.array([[p.x, p.y, p.z] for p in points], np.float64).reshape(-1, 3),
+    points, facets = mesh.Topology
+    return (np.array([(p.x, p.y, p.z) for p in points], np.float64).reshape(-1, 3),
             np.array(facets, np.int64).reshape(-1, 3))
 
 
@@ -686,19 +682,19 @@ def _touches(metamold, picks, touch_mm):
     its mesh: Shape.isInside's tolerance missed a pick 0.16 mm off the face, and
     Shape.distToShape took 20 s a point on an 8,000-face metamold."""
     import numpy as np
-    from MetamoldWorkbench.core.geometry.surface_path import _closest
-    V, F = _base_arrays(metamold)
+    from MetamoldWorkbench.core.geometry.surface_path import closest_points
+    V, F = mesh_arrays(metamold.BaseMesh)
     if not len(F):
         return all(metamold.Shape.isInside(p, touch_mm, True) for p in picks)
     P = np.array([[p.x, p.y, p.z] for p in picks])
-    return bool((np.linalg.norm(_closest(P, V, F)[0] - P, axis=1) <= touch_mm).all())
+    return bool((np.linalg.norm(closest_points(P, V, F)[0] - P, axis=1) <= touch_mm).all())
 
 
 def _laid_on_base(metamold, picks, step):
     """The loop through ``picks`` laid on the Metamold's base body (its BaseMesh), as
     FreeCAD vectors; the picks themselves when it has no base body."""
     from MetamoldWorkbench.core.geometry.surface_path import path_on_surface
-    V, F = _base_arrays(metamold)
+    V, F = mesh_arrays(metamold.BaseMesh)
     if not len(F):
         return picks
     path = path_on_surface([[p.x, p.y, p.z] for p in picks], V, F, step)

@@ -7,42 +7,14 @@ def _type(obj):
 
 
 def point_mesh_distance(p, points, triangles):
-    """Distance from point ``p`` to the triangle mesh (``points``, ``triangles``): the
-    closest point of each triangle by its Voronoi regions (Ericson, Real-Time Collision
-    Detection, 5.1.5), in numpy. distToShape on a base of thousands of B-rep faces takes
-    minutes; the base mesh carries the same triangles."""
+    """Distance from point ``p`` to the triangle mesh (``points``, ``triangles``), in numpy
+    (core.geometry.surface_path.closest_points). distToShape on a base of thousands of
+    B-rep faces takes minutes; the base mesh carries the same triangles."""
     import numpy as np
-    P = np.asarray(points, float)
-    T = np.asarray(triangles, np.int64)
-    a, b, c = P[T[:, 0]], P[T[:, 1]], P[T[:, 2]]
+    from MetamoldWorkbench.core.geometry.surface_path import closest_points
     p = np.asarray(p, float)[None]
-    ab, ac, ap = b - a, c - a, p - a
-    d1, d2 = np.einsum("ij,ij->i", ab, ap), np.einsum("ij,ij->i", ac, ap)
-    bp, cp = p - b, p - c
-    d3, d4 = np.einsum("ij,ij->i", ab, bp), np.einsum("ij,ij->i", ac, bp)
-    d5, d6 = np.einsum("ij,ij->i", ab, cp), np.einsum("ij,ij->i", ac, cp)
-    va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        denom = va + vb + vc
-        v_in, w_in = vb / denom, vc / denom
-        q = a + ab * v_in[:, None] + ac * w_in[:, None]                     # face
-        t_ab = d1 / (d1 - d3)
-        t_ac = d2 / (d2 - d6)
-        t_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-    regions = [
-        ((d1 <= 0) & (d2 <= 0), a),                                       # vertex a
-        ((d3 >= 0) & (d4 <= d3), b),                                      # vertex b
-        ((d6 >= 0) & (d5 <= d6), c),                                      # vertex c
-        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[:, None]),      # edge ab
-        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[:, None]),      # edge ac
-        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), b + (c - b) * t_bc[:, None]),
-    ]
-    done = np.zeros(len(T), bool)
-    for mask, point in regions:
-        m = mask & ~done
-        q[m] = point[m]
-        done |= m
-    return float(np.sqrt(np.min(np.sum((q - p) ** 2, axis=1))))
+    q, _ = closest_points(p, np.asarray(points, float), np.asarray(triangles, np.int64))
+    return float(np.linalg.norm(q[0] - p[0]))
 
 
 def shared_parting_point(mm0, mm1, clear_mm=12.0):

@@ -248,18 +248,18 @@ class TestMoldDocument(unittest.TestCase):
         ridge = [o for o in self.doc.Objects if _type(o) == "SealingDam"
                  and o.Operation == "Add"][0]
         mm = [m for m in self.metamolds() if ridge in m.Features][0]
-        V, F = make._base_arrays(mm)
+        V, F = make.mesh_arrays(mm.BaseMesh)
         path = np.array([[p.x, p.y, p.z] for p in ridge.Path])
         c = path.mean(axis=0)
         out = [path[k * len(path) // 4] for k in range(4)]
         out = [p + 3.0 * (p - c) / np.linalg.norm(p - c) for p in out]
-        on, _ = surface_path._closest(np.array(out), V, F)
+        on, _ = surface_path.closest_points(np.array(out), V, F)
         picks = [FreeCAD.Vector(*p) for p in on.tolist()]
         width = float(ridge.Width)
         laid = make._laid_on_base(mm, picks, step=width)
         new = np.array([[p.x, p.y, p.z] for p in laid])
         self.assertGreater(len(new), 20)
-        back, _ = surface_path._closest(new, V, F)
+        back, _ = surface_path.closest_points(new, V, F)
         self.assertLess(float(np.linalg.norm(back - new, axis=1).max()), 0.01)
         gaps = np.linalg.norm(np.roll(new, -1, axis=0) - new, axis=1)
         self.assertLessEqual(float(gaps.max()), width + 1e-6)
@@ -267,7 +267,7 @@ class TestMoldDocument(unittest.TestCase):
             self.assertLess(float(np.linalg.norm(new - [p.x, p.y, p.z], axis=1).min()), 0.01)
         self.assertTrue(all(make._touches(m, picks, 1.0) for m in self.metamolds()))
         # a pick 2 mm beyond the corner of both bases' bounding box touches no metamold
-        top = np.max([make._base_arrays(m)[0].max(axis=0) for m in self.metamolds()], axis=0)
+        top = np.max([make.mesh_arrays(m.BaseMesh)[0].max(axis=0) for m in self.metamolds()], axis=0)
         corner = FreeCAD.Vector(*(top + 2.0 / np.sqrt(3.0)))
         self.assertFalse(any(make._touches(m, picks + [corner], 1.0) for m in self.metamolds()))
 

@@ -12,6 +12,8 @@ numpy only: it runs in FreeCAD's interpreter, where the engine's packages are no
 """
 import numpy as np
 
+from .mesh import face_normals
+
 CHUNK = 64      # samples per block: a block holds (CHUNK, faces, 3) arrays
 ROUNDS = 6      # halvings of the gaps that laying the samples stretched past ``step``
 
@@ -47,13 +49,7 @@ def closest_on_triangles(P, A, B, C):
     return Q
 
 
-def _normals(V, F):
-    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
-
-
-def _closest(P, V, F, allowed=None):
+def closest_points(P, V, F, allowed=None):
     """(point (s, 3), face (s,)) of (V, F) closest to each of P; ``allowed`` (s, m) bool
     restricts each sample to some faces (a sample with none keeps itself, face -1)."""
     A, B, C = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
@@ -91,8 +87,8 @@ def path_on_surface(points, V, F, step, closed=True, max_angle_deg=60.0):
     P = np.asarray(points, np.float64)
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64)
-    N = _normals(V, F)
-    picks, at = _closest(P, V, F)
+    N = face_normals(V, F)
+    picks, at = closest_points(P, V, F)
     ref = N[at]
     segments = len(P) if closed else len(P) - 1
     samples, normals = [], []
@@ -110,7 +106,7 @@ def path_on_surface(points, V, F, step, closed=True, max_angle_deg=60.0):
 
     def lay(S, R):
         R = R / np.maximum(np.linalg.norm(R, axis=1, keepdims=True), 1e-300)
-        return _closest(S, V, F, allowed=(R @ N.T) >= cos)[0], R
+        return closest_points(S, V, F, allowed=(R @ N.T) >= cos)[0], R
     S, R = lay(S, R)
     for _ in range(ROUNDS):
         # laying a chord's samples on a curved face spreads them: halve the long gaps

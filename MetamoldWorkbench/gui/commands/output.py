@@ -36,9 +36,8 @@ class CommandExport:
                                                                        "Export folder"))
         if not folder:
             return
-        dialog = QtGui.QProgressDialog(
-            translate("Metamold", "Exporting the metamolds to {0}...").format(folder),
-            translate("Metamold", "Cancel"), 0, 1, win)
+        message = translate("Metamold", "Exporting the metamolds to {0}...").format(folder)
+        dialog = QtGui.QProgressDialog(message, translate("Metamold", "Cancel"), 0, 1, win)
         dialog.setWindowTitle(translate("Metamold", "Export"))
         dialog.setWindowModality(QtCore.Qt.WindowModal)
         dialog.setMinimumDuration(0)
@@ -51,8 +50,7 @@ class CommandExport:
             QtGui.QApplication.processEvents()
             return not dialog.wasCanceled()
         try:
-            with busy(translate("Metamold", "Exporting the metamolds to {0}...").format(
-                    folder)):
+            with busy(message):
                 written = rebuild.export(doc, folder, fmt, progress=step)
             for path in written:
                 FreeCAD.Console.PrintMessage(f"Metamold: wrote {path}\n")

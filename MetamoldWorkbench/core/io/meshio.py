@@ -318,8 +318,77 @@ def stl_ready(V, F, rel_area=1e-12, rounds=6):
         F, changed = _fix_slivers(V, F, bad, crumb=100.0 * np.sqrt(rel_area * diag2))
         if not changed:
             break
+    F = _mend_folds(V, F)
     V, F, _ = _mesh.compact(V, F)
     return V, F
+
+
+FOLD_RADII_MM = (0.02, 0.05, 0.1)
+
+
+def _mend_folds(V, F, radii=FOLD_RADII_MM):
+    """Undo the folds of a booleans' output that leave an edge on more than two faces.
+
+    Such a fold is a pleat a few micrometres wide: the surface doubles back over itself, so
+    two sheets meet along one edge. The vertices within ``radii[k]`` mm of that edge's middle
+    become the one nearest it; the faces that collapse and the pairs of opposite faces left
+    on the same corners go. The first radius after which every edge has two faces, each
+    edge is used once in each direction and the merged vertex has one fan of faces is kept.
+    The largest radius, 0.1 mm, is below a printer's resolution. A fold no radius mends is
+    left as it is, and the CONTRACT check reports it.
+    """
+    E, counts = _mesh.edge_face_counts(F)
+    for a, b in E[counts > 2].tolist():
+        if (np.isin(F, [a, b]).sum(axis=1) == 2).sum() <= 2:
+            continue                                          # mended with an earlier edge
+        mid = 0.5 * (V[a] + V[b])
+        dist = np.linalg.norm(V - mid, axis=1)
+        for r in radii:
+            near = np.flatnonzero(dist <= r)
+            if dist[a] > r:
+                continue                                      # the edge itself is longer
+            keep = near[np.argmin(dist[near])]
+            G = np.where(np.isin(F, near), keep, F)
+            G = G[(G[:, 0] != G[:, 1]) & (G[:, 1] != G[:, 2]) & (G[:, 2] != G[:, 0])]
+            _, inv, many = np.unique(np.sort(G, axis=1), axis=0, return_inverse=True,
+                                     return_counts=True)
+            G = G[many[inv.reshape(-1)] == 1]
+            if _is_oriented_closed(G) and _one_fan(G, keep):
+                F = G
+                break
+    return F
+
+
+def _is_oriented_closed(F):
+    """Every directed edge once and its reverse once: a closed oriented 2-manifold at the
+    edges."""
+    if not len(F):
+        return False
+    n = int(F.max()) + 1
+    he = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    key = np.sort(he[:, 0] * n + he[:, 1])
+    if (np.diff(key) == 0).any():
+        return False
+    rev = he[:, 1] * n + he[:, 0]
+    return bool(np.isin(rev, key, assume_unique=False).all())
+
+
+def _one_fan(F, v):
+    """The faces round vertex ``v`` close one fan (``v`` is no pinch of two cones)."""
+    ring = F[(F == v).any(axis=1)]
+    nxt = {}
+    for f in ring.tolist():
+        k = f.index(v)
+        nxt[f[(k + 1) % 3]] = f[(k + 2) % 3]
+    start = next(iter(nxt))
+    u, steps = start, 0
+    while True:
+        u = nxt.get(u)
+        steps += 1
+        if u is None or steps > len(nxt):
+            return False
+        if u == start:
+            return steps == len(nxt)
 
 
 def _fix_slivers(V, F, bad, crumb):

@@ -441,6 +441,32 @@ class TestParameterTable(unittest.TestCase):
 
 
 
+class TestMeshSolid(unittest.TestCase):
+    """objects.metamold.mesh_solid reads a closed mesh as B-rep text (core.io.brep)."""
+
+    def test_a_closed_mesh_is_the_solid_that_sewing_gives(self):
+        import Mesh
+        from MetamoldWorkbench.objects.metamold import mesh_solid
+        m = Mesh.createSphere(20.0, 30)
+        pts, tris = m.Topology
+        solid = mesh_solid((pts, tris))
+        self.assertEqual(solid.ShapeType, "Solid")
+        self.assertTrue(solid.isValid())
+        self.assertEqual((len(solid.Faces), len(solid.Edges), len(solid.Vertexes)),
+                         (m.CountFacets, m.CountFacets * 3 // 2, m.CountPoints))
+        self.assertAlmostEqual(solid.Volume, m.Volume, delta=1e-5 * m.Volume)  # float32
+        shell = Part.Shape()
+        shell.makeShapeFromMesh((pts, tris), 0.01)
+        sewn = Part.makeSolid(shell)
+        self.assertAlmostEqual(solid.Volume, abs(sewn.Volume), delta=1e-9 * m.Volume)
+        self.assertAlmostEqual(solid.Area, sewn.Area, delta=1e-9 * solid.Area)
+        cut = solid.cut(Part.makeBox(40, 40, 40, FreeCAD.Vector(0, -20, -20)))
+        self.assertTrue(cut.isValid())
+        self.assertAlmostEqual(cut.Volume, solid.Volume / 2.0, delta=1e-2 * solid.Volume)
+        inside_out = mesh_solid((pts, [t[::-1] for t in tris]))
+        self.assertAlmostEqual(inside_out.Volume, solid.Volume, delta=1e-9 * m.Volume)
+
+
 class TestDocumentOfTheVersionBefore(unittest.TestCase):
     """tests/data/mold-0.2.FCStd was saved by version 0.2.0 (before core/ became packages
     and the FreeCAD layer's helpers moved): it must open with every proxy, and recompute to

@@ -322,6 +322,35 @@ def test_stl_ready_undoes_a_pleat_and_leaves_a_pinch_it_cannot_mend():
     assert M.signed_volume(V2, F2) == pytest.approx(2 * 600.0)
 
 
+def test_brep_of_a_mesh_shares_each_edge_between_its_two_faces():
+    """core.io.brep: an icosphere's B-rep lists each vertex, edge and triangle once (a face
+    and its wire each), every edge on two wires, once forward and once reversed; the mesh
+    turned inside out gives the same solid; an open mesh and a zero-area triangle are
+    refused (freecad_test_objects reads the text back as one valid solid)."""
+    import re
+    from MetamoldWorkbench.core.io import brep
+    V, F = primitives.icosphere(10.0, 2)
+    E, _ = M.edges(F)
+    text = brep.faceted_solid(V, F)
+    assert f"TShapes {len(V) + len(E) + 2 * len(F) + 2}" in text
+    assert f"Curves {len(E)}" in text and f"Surfaces {len(F)}" in text
+    blocks = text.split("\nWi\n\n0101100\n")[1:]
+    assert len(blocks) == len(F)
+    uses = [m for b in blocks for m in re.findall(r"([+-])(\d+) 0", b.split(" *")[0])]
+    assert len(uses) == 3 * len(F)
+    by_edge = {}
+    for sign, idx in uses:
+        by_edge.setdefault(idx, []).append(sign)
+    assert len(by_edge) == len(E) and all(sorted(v) == ["+", "-"] for v in by_edge.values())
+    assert brep.faceted_solid(V, F[:, ::-1]) == text
+    with pytest.raises(ValueError, match="closed"):
+        brep.faceted_solid(V, F[1:])
+    W = np.vstack([V, V[F[0, 0]]])
+    G = np.vstack([F[1:], [[F[0, 0], F[0, 1], len(V)], [len(V), F[0, 1], F[0, 2]]]])
+    with pytest.raises(ValueError, match="zero area"):
+        brep.faceted_solid(W, G)
+
+
 def test_worker_pool_reports_errors_in_one_line_and_stops_at_once():
     """core.parallel: a task's MetamoldError comes back with its message and exit code;
     leaving ``map`` with tasks pending ends the workers at once, not after their tasks."""

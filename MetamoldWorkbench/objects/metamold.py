@@ -163,8 +163,24 @@ def _decimated(topology, target, tolerance=0.05):
 
 
 def mesh_solid(topology, tolerance=0.01):
-    """(points, triangles) of a closed mesh -> one Part solid (planar faces, sewn once)."""
+    """(points, triangles) of a closed mesh -> one Part solid, a planar face per triangle.
+
+    A closed, oriented mesh is read as B-rep text written from its own edges
+    (core.io.brep), 8-30 times faster than making and sewing the faces; any other mesh is
+    sewn by OpenCASCADE within ``tolerance`` (mm)."""
+    import numpy as np
+    from MetamoldWorkbench.core.io import brep
     pts, tris = topology
+    try:
+        text = brep.faceted_solid(np.array([tuple(p) for p in pts], np.float64).reshape(-1, 3),
+                                  np.array(tris, np.int64).reshape(-1, 3))
+    except ValueError:
+        text = None
+    if text is not None:
+        solid = Part.Shape()
+        solid.importBrepFromString(text)
+        if solid.ShapeType == "Solid" and solid.Volume > 0:
+            return solid
     shell = Part.Shape()
     shell.makeShapeFromMesh(([V(*map(float, p)) for p in pts],
                              [tuple(int(i) for i in t) for t in tris]), tolerance)

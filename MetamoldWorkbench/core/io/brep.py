@@ -1,0 +1,83 @@
+"""A closed triangle mesh as an OpenCASCADE B-rep file (BRepTools text format, V1).
+
+Each triangle is a planar face bounded by three line edges that it shares with its
+neighbours, as ``Part.Shape.makeShapeFromMesh`` followed by ``Part.makeSolid`` gives, but
+written in one pass from the mesh's own connectivity: FreeCAD reads it back in a tenth of a
+second per 8,000 faces where building and sewing the same faces took 2-8 s (issue 21). The
+2D curves of the edges on their planes are left out; OpenCASCADE makes them on demand for
+planes. numpy only, so FreeCAD's interpreter and the engine can both use it.
+"""
+import numpy as np
+
+TOLERANCE = 1e-7
+
+
+def _rows(prefix, A):
+    return [prefix + " ".join(map(repr, row)) for row in A.tolist()]
+
+
+def faceted_solid(V, F):
+    """The B-rep text of the solid bounded by the closed, oriented mesh (V, F).
+
+    The faces keep the mesh's orientation; a mesh whose signed volume is negative is turned
+    inside out first, so the solid is never inverted. Raises ValueError when (V, F) is not
+    a closed, oriented 2-manifold at its edges or holds a triangle of zero area: a B-rep
+    of it would not be one valid solid.
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    if not len(F):
+        raise ValueError("the mesh has no triangles")
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    if np.einsum("ij,ij->i", a, np.cross(b, c)).sum() < 0:
+        F = np.ascontiguousarray(F[:, ::-1])
+        a, c = c, a
+    n = np.cross(b - a, c - a)
+    area2 = np.linalg.norm(n, axis=1)
+    if not (area2 > 0).all():
+        raise ValueError("the mesh has a triangle of zero area")
+    he = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+    lo, hi = he.min(axis=1), he.max(axis=1)
+    keys, inv, counts = np.unique(lo * len(V) + hi, return_inverse=True, return_counts=True)
+    directed = np.unique(he[:, 0] * len(V) + he[:, 1])
+    if (counts != 2).any() or len(directed) != len(he):
+        raise ValueError("the mesh is not a closed, oriented 2-manifold")
+    used = np.unique(F)
+    vpos = -np.ones(len(V), np.int64)
+    vpos[used] = np.arange(len(used))
+    E = np.stack([keys // len(V), keys % len(V)], axis=1)
+    nv, ne, nf = len(used), len(E), len(F)
+    total = nv + ne + 2 * nf + 2
+    # TShapes are numbered from the end of the list: the first written is ``total``
+    v_idx = total - vpos
+    e_idx = total - nv - np.arange(ne)
+    w_idx = total - nv - ne - 2 * np.arange(nf)
+    f_idx = w_idx - 1
+    P0, P1 = V[E[:, 0]], V[E[:, 1]]
+    L = np.linalg.norm(P1 - P0, axis=1)
+    D = (P1 - P0) / L[:, None]
+    N = n / area2[:, None]
+    X = (b - a) / np.linalg.norm(b - a, axis=1)[:, None]
+    Y = np.cross(N, X)
+    O = (a + b + c) / 3.0
+    out = ["DBRep_DrawableShape", "", "CASCADE Topology V1, (c) Matra-Datavision",
+           "Locations 0", "Curve2ds 0", f"Curves {ne}"]
+    out += _rows("1 ", np.hstack([P0, D]))
+    out += ["Polygon3D 0", "PolygonOnTriangulations 0", f"Surfaces {nf}"]
+    out += _rows("1 ", np.hstack([O, N, X, Y]))
+    out += ["Triangulations 0", "", f"TShapes {total}"]
+    tol = repr(TOLERANCE)
+    for p in V[used].tolist():
+        out += ["Ve", tol, " ".join(map(repr, p)), "0 0", "", "0101101", "*"]
+    for k, ((i, j), length) in enumerate(zip(E.tolist(), L.tolist())):
+        out += ["Ed", f" {tol} 1 1 0", f"1  {k + 1} 0 0 {length!r}", "0", "", "0101000",
+                f"+{v_idx[i]} 0 -{v_idx[j]} 0 *"]
+    fe = inv.reshape(-1, 3)
+    sign = np.where(he[:, 0] < he[:, 1], "+", "-").reshape(-1, 3)
+    for f in range(nf):
+        out += ["Wi", "", "0101100",
+                " ".join(f"{sign[f, k]}{e_idx[fe[f, k]]} 0" for k in range(3)) + " *",
+                "Fa", f"0  {tol} {f + 1} 0", "", "0101000", f"+{w_idx[f]} 0 *"]
+    out += ["Sh", "", "0101100", " ".join(f"+{i} 0" for i in f_idx.tolist()) + " *",
+            "So", "", "1100000", "+2 0 *", "", "+1 0", ""]
+    return "\n".join(out)

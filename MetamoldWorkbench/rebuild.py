@@ -88,7 +88,7 @@ def engine_args(project, out, work=None):
         with open(paint, "w") as fh:
             fh.write(project.Painted)
         values["painted"] = paint
-    args = ["design", src, "-o", out, "--document-spec"] + params.cli_arguments(values)
+    args = ["design", src, "-o", out, "--document-only"] + params.cli_arguments(values)
     if work:
         args += ["--work", work]
     return args

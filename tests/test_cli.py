@@ -97,6 +97,20 @@ def test_fifty_metre_model_asks_for_size_and_writes_nothing(tmp_path):
              "--directions", "40", "--grid-cells", "50", "--work", str(tmp_path / "w"),
              "--progress", "quiet", "--document-spec"])
     assert r.returncode == 0, r.stderr[-800:]
+    assert {"metamold_0.stl", "metamold_0.step", "preview.png"} <= set(
+        os.listdir(tmp_path / "out"))
+    # what a rebuild reads, from the same stage cache: the document's spec and result.json,
+    # no picture, STL or STEP
+    r = run(["design", p, "-o", str(tmp_path / "spec"), "--size", "200", "--faces", "2000",
+             "--directions", "40", "--grid-cells", "50", "--work", str(tmp_path / "w"),
+             "--progress", "quiet", "--document-only"])
+    assert r.returncode == 0, r.stderr[-800:]
+    assert sorted(os.listdir(tmp_path / "spec")) == ["casting_sheet.html", "document",
+                                                     "result.json", "segmentation.ply"]
+    with open(tmp_path / "spec" / "document" / "build.json") as fh:
+        spec = json.load(fh)
+    with open(tmp_path / "out" / "result.json") as fh:
+        assert len(spec["metamolds"]) == len(json.load(fh)["pieces"])
 
 
 def test_missing_file_and_bad_options(tmp_path):

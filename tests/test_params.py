@@ -21,8 +21,8 @@ def test_every_parameter_is_a_design_option_with_its_default_and_help():
         assert a.default == want, p.name
         assert a.help.lower().startswith(p.help[:20].lower()), p.name
     # and nothing else of the design is an option of its own
-    own = {"-h", "--help", "-o", "--out", "--materials", "--document-spec", "--work",
-           "--no-cache", "--progress"}
+    own = {"-h", "--help", "-o", "--out", "--materials", "--document-spec",
+           "--document-only", "--work", "--no-cache", "--progress"}
     assert set(opts) - own == {p.flag for p in params.PARAMS}
 
 

@@ -27,9 +27,9 @@ from MetamoldWorkbench.core.prepare.model import prepare_model, shrinkage_factor
 from MetamoldWorkbench.core.progress import Reporter
 
 SMALL = ["--faces", "2000", "--directions", "40", "--grid-cells", "50"]
-# the batch tests check result.json and the summary; FreeCAD's document (tested on its own)
-# would take most of each design's time
-BATCH = SMALL + ["--document-spec"]
+# the batch tests check result.json and the summary; FreeCAD's document, the pictures, STL
+# and STEP files (tested on their own) would take most of each design's time
+BATCH = SMALL + ["--document-only"]
 
 
 @pytest.fixture

@@ -107,7 +107,7 @@ def _add_param(parser, p):
 def batch_options():
     """The design options `metamold batch` passes on to each model's design."""
     return [p.flag for p in PARAMS if p.batch] + ["--materials", "--work", "--no-cache",
-                                                  "--document-spec"]
+                                                  "--document-spec", "--document-only"]
 
 
 def build_parser():
@@ -124,6 +124,9 @@ def build_parser():
     d.add_argument("--document-spec", action="store_true",
                    help="write document/build.json (what 'metamold rebuild' turns into the "
                    "document's objects) instead of mold.FCStd")
+    d.add_argument("--document-only", action="store_true",
+                   help="write only result.json and document/build.json, no pictures, STL "
+                   "or STEP: what 'metamold rebuild' and Re-solve read from a design")
     d.add_argument("--work", metavar="DIR", default=None,
                    help=f"stage cache folder (default {_default_work()})")
     d.add_argument("--no-cache", action="store_true", help="recompute every stage")
@@ -437,7 +440,8 @@ def cmd_design(args):
     design = Design(args.model, _params(args), work, reporter, use_cache=not args.no_cache)
     design.materials = _materials(args)[3]
     design.run()
-    design.document_spec_only = args.document_spec
+    design.document_spec_only = args.document_spec or args.document_only
+    design.document_only = args.document_only
     with _staged(out) as staging:
         reporter.stage("export")
         t_export = time.perf_counter()

@@ -31,7 +31,8 @@ def write_outdir(design, folder, reporter):
     if getattr(design, "document_spec_only", False):
         write_document_spec(design, os.path.join(folder, "document"), labels,
                             segmentation_ply)
-        write_pictures_and_meshes(design, folder, labels)
+        if not getattr(design, "document_only", False):
+            write_pictures_and_meshes(design, folder, labels)
         return
     fcstd = start_fcstd(design, folder, labels)
     try:

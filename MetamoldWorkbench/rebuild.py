@@ -139,17 +139,23 @@ def apply_result(doc, out):
     doc.recompute()
 
 
+EXPORT_FORMATS = ("step", "stl", "3mf")
+
+
 def export(doc, folder, fmt, progress=None):
     """Every Metamold (after a recompute) as ``<Label>.<fmt>`` and each of its side walls
     as ``Wall<n>.<fmt>`` in ``folder``, in mm; files are written then renamed. Returns the
-    paths. PrintSplit parts go out one file each.
+    paths. PrintSplit parts go out one file each. ``fmt``: one format or a sequence of
+    them, each solid checked once for all.
 
     ``progress(done, total, label)`` is called before each file; when it returns False the
     export stops there (the files already written are whole)."""
     import Mesh
     import MeshPart
-    if fmt not in ("step", "stl", "3mf"):
-        raise ValueError(f"unknown format '{fmt}'; use step, stl or 3mf")
+    fmts = [fmt] if isinstance(fmt, str) else list(fmt)
+    for f in fmts:
+        if f not in EXPORT_FORMATS:
+            raise ValueError(f"unknown format '{f}'; use step, stl or 3mf")
     doc.recompute()
     mms = find(doc, "Metamold")
     if not mms:
@@ -167,8 +173,9 @@ def export(doc, folder, fmt, progress=None):
         name = sp.Source.Label if sp.Wall < 0 else f"Wall{sp.Wall}"
         for k, solid in enumerate(sp.Shape.Solids):
             todo.append((f"{name}_part{k}", solid))
+    todo = [(label, shape, f) for f in fmts for label, shape in todo]
     written = []
-    for k, (label, shape) in enumerate(todo):
+    for k, (label, shape, fmt) in enumerate(todo):
         if progress is not None and progress(k, len(todo), label) is False:
             break
         path = os.path.join(folder, f"{label}.{fmt}")

@@ -328,7 +328,8 @@ class TestMoldDocument(unittest.TestCase):
             self.assertAlmostEqual(s.Solids[0].Volume / stl.Volume, 1.0, delta=0.001)
 
     def test_export_step_stl_and_3mf_after_an_edit(self):
-        """`metamold export`: one file per Metamold, each the edited solid, in mm."""
+        """`metamold export`: one file per Metamold and side wall in each format asked (three
+        from one opening of the document), each the edited solid, in mm."""
         import re
         import xml.etree.ElementTree as ET
         import zipfile
@@ -341,12 +342,15 @@ class TestMoldDocument(unittest.TestCase):
         vols.update({f"Wall{n}": s.Volume for mm in self.metamolds()
                      for n, s in zip(mm.WallIndices, mm.Walls.Solids)})
         self.assertEqual(len(vols), 2 + 8)
+        folder = os.path.join(self.tmp, "export")       # three formats, one opening
+        r = subprocess.run([os.path.join(ROOT, "metamold"), "export", edited, "--format",
+                            "step,STL,3mf,stl", "-o", folder], capture_output=True, text=True,
+                           timeout=600)
+        self.assertEqual(r.returncode, 0, r.stderr[-1500:])
+        self.assertEqual(sorted(os.listdir(folder)),
+                         sorted(f"{k}.{fmt}" for k in vols for fmt in ("step", "stl", "3mf")))
+        self.assertEqual(r.stderr.count("  wrote "), 3 * len(vols))
         for fmt in ("step", "stl", "3mf"):
-            folder = os.path.join(self.tmp, "export-" + fmt)
-            r = subprocess.run([os.path.join(ROOT, "metamold"), "export", edited, "--format",
-                                fmt, "-o", folder], capture_output=True, text=True, timeout=600)
-            self.assertEqual(r.returncode, 0, r.stderr[-1500:])
-            self.assertEqual(sorted(os.listdir(folder)), sorted(f"{k}.{fmt}" for k in vols))
             for label, v in vols.items():
                 path = os.path.join(folder, f"{label}.{fmt}")
                 if fmt == "step":

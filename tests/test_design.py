@@ -213,6 +213,11 @@ def test_export_from_the_document_matches_the_engine_stl(tmp_path, sphere_run):
     r = subprocess.run([os.path.join(ROOT, "metamold"), "export", str(tmp_path / "none.FCStd"),
                         "-o", str(tmp_path / "y")], capture_output=True, text=True)
     assert r.returncode == 2 and "document not found" in r.stderr
+    r = subprocess.run([os.path.join(ROOT, "metamold"), "export", os.path.join(out, "mold.FCStd"),
+                        "--format", "step,obj", "-o", str(tmp_path / "z")], capture_output=True,
+                       text=True)
+    assert r.returncode == 2 and "unknown format 'obj'" in r.stderr.splitlines()[-1]
+    assert not os.path.exists(tmp_path / "z")
 
 
 def test_a_document_build_that_fails_leaves_nothing(tmp_path, sphere_run):

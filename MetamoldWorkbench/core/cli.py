@@ -147,7 +147,9 @@ def build_parser():
     x = sub.add_parser("export", help="export the Metamolds of a mold.FCStd (after edits) as "
                        "STEP or STL")
     x.add_argument("fcstd", help="a mold.FCStd written by 'metamold design'")
-    x.add_argument("--format", choices=("step", "stl", "3mf"), default="step")
+    x.add_argument("--format", type=_formats, default="step", metavar="FORMATS",
+                   help="step, stl or 3mf, or several with commas (step,stl): each solid is "
+                   "then checked once for all (default step)")
     x.add_argument("-o", "--out", required=True, metavar="DIR", help="output folder")
     b = sub.add_parser("batch", help="design many models, N at a time (or on a Dask "
                        "cluster); resumable, with a summary table")
@@ -250,6 +252,16 @@ def _setting(text):
         return name, json.loads(value)
     except ValueError:
         return name, value
+
+
+def _formats(text):
+    """--format of `metamold export`: one or more of step, stl, 3mf, comma-separated."""
+    fmts = [f.strip().lower() for f in text.split(",") if f.strip()]
+    bad = [f for f in fmts if f not in ("step", "stl", "3mf")]
+    if bad or not fmts:
+        raise argparse.ArgumentTypeError(f"unknown format '{','.join(bad) or text}'; use step, "
+                                         "stl or 3mf, or several with commas")
+    return ",".join(dict.fromkeys(fmts))
 
 
 def cmd_export(args):

@@ -1,10 +1,10 @@
 """freecadcmd script: export every Metamold of a mold.FCStd as STEP, STL or 3MF, in mm.
 
 Environment: METAMOLD_FCSTD (the document), METAMOLD_EXPORT_DIR (output folder, created),
-METAMOLD_FORMAT ("step", "stl" or "3mf"; 3MF through FreeCAD's Mesh writer). Each Metamold
-becomes ``<Label>.<ext>`` after a recompute, so edited features are included; the parts of a
-PrintSplit become ``<Label>_part<k>.<ext>``. Exits non-zero with one line on stderr on any
-error.
+METAMOLD_FORMAT ("step", "stl" or "3mf", or several with commas; 3MF through FreeCAD's Mesh
+writer). Each Metamold becomes ``<Label>.<ext>`` after a recompute, so edited features are
+included; the parts of a PrintSplit become ``<Label>_part<k>.<ext>``. Exits non-zero with one
+line on stderr on any error.
 """
 import os
 import sys
@@ -15,19 +15,20 @@ def main():
     from MetamoldWorkbench.rebuild import export
     doc_path = os.environ.get("METAMOLD_FCSTD")
     folder = os.environ.get("METAMOLD_EXPORT_DIR")
-    fmt = os.environ.get("METAMOLD_FORMAT", "step").lower()
+    fmts = os.environ.get("METAMOLD_FORMAT", "step").lower().split(",")
     if not doc_path or not folder:
         sys.stderr.write("metamold: error: METAMOLD_FCSTD and METAMOLD_EXPORT_DIR must be set\n")
         return 2
-    if fmt not in ("step", "stl", "3mf"):
-        sys.stderr.write(f"metamold: error: unknown format '{fmt}'; use step, stl or 3mf\n")
+    bad = [f for f in fmts if f not in ("step", "stl", "3mf")]
+    if bad:
+        sys.stderr.write(f"metamold: error: unknown format '{bad[0]}'; use step, stl or 3mf\n")
         return 2
     if not os.path.isfile(doc_path):
         sys.stderr.write(f"metamold: error: document not found: {doc_path}\n")
         return 2
     doc = FreeCAD.openDocument(doc_path)
     try:
-        for path in export(doc, folder, fmt):
+        for path in export(doc, folder, fmts):
             print(f"METAMOLD_WROTE {path}")
     finally:
         FreeCAD.closeDocument(doc.Name)

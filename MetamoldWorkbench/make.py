@@ -32,6 +32,26 @@ def transaction(doc, name):
     doc.commitTransaction()
 
 
+class Cancelled(Exception):
+    """The user stopped a command at a progress step; within :func:`transaction` the
+    document is left as before."""
+
+
+def recompute(doc, progress=None):
+    """``doc.recompute()``; with ``progress``, each Metamold that must be recomputed (with
+    the features it lists) first and on its own, ``progress(done, total, label)`` called
+    before each. When it returns False, Cancelled is raised before that Metamold."""
+    if progress is not None:
+        def stale(o):
+            return "Touched" in o.State or "Invalid" in o.State
+        todo = [m for m in find(doc, "Metamold") if stale(m)]
+        for k, m in enumerate(todo):
+            if progress(k, len(todo), m.Label) is False:
+                raise Cancelled(f"stopped before {m.Label} was recomputed")
+            doc.recompute([f for f in m.Features if stale(f)] + [m])
+    doc.recompute()
+
+
 def _feature_python(doc, kind, name, proxy_cls, part=True):
     base = {True: "Part::FeaturePython", False: "App::FeaturePython"}.get(part, part)
     obj = doc.addObject(base, name)
@@ -575,7 +595,7 @@ def paint_piece(doc, points, direction, radius):
     return show_segmentation(doc)
 
 
-def add_feature_at(metamold, point, kind, touch_mm=1.0):
+def add_feature_at(metamold, point, kind, touch_mm=1.0, progress=None):
     """A Vent (along the resin pour direction, out past the metamold) or a registration key
     at ``point``, with the project's default sizes; returns the new feature (the one on
     ``metamold``). A key is a pair, as the engine makes them: a peg ("Add") on ``metamold``
@@ -583,7 +603,7 @@ def add_feature_at(metamold, point, kind, touch_mm=1.0):
     (within ``touch_mm``), so the silicone pieces cast on them register. A vent is made on
     every other Metamold whose silicone piece its channel passes through too, from where it
     enters that piece, so the air reaches the outside of the whole mold
-    (:func:`rod_span_in_piece`)."""
+    (:func:`rod_span_in_piece`). ``progress``: as :func:`recompute`'s."""
     import json
     from MetamoldWorkbench.objects.base import find
     doc = metamold.Document
@@ -612,7 +632,7 @@ def add_feature_at(metamold, point, kind, touch_mm=1.0):
         for other in find(doc, "Metamold"):
             if other is not metamold and other.Shape.isInside(p, touch_mm, True):
                 make_registration_key(other, p, d, "Subtract")
-    doc.recompute()
+    recompute(doc, progress)
     return obj
 
 
@@ -646,13 +666,14 @@ def rod_span_in_piece(doc, piece, point, axis, length, diameter):
     return float(t.min()), float(t.max())
 
 
-def add_dam_through(metamold, points, width=None, touch_mm=1.0):
+def add_dam_through(metamold, points, width=None, touch_mm=1.0, progress=None):
     """A sealing dam along the closed loop through ``points`` (picked on the metamold's
     parting face, in order), laid on that face between the picks
     (core.geometry.surface_path, samples at most one width apart, as the engine's): a
     ridge ("Add") on ``metamold`` and the matching groove ("Subtract") on every other
     Metamold that all the points touch (within ``touch_mm``), so the two still fit
-    together. ``width`` defaults to the mold's dams'. Returns them."""
+    together. ``width`` defaults to the mold's dams'. ``progress``: as :func:`recompute`'s.
+    Returns them."""
     from MetamoldWorkbench.objects.base import find
     if len(points) < 3:
         raise ValueError("a dam needs at least 3 points for its loop")
@@ -665,7 +686,7 @@ def add_dam_through(metamold, points, width=None, touch_mm=1.0):
     for other in find(doc, "Metamold"):
         if other is not metamold and _touches(other, picks, touch_mm):
             made.append(make_sealing_dam(other, pts, width, "Subtract"))
-    doc.recompute()
+    recompute(doc, progress)
     return made
 
 

@@ -201,7 +201,10 @@ class TestMoldDocument(unittest.TestCase):
         point = shared_parting_point(mm0, mm1)
         self.assertIsNotNone(point, "no shared parting-face point clear of the features")
         v0, v1 = mm0.Shape.Volume, mm1.Shape.Volume
-        peg = make.add_feature_at(mm0, point, "Key")
+        seen = []
+        peg = make.add_feature_at(mm0, point, "Key", progress=lambda *step: seen.append(step))
+        # the GUI's progress: each metamold the key changes, one step before its recompute
+        self.assertEqual(sorted(seen), [(0, 2, mm0.Label), (1, 2, mm1.Label)])
         new = [f for f in self.doc.Objects if _type(f) == "RegistrationKey"
                and (f.Position - point).Length < 1e-9]
         self.assertEqual(len(new), 2)
@@ -218,6 +221,30 @@ class TestMoldDocument(unittest.TestCase):
         half = 0.5 * 4.0 / 3.0 * math.pi * (float(peg.Diameter) / 2.0) ** 3
         added, taken = (mm0.Shape.Volume - v0) / half, (v1 - mm1.Shape.Volume) / half
         self.assertTrue(0.1 < added < 2.0 and 0.1 < taken < 2.0, (added, taken, point))
+
+    def test_a_feature_cancelled_at_its_progress_leaves_the_document_as_before(self):
+        """Cancel in the GUI's progress dialog (the step function returns False) inside the
+        command's transaction: no new object, the same features, the same shapes."""
+        from MetamoldWorkbench import make
+        from freecad_helpers import shared_parting_point
+        mm0, mm1 = self.metamolds()[:2]
+        point = shared_parting_point(mm0, mm1)
+        names = sorted(o.Name for o in self.doc.Objects)
+        features = [[f.Name for f in mm.Features] for mm in (mm0, mm1)]
+        volumes = [mm.Shape.Volume for mm in (mm0, mm1)]
+        undo = self.doc.UndoMode
+        self.doc.UndoMode = 1           # as in the GUI; freecadcmd's documents keep no undo
+        try:
+            with self.assertRaises(make.Cancelled):
+                with make.transaction(self.doc, "Add key"):
+                    make.add_feature_at(mm0, point, "Key", progress=lambda *step: False)
+        finally:
+            self.doc.UndoMode = undo
+        self.assertEqual(sorted(o.Name for o in self.doc.Objects), names)
+        self.assertEqual([[f.Name for f in mm.Features] for mm in (mm0, mm1)], features)
+        self.doc.recompute()
+        for mm, v in zip((mm0, mm1), volumes):
+            self.assertAlmostEqual(mm.Shape.Volume, v, delta=1e-9 * v)
 
     def test_a_dam_opened_into_a_run_is_a_capped_tube_and_its_metamolds_stay_solid(self):
         dams = [o for o in self.doc.Objects if _type(o) == "SealingDam"]

@@ -491,6 +491,9 @@ class TestCommandsOnAMold(unittest.TestCase):
             FreeCADGui.runCommand("Metamold_AddDam")
             FreeCADGui.Selection.clearSelection()
             self.assertEqual(len(rebuild.find(doc, "SealingDam")), n_dams + 2)
+            # it showed its progress per metamold, and the dialog is gone
+            self.assertFalse([w for w in QtGui.QApplication.topLevelWidgets()
+                              if isinstance(w, QtGui.QProgressDialog) and w.isVisible()])
             self.assertUndoes(doc, "Add dam", lambda: len(rebuild.find(doc, "SealingDam")),
                               n_dams)
             doc.redo()

@@ -450,6 +450,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Recomputing {0} ({1} of {2})</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>A new piece pulled toward the viewer</source>
         <translation type="unfinished"></translation>
     </message>
@@ -494,7 +498,23 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Adding the dam: a mesh boolean, then a new B-rep of both metamolds...</source>
+        <source>Add vent</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Add key</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Add dam</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Adding the dam: a mesh boolean, then a new B-rep of each metamold it touches...</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>Adding the feature to each metamold it touches...</source>
         <translation type="unfinished"></translation>
     </message>
     <message>

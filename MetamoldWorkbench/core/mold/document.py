@@ -1,9 +1,9 @@
 """The bodies mold.FCStd is built from: the metamold bases (with and without their dams)
 and the silicone pieces, coarsened for FreeCAD.
 
-FreeCAD's mesh-to-B-rep step grows as n^1.75 and its booleans with the dam and key features
-as the product of the faces they meet; on a 130,000-triangle base the document took over
-ten minutes. The document is the editable design; metamold_<i>.stl and .step keep every
+OpenCASCADE's booleans with the dam and key features grow as the product of the faces they
+meet, and its validity check with the faces; on a 130,000-triangle base the document took
+over ten minutes (when FreeCAD still sewed the faces itself: core.io.brep now writes them). The document is the editable design; metamold_<i>.stl and .step keep every
 triangle of the exact body.
 
 Approximation (README): the document's bodies are within ``TOLERANCE_MM`` of the exact

@@ -24,6 +24,33 @@ def busy(message):
         QtGui.QApplication.restoreOverrideCursor()
 
 
+@contextlib.contextmanager
+def recompute_progress(title, message):
+    """A progress dialog with Cancel for a command that recomputes Metamolds one by one
+    (make.recompute's ``progress``): yields the step function; the dialog closes after."""
+    from PySide import QtGui
+    win = FreeCADGui.getMainWindow()
+    dialog = QtGui.QProgressDialog(message, translate("Metamold", "Cancel"), 0, 1, win)
+    dialog.setWindowTitle(title)
+    dialog.setWindowModality(QtCore.Qt.WindowModal)
+    dialog.setMinimumDuration(0)
+    dialog.setValue(0)
+    QtGui.QApplication.processEvents()
+
+    def step(done, total, label):
+        dialog.setMaximum(max(total, 1))
+        dialog.setValue(done)
+        dialog.setLabelText(translate("Metamold", "Recomputing {0} ({1} of {2})").format(
+            label, done + 1, total))
+        QtGui.QApplication.processEvents()
+        return not dialog.wasCanceled()
+    try:
+        with busy(message):
+            yield step
+    finally:
+        dialog.close()
+
+
 def _doc_with(kind):
     """The active document when it holds an object of this Type, else None."""
     doc = FreeCAD.ActiveDocument

@@ -4,7 +4,7 @@ import FreeCADGui
 from PySide import QtCore
 
 from MetamoldWorkbench import make, paths
-from MetamoldWorkbench.gui.commands.common import busy, translate
+from MetamoldWorkbench.gui.commands.common import recompute_progress, translate
 
 
 def _picked_point_on_metamold():
@@ -46,10 +46,14 @@ class CommandAddDam:
             f"make.add_dam_through(App.ActiveDocument.{mm.Name}, ["
             + ", ".join(f"App.Vector({p.x:.3f}, {p.y:.3f}, {p.z:.3f})" for p in pts) + "])\n")
         try:
-            with busy(translate("Metamold", "Adding the dam: a mesh boolean, then a new "
-                                "B-rep of both metamolds...")), \
+            with recompute_progress(translate("Metamold", "Add dam"), translate(
+                    "Metamold", "Adding the dam: a mesh boolean, then a new B-rep of each "
+                    "metamold it touches...")) as step, \
                     make.transaction(mm.Document, "Add dam"):
-                make.add_dam_through(mm, pts)
+                make.add_dam_through(mm, pts, progress=step)
+        except make.Cancelled:
+            FreeCAD.Console.PrintWarning("Metamold: Add dam cancelled; the document is as "
+                                         "before\n")
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
 
@@ -69,8 +73,13 @@ class _CommandAddAtPoint:
             f"make.add_feature_at(App.ActiveDocument.{mm.Name}, "
             f"App.Vector({p.x:.3f}, {p.y:.3f}, {p.z:.3f}), '{self.KIND}')\n")
         try:
-            with make.transaction(mm.Document, self.UNDO_NAME):
-                make.add_feature_at(mm, p, self.KIND)
+            with recompute_progress(translate("Metamold", self.TITLE), translate(
+                    "Metamold", "Adding the feature to each metamold it touches...")) as step, \
+                    make.transaction(mm.Document, self.UNDO_NAME):
+                make.add_feature_at(mm, p, self.KIND, progress=step)
+        except make.Cancelled:
+            FreeCAD.Console.PrintWarning(f"Metamold: {self.UNDO_NAME} cancelled; the document "
+                                         "is as before\n")
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
 
@@ -80,6 +89,7 @@ class CommandAddVent(_CommandAddAtPoint):
 
     KIND = "Vent"
     UNDO_NAME = "Add vent"
+    TITLE = QtCore.QT_TRANSLATE_NOOP("Metamold", "Add vent")
 
     def GetResources(self):
         return {"Pixmap": paths.icon("Metamold_AddVent.svg"),
@@ -93,6 +103,7 @@ class CommandAddKey(_CommandAddAtPoint):
 
     KIND = "RegistrationKey"
     UNDO_NAME = "Add key"
+    TITLE = QtCore.QT_TRANSLATE_NOOP("Metamold", "Add key")
 
     def GetResources(self):
         return {"Pixmap": paths.icon("Metamold_AddKey.svg"),

@@ -250,6 +250,23 @@ def test_keys_are_found_on_the_parting_surface_where_the_footprint_corners_are_t
     assert gaps.min() >= 2.5 * keys[0]["diameter"] - 1e-6
 
 
+def test_document_dams_go_on_the_coarse_base_within_its_faces():
+    """The document's dam-fused body (document.with_dams) is the coarse base with the ridge
+    fused on, as FreeCAD makes it after a dam edit: closed, genus 0, no more faces than the
+    coarse base, and larger by the tube's outer half (a 3 mm tube round a 60 mm sphere's
+    equator: pi 1.5^2 2 pi 30 / 2 = 666 mm3; 643 with the tube's polygon section)."""
+    from MetamoldWorkbench.core.mold import document as md
+    base = md.coarsened(*pr.icosphere(30.0, 5))
+    t = np.linspace(0.0, 2.0 * np.pi, 64, endpoint=False)
+    ring = np.stack([30.0 * np.cos(t), 30.0 * np.sin(t), np.zeros_like(t)], axis=1)
+    dam = dict(type="dam", path=ring.tolist(), width=3.0, height=1.5, sign=1)
+    V, F = md.with_dams(base, [dam])
+    assert mh.is_closed_manifold(F) and mh.genus(V, F) == 0
+    assert len(F) <= len(base[1]) <= md.MAX_FACES
+    added = mh.signed_volume(V, F) - mh.signed_volume(*base)
+    assert 0.9 * 666.0 < added < 1.1 * 666.0, added
+
+
 def test_document_bodies_coarsened_in_worker_processes_are_the_same(monkeypatch):
     """The document's bodies coarsened by two worker processes (core.parallel) are the
     bodies coarsened here, each closed, within MAX_FACES and its volume kept."""

@@ -443,7 +443,9 @@ class Design:
                 out[i] = (Vc, Fc)
             return out
         bodies = self._typed("document", "export", {"tol": md.TOLERANCE_MM,
-                                                    "faces": md.MAX_FACES}, ["metamolds"],
+                                                    "faces": md.MAX_FACES,
+                                                    "dams_on": "the coarse base"},
+                             ["metamolds"],
                              lambda progress: md.document_bodies(self.mold, coarsened_all),
                              md.DocumentBodies)
         if prev:

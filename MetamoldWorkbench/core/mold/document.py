@@ -39,8 +39,8 @@ class DocumentBodies:
     Attributes
     ----------
     bases : list of P (V (n, 3) float64, F (m, 3) int64), each metamold base coarsened.
-    bases_with_dams : list of P (V, F) or None: the base with its dam grooves and ridges
-        applied before coarsening (None where the metamold has no dam).
+    bases_with_dams : list of P (V, F) or None: the coarse base with its dam grooves and
+        ridges (:func:`with_dams`; None where the metamold has no dam).
     pieces : list of P (V, F), the silicone pieces coarsened (the exploded view).
     seconds : float.
     """
@@ -87,24 +87,33 @@ def coarsened_all(bodies):
     return out
 
 
+def with_dams(coarse_base, dams):
+    """The coarsened base with its sealing dams, made as FreeCAD makes it after a dam edit
+    (objects.metamold.body_with_dams): the dams' tubes fused or cut into the coarse body,
+    then decimated back to that body's number of faces. A third of the work of coarsening
+    the exact base with its dams, and the same body a Re-solve or a dam edit gives."""
+    from .metamold import apply_features
+    Vd, Fd = apply_features(coarse_base, dams)
+    budget = len(coarse_base[1])
+    if len(Fd) > budget:
+        from ..prepare import meshlab
+        try:
+            Vd, Fd = from_manifold(to_manifold(*meshlab.decimate(Vd, Fd, budget)))
+        except MetamoldError:
+            pass    # decimation broke the solid: keep the finer body
+    return Vd, Fd
+
+
 def document_bodies(mold, coarsen_all=None):
     """DocumentBodies of a mold (``metamold.build_mold``'s dict, ``Design.mold``);
     ``coarsen_all`` (default :func:`coarsened_all`) turns a list of bodies into their
     coarse copies."""
-    from .metamold import apply_features
     t0 = time.perf_counter()
     P = len(mold["metamold_bases"])
-    bodies, with_dams = list(mold["metamold_bases"]), []
-    for i, (V, F) in enumerate(mold["metamold_bases"]):
+    coarse = (coarsen_all or coarsened_all)(list(mold["metamold_bases"]) + list(mold["pieces"]))
+    dammed = []
+    for i, base in enumerate(coarse[:P]):
         dams = [f for f in mold["features"][i] if f["type"] == "dam"]
-        if dams:
-            with_dams.append(len(bodies))
-            bodies.append(apply_features((V, F), dams))
-        else:
-            with_dams.append(None)
-    first_piece = len(bodies)
-    bodies += list(mold["pieces"])
-    coarse = (coarsen_all or coarsened_all)(bodies)
-    return DocumentBodies(bases=coarse[:P],
-                          bases_with_dams=[None if k is None else coarse[k] for k in with_dams],
-                          pieces=coarse[first_piece:], seconds=time.perf_counter() - t0)
+        dammed.append(with_dams(base, dams) if dams else None)
+    return DocumentBodies(bases=coarse[:P], bases_with_dams=dammed, pieces=coarse[P:],
+                          seconds=time.perf_counter() - t0)

@@ -251,8 +251,11 @@ def issue21_targets(rows, stage_figures, fullres=None):
                                 15), ("vent_diameter_4_on_warm_cache",
                                       "re-run after a vent change", 10)):
         w = rerun.get(key, {}).get("wall_s")
-        L.append(f"| {label} ≤ {target} s (engine, `--document-spec`) | spot.obj | "
+        L.append(f"| {label} ≤ {target} s (engine, `--document-only`) | spot.obj | "
                  f"{'-' if w is None else f'{w:.1f} s'} | {_met(w, target)} |")
+    w = rerun.get("rebuild_clearance_14_on_warm_cache", {}).get("wall_s")
+    L.append(f"| `metamold rebuild` after a clearance change ≤ 15 s (engine and FreeCAD's "
+             f"objects) | spot.obj | {'-' if w is None else f'{w:.1f} s'} | {_met(w, 15)} |")
     L += ["", "The 100K-face scan of the issue is armadillo's own 86,482-face file above. Not "
           "measured by this bench: each field beside the simplest implementation of the "
           "same computation (a plain z-buffer, one multi-source Dijkstra), and the fields on "

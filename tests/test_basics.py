@@ -276,26 +276,27 @@ def test_stl_ready_removes_a_sliver_and_keeps_the_solid(t):
     assert len(F2) == {0.5: 14, 1e-5: 12, 1e-9: 12}[t]
 
 
-def _box_with_a_pleat():
-    """The 20 x 10 x 6 mm box whose top face holds a rhombus u-w-v-x 12 um long at its
-    middle, split along w-x, with u then merged into v: the faces (v, w, x) and (v, x, w) lie
-    on each other and the edges v-w and v-x have four faces each, as where a booleans' output
-    folds back over itself (armadillo at --size 150)."""
+def _box_with_a_pleat(levels=(3.0,)):
+    """The 20 x 10 x 6 mm box whose top face (and bottom face, for level -3) holds a rhombus
+    u-w-v-x 12 um long at its middle, split along w-x, with u then merged into v: the faces
+    (v, w, x) and (v, x, w) lie on each other and the edges v-w and v-x have four faces
+    each, as where a booleans' output folds back over itself (armadillo at --size 150)."""
     from scipy.spatial import Delaunay
     V, F = primitives.box((20.0, 10.0, 6.0), 1)
-    top = np.flatnonzero(np.all(V[F][:, :, 2] == 3.0, axis=1))
-    corners = np.flatnonzero(V[:, 2] == 3.0)
-    rhombus = np.array([[-0.006, 0.0, 3.0], [0.006, 0.0, 3.0], [0.0, -0.004, 3.0],
-                        [0.0, 0.004, 3.0]])
-    u, v, w, x = len(V) + np.arange(4)
-    V = np.vstack([V, rhombus])
-    pts = np.concatenate([corners, [u, v, w, x]])
-    T = pts[Delaunay(V[pts, :2]).simplices]
-    up = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])[:, 2] > 0
-    T = np.where(up[:, None], T, T[:, ::-1])
-    assert any({w, x} <= set(t) for t in T.tolist())
-    F = np.vstack([np.delete(F, top, axis=0), T])
-    F[F == u] = v
+    for z in levels:
+        face = np.flatnonzero(np.all(V[F][:, :, 2] == z, axis=1))
+        corners = np.flatnonzero(V[:, 2] == z)
+        rhombus = np.array([[-0.006, 0.0, z], [0.006, 0.0, z], [0.0, -0.004, z],
+                            [0.0, 0.004, z]])
+        u, v, w, x = len(V) + np.arange(4)
+        V = np.vstack([V, rhombus])
+        pts = np.concatenate([corners, [u, v, w, x]])
+        T = pts[Delaunay(V[pts, :2]).simplices]
+        out = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])[:, 2] * z > 0
+        T = np.where(out[:, None], T, T[:, ::-1])
+        assert any({w, x} <= set(t) for t in T.tolist())
+        F = np.vstack([np.delete(F, face, axis=0), T])
+        F[F == u] = v
     return V, F
 
 
@@ -314,6 +315,19 @@ def test_stl_ready_undoes_a_pleat_and_leaves_a_pinch_it_cannot_mend():
     assert M.genus(V2, F2) == 0
     assert np.abs(V2).max(axis=0) == pytest.approx([10.0, 5.0, 3.0], abs=1e-12)
     assert len(V2) == 8 + 1                                    # the pleat is one vertex
+    # a pleat in a mesh that also holds the pinch below: mended all the same (each fold is
+    # judged on its own edges, not on the whole mesh)
+    P, FP = _box_with_a_pleat()
+    A, FA = primitives.box((10.0, 10.0, 6.0), 1, center=(-5.0, -5.0, 50.0))
+    B, FB = primitives.box((10.0, 10.0, 6.0), 1, center=(5.0, 5.0, 50.0))
+    V = np.vstack([P, A, B])
+    F = np.vstack([FP, FA + len(P), FB + len(P) + len(A)])
+    before = ck.stl_defects(V[F])["nonmanifold_edges"]
+    V2, F2 = meshio.stl_ready(V, F)
+    pinch = ck.stl_defects(V2[F2])["nonmanifold_edges"]
+    assert 1 <= pinch == before - 2
+    assert int((np.abs(V2[:, 2] - 3.0) < 1e-9).sum()) == 4 + 1     # the pleat: one vertex
+    assert M.signed_volume(V2, F2) == pytest.approx(1200.0 + 2 * 600.0, abs=1e-9)
     A, FA = primitives.box((10.0, 10.0, 6.0), 1, center=(-5.0, -5.0, 0.0))
     B, FB = primitives.box((10.0, 10.0, 6.0), 1, center=(5.0, 5.0, 0.0))
     V, F = np.vstack([A, B]), np.vstack([FA, FB + len(A)])

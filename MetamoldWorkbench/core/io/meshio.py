@@ -332,12 +332,14 @@ def _mend_folds(V, F, radii=FOLD_RADII_MM):
     Such a fold is a pleat a few micrometres wide: the surface doubles back over itself, so
     two sheets meet along one edge. The vertices within ``radii[k]`` mm of that edge's middle
     become the one nearest it; the faces that collapse and the pairs of opposite faces left
-    on the same corners go. The first radius after which every edge has two faces, each
-    edge is used once in each direction and the merged vertex has one fan of faces is kept.
+    on the same corners go. The first radius after which the surface has fewer bad edges,
+    every edge at the merged vertex has two faces, used once in each direction, and that
+    vertex has one fan of faces, is kept: each fold on its own, the others do not stop it.
     The largest radius, 0.1 mm, is below a printer's resolution. A fold no radius mends is
     left as it is, and the CONTRACT check reports it.
     """
     E, counts = _mesh.edge_face_counts(F)
+    bad = _bad_half_edges(F)
     for a, b in E[counts > 2].tolist():
         if (np.isin(F, [a, b]).sum(axis=1) == 2).sum() <= 2:
             continue                                          # mended with an earlier edge
@@ -353,24 +355,31 @@ def _mend_folds(V, F, radii=FOLD_RADII_MM):
             _, inv, many = np.unique(np.sort(G, axis=1), axis=0, return_inverse=True,
                                      return_counts=True)
             G = G[many[inv.reshape(-1)] == 1]
-            if _is_oriented_closed(G) and _one_fan(G, keep):
-                F = G
-                break
+            if _bad_half_edges(G, at=keep) == 0 and _one_fan(G, keep):
+                fewer = _bad_half_edges(G)
+                if fewer < bad:
+                    F, bad = G, fewer
+                    break
     return F
 
 
-def _is_oriented_closed(F):
-    """Every directed edge once and its reverse once: a closed oriented 2-manifold at the
-    edges."""
+def _bad_half_edges(F, at=None):
+    """How many directed edges of ``F`` are used twice or lack their reverse (0 on a closed,
+    oriented 2-manifold); ``at``: only those with an end at that vertex."""
     if not len(F):
-        return False
+        return 0
     n = int(F.max()) + 1
-    he = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    key = np.sort(he[:, 0] * n + he[:, 1])
-    if (np.diff(key) == 0).any():
-        return False
+    he_all = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    he = he_all if at is None else he_all[(he_all == at).any(axis=1)]
+    key_all = np.sort(he_all[:, 0] * n + he_all[:, 1])
+    key = he[:, 0] * n + he[:, 1]
+    last = len(key_all) - 1
+    pos = np.searchsorted(key_all, key)
+    twice = key_all[np.minimum(pos + 1, last)] == key
+    twice &= pos + 1 <= last
     rev = he[:, 1] * n + he[:, 0]
-    return bool(np.isin(rev, key, assume_unique=False).all())
+    missing = key_all[np.minimum(np.searchsorted(key_all, rev), last)] != rev
+    return int((twice | missing).sum())
 
 
 def _one_fan(F, v):

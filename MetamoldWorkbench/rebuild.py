@@ -139,9 +139,6 @@ def apply_result(doc, out):
     doc.recompute()
 
 
-EXPORT_FORMATS = ("step", "stl", "3mf")
-
-
 def export(doc, folder, fmt, progress=None):
     """Every Metamold (after a recompute) as ``<Label>.<fmt>`` and each of its side walls
     as ``Wall<n>.<fmt>`` in ``folder``, in mm; files are written then renamed. Returns the
@@ -152,9 +149,10 @@ def export(doc, folder, fmt, progress=None):
     export stops there (the files already written are whole)."""
     import Mesh
     import MeshPart
+    from MetamoldWorkbench.core import params
     fmts = [fmt] if isinstance(fmt, str) else list(fmt)
     for f in fmts:
-        if f not in EXPORT_FORMATS:
+        if f not in params.EXPORT_FORMATS:
             raise ValueError(f"unknown format '{f}'; use step, stl or 3mf")
     doc.recompute()
     mms = find(doc, "Metamold")

@@ -23,7 +23,7 @@ os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 from .errors import MetamoldError  # noqa: E402
 from .io.freecad import run_headless  # noqa: E402
-from .params import BY_NAME, FIELDS, PARAMS  # noqa: E402
+from .params import BY_NAME, EXPORT_FORMATS, FIELDS, PARAMS  # noqa: E402
 
 
 def _default_work():
@@ -257,7 +257,7 @@ def _setting(text):
 def _formats(text):
     """--format of `metamold export`: one or more of step, stl, 3mf, comma-separated."""
     fmts = [f.strip().lower() for f in text.split(",") if f.strip()]
-    bad = [f for f in fmts if f not in ("step", "stl", "3mf")]
+    bad = [f for f in fmts if f not in EXPORT_FORMATS]
     if bad or not fmts:
         raise argparse.ArgumentTypeError(f"unknown format '{','.join(bad) or text}'; use step, "
                                          "stl or 3mf, or several with commas")

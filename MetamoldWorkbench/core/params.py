@@ -9,6 +9,9 @@ are all generated from :data:`PARAMS`. Pure Python: FreeCAD imports it too.
 """
 from dataclasses import dataclass
 
+#: the formats `metamold export` and the GUI's Export write a document's solids in
+EXPORT_FORMATS = ("step", "stl", "3mf")
+
 #: the engine's stages as they run, each with the stages it reads (pipeline.Design)
 STAGE_PARENTS = {
     "prepare": (), "topology": ("prepare",), "visibility": ("topology",),

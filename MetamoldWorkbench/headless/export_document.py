@@ -12,6 +12,7 @@ import sys
 
 def main():
     import FreeCAD
+    from MetamoldWorkbench.core.params import EXPORT_FORMATS
     from MetamoldWorkbench.rebuild import export
     doc_path = os.environ.get("METAMOLD_FCSTD")
     folder = os.environ.get("METAMOLD_EXPORT_DIR")
@@ -19,7 +20,7 @@ def main():
     if not doc_path or not folder:
         sys.stderr.write("metamold: error: METAMOLD_FCSTD and METAMOLD_EXPORT_DIR must be set\n")
         return 2
-    bad = [f for f in fmts if f not in ("step", "stl", "3mf")]
+    bad = [f for f in fmts if f not in EXPORT_FORMATS]
     if bad:
         sys.stderr.write(f"metamold: error: unknown format '{bad[0]}'; use step, stl or 3mf\n")
         return 2

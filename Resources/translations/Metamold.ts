@@ -530,11 +530,11 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Exporting the metamolds to {0}...</source>
+        <source>Writing {0}.{1} ({2} of {3})</source>
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Writing {0}.{1} ({2} of {3})</source>
+        <source>Exporting the metamolds to {0}...</source>
         <translation type="unfinished"></translation>
     </message>
     <message>

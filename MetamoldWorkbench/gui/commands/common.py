@@ -25,9 +25,12 @@ def busy(message):
 
 
 @contextlib.contextmanager
-def recompute_progress(title, message):
-    """A progress dialog with Cancel for a command that recomputes Metamolds one by one
-    (make.recompute's ``progress``): yields the step function; the dialog closes after."""
+def progress_dialog(title, message, describe):
+    """A progress dialog with Cancel (and the busy cursor) while a command works through
+    its steps in the GUI's thread (Export's files, make.recompute's metamolds). Yields
+    ``step(done, total, label)``, which shows ``describe(label, done + 1, total)`` and
+    returns False once Cancel was pressed (``step.cancelled()`` says so after); the dialog
+    closes when the block ends."""
     from PySide import QtGui
     win = FreeCADGui.getMainWindow()
     dialog = QtGui.QProgressDialog(message, translate("Metamold", "Cancel"), 0, 1, win)
@@ -40,15 +43,20 @@ def recompute_progress(title, message):
     def step(done, total, label):
         dialog.setMaximum(max(total, 1))
         dialog.setValue(done)
-        dialog.setLabelText(translate("Metamold", "Recomputing {0} ({1} of {2})").format(
-            label, done + 1, total))
+        dialog.setLabelText(describe(label, done + 1, total))
         QtGui.QApplication.processEvents()
         return not dialog.wasCanceled()
+    step.cancelled = dialog.wasCanceled
     try:
         with busy(message):
             yield step
     finally:
         dialog.close()
+
+
+def recomputing(label, n, total):
+    """The step text of a command that recomputes metamolds one by one."""
+    return translate("Metamold", "Recomputing {0} ({1} of {2})").format(label, n, total)
 
 
 def _doc_with(kind):

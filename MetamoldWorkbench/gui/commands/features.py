@@ -4,7 +4,7 @@ import FreeCADGui
 from PySide import QtCore
 
 from MetamoldWorkbench import make, paths
-from MetamoldWorkbench.gui.commands.common import recompute_progress, translate
+from MetamoldWorkbench.gui.commands.common import progress_dialog, recomputing, translate
 
 
 def _picked_point_on_metamold():
@@ -46,9 +46,9 @@ class CommandAddDam:
             f"make.add_dam_through(App.ActiveDocument.{mm.Name}, ["
             + ", ".join(f"App.Vector({p.x:.3f}, {p.y:.3f}, {p.z:.3f})" for p in pts) + "])\n")
         try:
-            with recompute_progress(translate("Metamold", "Add dam"), translate(
+            with progress_dialog(translate("Metamold", "Add dam"), translate(
                     "Metamold", "Adding the dam: a mesh boolean, then a new B-rep of each "
-                    "metamold it touches...")) as step, \
+                    "metamold it touches..."), recomputing) as step, \
                     make.transaction(mm.Document, "Add dam"):
                 make.add_dam_through(mm, pts, progress=step)
         except make.Cancelled:
@@ -73,8 +73,9 @@ class _CommandAddAtPoint:
             f"make.add_feature_at(App.ActiveDocument.{mm.Name}, "
             f"App.Vector({p.x:.3f}, {p.y:.3f}, {p.z:.3f}), '{self.KIND}')\n")
         try:
-            with recompute_progress(translate("Metamold", self.TITLE), translate(
-                    "Metamold", "Adding the feature to each metamold it touches...")) as step, \
+            with progress_dialog(translate("Metamold", self.TITLE), translate(
+                    "Metamold", "Adding the feature to each metamold it touches..."),
+                    recomputing) as step, \
                     make.transaction(mm.Document, self.UNDO_NAME):
                 make.add_feature_at(mm, p, self.KIND, progress=step)
         except make.Cancelled:

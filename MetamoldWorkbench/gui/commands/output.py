@@ -8,7 +8,8 @@ from PySide import QtCore, QtGui
 
 from MetamoldWorkbench import make, paths
 
-from MetamoldWorkbench.gui.commands.common import _doc_with, busy, translate
+from MetamoldWorkbench.core.params import EXPORT_FORMATS
+from MetamoldWorkbench.gui.commands.common import _doc_with, progress_dialog, translate
 
 
 class CommandExport:
@@ -29,38 +30,28 @@ class CommandExport:
         win = FreeCADGui.getMainWindow()
         fmt, ok = QtGui.QInputDialog.getItem(win, translate("Metamold", "Export"),
                                              translate("Metamold", "Format"),
-                                             ["step", "stl", "3mf"], 0, False)
+                                             list(EXPORT_FORMATS), 0, False)
         if not ok:
             return
         folder = QtGui.QFileDialog.getExistingDirectory(win, translate("Metamold",
                                                                        "Export folder"))
         if not folder:
             return
-        message = translate("Metamold", "Exporting the metamolds to {0}...").format(folder)
-        dialog = QtGui.QProgressDialog(message, translate("Metamold", "Cancel"), 0, 1, win)
-        dialog.setWindowTitle(translate("Metamold", "Export"))
-        dialog.setWindowModality(QtCore.Qt.WindowModal)
-        dialog.setMinimumDuration(0)
-
-        def step(done, total, label):
-            dialog.setMaximum(total)
-            dialog.setValue(done)
-            dialog.setLabelText(translate("Metamold", "Writing {0}.{1} ({2} of {3})").format(
-                label, fmt, done + 1, total))
-            QtGui.QApplication.processEvents()
-            return not dialog.wasCanceled()
+        def writing(label, n, total):
+            return translate("Metamold", "Writing {0}.{1} ({2} of {3})").format(
+                label, fmt, n, total)
         try:
-            with busy(message):
+            with progress_dialog(translate("Metamold", "Export"), translate(
+                    "Metamold", "Exporting the metamolds to {0}...").format(folder),
+                    writing) as step:
                 written = rebuild.export(doc, folder, fmt, progress=step)
-            for path in written:
-                FreeCAD.Console.PrintMessage(f"Metamold: wrote {path}\n")
-            if dialog.wasCanceled():
-                FreeCAD.Console.PrintWarning(
-                    f"Metamold: export cancelled after {len(written)} files\n")
+                for path in written:
+                    FreeCAD.Console.PrintMessage(f"Metamold: wrote {path}\n")
+                if step.cancelled():
+                    FreeCAD.Console.PrintWarning(
+                        f"Metamold: export cancelled after {len(written)} files\n")
         except Exception as exc:
             FreeCAD.Console.PrintError(f"Metamold: {exc}\n")
-        finally:
-            dialog.close()
 
 
 class CommandExplodedView:

@@ -172,6 +172,25 @@ def is_closed_manifold(F):
     return bool(len(counts) and np.all(counts == 2))
 
 
+def bad_half_edges(F, at=None):
+    """How many directed edges of ``F`` are used twice or lack their reverse (0 on a closed,
+    oriented 2-manifold); ``at``: only those with an end at that vertex."""
+    if not len(F):
+        return 0
+    n = int(F.max()) + 1
+    he_all = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
+    he = he_all if at is None else he_all[(he_all == at).any(axis=1)]
+    key_all = np.sort(he_all[:, 0] * n + he_all[:, 1])
+    key = he[:, 0] * n + he[:, 1]
+    last = len(key_all) - 1
+    pos = np.searchsorted(key_all, key)
+    twice = key_all[np.minimum(pos + 1, last)] == key
+    twice &= pos + 1 <= last
+    rev = he[:, 1] * n + he[:, 0]
+    missing = key_all[np.minimum(np.searchsorted(key_all, rev), last)] != rev
+    return int((twice | missing).sum())
+
+
 def compact(V, F):
     """Drop unreferenced vertices; returns (V2, F2, old_index_of_new (n2,))."""
     used = np.unique(F)

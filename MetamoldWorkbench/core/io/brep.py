@@ -9,6 +9,8 @@ planes. numpy only, so FreeCAD's interpreter and the engine can both use it.
 """
 import numpy as np
 
+from ..geometry import mesh as _mesh
+
 TOLERANCE = 1e-7
 
 
@@ -36,16 +38,12 @@ def faceted_solid(V, F):
     area2 = np.linalg.norm(n, axis=1)
     if not (area2 > 0).all():
         raise ValueError("the mesh has a triangle of zero area")
-    he = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
-    lo, hi = he.min(axis=1), he.max(axis=1)
-    keys, inv, counts = np.unique(lo * len(V) + hi, return_inverse=True, return_counts=True)
-    directed = np.unique(he[:, 0] * len(V) + he[:, 1])
-    if (counts != 2).any() or len(directed) != len(he):
+    if _mesh.bad_half_edges(F):
         raise ValueError("the mesh is not a closed, oriented 2-manifold")
+    E, fe = _mesh.edges(F)     # edge k of face f runs F[f, k] -> F[f, k + 1]
     used = np.unique(F)
     vpos = -np.ones(len(V), np.int64)
     vpos[used] = np.arange(len(used))
-    E = np.stack([keys // len(V), keys % len(V)], axis=1)
     nv, ne, nf = len(used), len(E), len(F)
     total = nv + ne + 2 * nf + 2
     # TShapes are numbered from the end of the list: the first written is ``total``
@@ -72,8 +70,7 @@ def faceted_solid(V, F):
     for k, ((i, j), length) in enumerate(zip(E.tolist(), L.tolist())):
         out += ["Ed", f" {tol} 1 1 0", f"1  {k + 1} 0 0 {length!r}", "0", "", "0101000",
                 f"+{v_idx[i]} 0 -{v_idx[j]} 0 *"]
-    fe = inv.reshape(-1, 3)
-    sign = np.where(he[:, 0] < he[:, 1], "+", "-").reshape(-1, 3)
+    sign = np.where(F < np.roll(F, -1, axis=1), "+", "-")
     for f in range(nf):
         out += ["Wi", "", "0101100",
                 " ".join(f"{sign[f, k]}{e_idx[fe[f, k]]} 0" for k in range(3)) + " *",

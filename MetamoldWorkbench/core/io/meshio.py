@@ -339,7 +339,7 @@ def _mend_folds(V, F, radii=FOLD_RADII_MM):
     left as it is, and the CONTRACT check reports it.
     """
     E, counts = _mesh.edge_face_counts(F)
-    bad = _bad_half_edges(F)
+    bad = _mesh.bad_half_edges(F)
     for a, b in E[counts > 2].tolist():
         if (np.isin(F, [a, b]).sum(axis=1) == 2).sum() <= 2:
             continue                                          # mended with an earlier edge
@@ -355,31 +355,12 @@ def _mend_folds(V, F, radii=FOLD_RADII_MM):
             _, inv, many = np.unique(np.sort(G, axis=1), axis=0, return_inverse=True,
                                      return_counts=True)
             G = G[many[inv.reshape(-1)] == 1]
-            if _bad_half_edges(G, at=keep) == 0 and _one_fan(G, keep):
-                fewer = _bad_half_edges(G)
+            if _mesh.bad_half_edges(G, at=keep) == 0 and _one_fan(G, keep):
+                fewer = _mesh.bad_half_edges(G)
                 if fewer < bad:
                     F, bad = G, fewer
                     break
     return F
-
-
-def _bad_half_edges(F, at=None):
-    """How many directed edges of ``F`` are used twice or lack their reverse (0 on a closed,
-    oriented 2-manifold); ``at``: only those with an end at that vertex."""
-    if not len(F):
-        return 0
-    n = int(F.max()) + 1
-    he_all = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])
-    he = he_all if at is None else he_all[(he_all == at).any(axis=1)]
-    key_all = np.sort(he_all[:, 0] * n + he_all[:, 1])
-    key = he[:, 0] * n + he[:, 1]
-    last = len(key_all) - 1
-    pos = np.searchsorted(key_all, key)
-    twice = key_all[np.minimum(pos + 1, last)] == key
-    twice &= pos + 1 <= last
-    rev = he[:, 1] * n + he[:, 0]
-    missing = key_all[np.minimum(np.searchsorted(key_all, rev), last)] != rev
-    return int((twice | missing).sum())
 
 
 def _one_fan(F, v):

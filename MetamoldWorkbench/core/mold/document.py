@@ -3,8 +3,9 @@ and the silicone pieces, coarsened for FreeCAD.
 
 OpenCASCADE's booleans with the dam and key features grow as the product of the faces they
 meet, and its validity check with the faces; on a 130,000-triangle base the document took
-over ten minutes (when FreeCAD still sewed the faces itself: core.io.brep now writes them). The document is the editable design; metamold_<i>.stl and .step keep every
-triangle of the exact body.
+over ten minutes (when FreeCAD still sewed the faces itself: core.io.brep now writes them).
+The document is the editable design; metamold_<i>.stl and .step keep every triangle of the
+exact body.
 
 Approximation (README): the document's bodies are within ``TOLERANCE_MM`` of the exact
 ones, then decimated (quadric edge collapse, topology kept) to at most ``MAX_FACES``.

@@ -216,13 +216,14 @@ def set_silicone_pieces(segmentation, mesh_files, volumes):
 
 def make_exploded_view(doc, distance=None):
     """The exploded assembly (Fig. 2) as an ExplodedView group: a link to every Metamold
-    (or its PrintSplit), copies of the side walls and silicone pieces, and the model, each
-    moved along its piece's direction. ``distance`` defaults to 0.6 of the metamolds'
+    (or its PrintSplit), copies of the side walls, printed pipes and silicone pieces, and
+    the model, each moved along its piece's direction (a pipe also along its own axis). ``distance`` defaults to 0.6 of the metamolds'
     diagonal. An existing ExplodedView is replaced; the GUI shows only the new one."""
     import Mesh
     from MetamoldWorkbench.objects import assembly
     from MetamoldWorkbench.objects.project import Segmentation
     from MetamoldWorkbench.objects.base import find
+    from MetamoldWorkbench.objects.metamold import pipe_pegs
     remove_exploded_views(doc)
     mms = find(doc, "Metamold")
     if not mms:
@@ -257,6 +258,13 @@ def make_exploded_view(doc, distance=None):
             if out.Length > 1e-9:
                 out.normalize()
             add(wall, d, assembly.METAMOLD, out, piece=mm.PieceIndex, shade=0.75)
+        for k, (solid, peg) in enumerate(zip(mm.Pipes.Solids, pipe_pegs(mm))):
+            pipe = doc.addObject("Part::Feature", f"ExplodedPipe{mm.Name}_{k}")
+            pipe.Shape = solid
+            pipe.Label = f"{mm.Label} pipe {k} (exploded)"
+            out = V(peg.Axis)       # pulled off its peg along its own axis
+            out.normalize()
+            add(pipe, d, assembly.METAMOLD, out, piece=mm.PieceIndex, shade=0.9)
     for seg in find(doc, "Segmentation")[:1]:
         for i in range(len(seg.PieceFaceCounts)):
             piece = doc.addObject("Mesh::Feature", f"ExplodedPiece{i}")
@@ -313,27 +321,32 @@ def _attach(metamold, feature):
     return feature
 
 
-def _rod_feature(kind, metamold, position, axis, diameter, length, embed, operation):
+def _rod_feature(kind, metamold, position, axis, diameter, length, embed, operation,
+                 pipe_diameter=0.0, pipe_length=0.0):
     from MetamoldWorkbench.objects import metamold as m
     cls = {"Vent": m.Vent, "PourSpout": m.PourSpout}[kind]
     obj = _feature_python(metamold.Document, kind, f"{kind}", cls)
     obj.Position, obj.Axis = V(*map(float, position)), V(*map(float, axis))
     obj.Diameter, obj.Length, obj.Embed = float(diameter), float(length), float(embed)
+    obj.PipeDiameter, obj.PipeLength = float(pipe_diameter), float(pipe_length)
     obj.Operation = operation
     return _attach(metamold, obj)
 
 
 def make_vent(metamold, position, axis=(0, 0, 1), diameter=3.0, length=10.0, embed=1.0,
-              operation="Add"):
-    """An air-vent rod (peg and pipe) on ``metamold``; the silicone around it gets a channel."""
-    return _rod_feature("Vent", metamold, position, axis, diameter, length, embed, operation)
+              operation="Add", pipe_diameter=0.0, pipe_length=0.0):
+    """An air-vent rod on ``metamold``; the silicone around it gets a channel. With a
+    ``pipe_diameter`` the rod is the peg of a printed pipe ``pipe_length`` long."""
+    return _rod_feature("Vent", metamold, position, axis, diameter, length, embed, operation,
+                        pipe_diameter, pipe_length)
 
 
 def make_pour_spout(metamold, position, axis=(0, 0, 1), diameter=8.0, length=10.0, embed=1.0,
-                    operation="Add"):
-    """The pour spout rod at the model's global maximum along the resin direction."""
+                    operation="Add", pipe_diameter=0.0, pipe_length=0.0):
+    """The pour spout rod at the model's global maximum along the resin direction (a peg
+    and its pipe as for :func:`make_vent`)."""
     return _rod_feature("PourSpout", metamold, position, axis, diameter, length, embed,
-                        operation)
+                        operation, pipe_diameter, pipe_length)
 
 
 def make_registration_key(metamold, position, diameter=6.0, operation="Add"):
@@ -378,8 +391,10 @@ def make_feature_from_engine(metamold, f):
     op = "Add" if f["sign"] > 0 else "Subtract"
     if f["type"] in ("vent", "spout"):
         maker = make_vent if f["type"] == "vent" else make_pour_spout
+        pipe = f.get("pipe_spec") or {}
         return maker(metamold, f["position"], f["axis"], f["diameter"],
-                     f["length"] + f.get("extra", 0.0), f.get("embed", 0.0), op)
+                     f["length"] + f.get("extra", 0.0), f.get("embed", 0.0), op,
+                     pipe.get("diameter", 0.0), pipe.get("length", 0.0))
     if f["type"] == "key":
         return make_registration_key(metamold, f["position"], f["diameter"], op)
     if f["type"] == "dam":
@@ -447,7 +462,8 @@ def reapply_edits(doc, edits, match_mm=2.0):
         if kind in ("Vent", "PourSpout"):
             maker = make_vent if kind == "Vent" else make_pour_spout
             maker(mm, V3(*state["Position"]), V3(*state["Axis"]), state["Diameter"],
-                  state["Length"], state["Embed"], state["Operation"])
+                  state["Length"], state["Embed"], state["Operation"],
+                  state.get("PipeDiameter", 0.0), state.get("PipeLength", 0.0))
         elif kind == "RegistrationKey":
             make_registration_key(mm, V3(*state["Position"]), state["Diameter"],
                                   state["Operation"])

@@ -140,10 +140,11 @@ def apply_result(doc, out):
 
 
 def export(doc, folder, fmt, progress=None):
-    """Every Metamold (after a recompute) as ``<Label>.<fmt>`` and each of its side walls
-    as ``Wall<n>.<fmt>`` in ``folder``, in mm; files are written then renamed. Returns the
-    paths. PrintSplit parts go out one file each. ``fmt``: one format or a sequence of
-    them, each solid checked once for all.
+    """Every Metamold (after a recompute) as ``<Label>.<fmt>``, each of its side walls as
+    ``Wall<n>.<fmt>`` and each printed pipe on its pegs as ``Pipe<k>.<fmt>`` (numbered over
+    the metamolds in order, as the engine's pipe_<k>.stl) in ``folder``, in mm; files are
+    written then renamed. Returns the paths. PrintSplit parts go out one file each.
+    ``fmt``: one format or a sequence of them, each solid checked once for all.
 
     ``progress(done, total, label)`` is called before each file; when it returns False the
     export stops there (the files already written are whole)."""
@@ -167,6 +168,8 @@ def export(doc, folder, fmt, progress=None):
         todo.append((o.Label, shape))
         for n, solid in zip(o.WallIndices, o.Walls.Solids):
             todo.append((f"Wall{n}", solid))
+    pipes = [solid for o in mms for solid in o.Pipes.Solids]
+    todo += [(f"Pipe{k}", solid) for k, solid in enumerate(pipes)]
     for sp in find(doc, "PrintSplit"):
         name = sp.Source.Label if sp.Wall < 0 else f"Wall{sp.Wall}"
         for k, solid in enumerate(sp.Shape.Solids):

@@ -472,6 +472,74 @@ class TestParameterTable(unittest.TestCase):
 
 
 
+class TestPrintedPipe(unittest.TestCase):
+    """A Vent with a PipeDiameter is a peg, and its Metamold makes the printed pipe that
+    stands on it (§5.2, Fig. 12), as the engine's channels.pipe_solid; Export writes it."""
+
+    def test_a_pipe_stands_on_its_peg_and_is_exported(self):
+        from MetamoldWorkbench import make, rebuild
+        from MetamoldWorkbench.core.mold.channels import SOCKET_CLEARANCE_MM as c
+        tmp = tempfile.mkdtemp(prefix="metamold-pipe-")
+        self.addCleanup(shutil.rmtree, tmp, True)
+        doc = FreeCAD.newDocument("PipeTest")
+        self.addCleanup(FreeCAD.closeDocument, doc.Name)
+        base = os.path.join(tmp, "base.stl")
+        Mesh.Mesh(Part.makeBox(40, 30, 20).tessellate(0.1)).write(base)
+        mm = make.make_metamold(doc, base, 0, (0, 0, 1))
+        # on the box's side face x = 40, across the piece's pull (z): a peg and a pipe
+        peg_d, peg_l, embed, pipe_d, pipe_l = 2.0, 3.0, 1.0, 4.0, 20.0
+        vent = make.make_feature_from_engine(mm, {      # as build.json lists a peg
+            "type": "vent", "sign": 1, "position": [40, 15, 10], "axis": [1, 0, 0],
+            "diameter": peg_d, "length": peg_l, "extra": 0.0, "embed": embed, "pipe": True,
+            "pipe_spec": {"diameter": pipe_d, "length": pipe_l}})
+        doc.recompute()
+        self.assertTrue(mm.Shape.isValid())
+        self.assertAlmostEqual(mm.Shape.Volume, 40 * 30 * 20 + math.pi * peg_l,
+                               delta=0.02 * math.pi * peg_l)     # the peg, 1 mm in radius
+        pipes = mm.Pipes.Solids
+        self.assertEqual(len(pipes), 1)
+        pipe = pipes[0]
+        self.assertTrue(pipe.isValid())
+        want = math.pi * ((pipe_d / 2) ** 2 * pipe_l - ((peg_d + c) / 2) ** 2 * (peg_l + c))
+        self.assertAlmostEqual(pipe.Volume, want, delta=1e-6 * want)
+        self.assertLess(pipe.common(mm.Shape).Volume, 1e-6)     # it stands on the face
+        V3 = FreeCAD.Vector
+        mid = V3(40 + peg_l / 2, 15, 10)        # half way up the peg: metamold, in the socket
+        ring = mid + V3(0, 0.5 * ((peg_d + c) / 2 + pipe_d / 2), 0)
+        self.assertTrue(mm.Shape.isInside(mid, 1e-6, True))
+        self.assertFalse(pipe.isInside(mid, 1e-6, True))
+        self.assertTrue(pipe.isInside(ring, 1e-6, True))
+        self.assertLess(pipe.BoundBox.XMin, 40 + 1e-6 + 1e-3)
+        self.assertAlmostEqual(pipe.BoundBox.XMax, 40 + pipe_l, delta=1e-6)
+        # Re-solve carries the pipe with the vent; Export writes it beside the metamold
+        self.assertEqual((vent.Proxy.state(vent)["PipeDiameter"],
+                          vent.Proxy.state(vent)["PipeLength"]), (pipe_d, pipe_l))
+        out = os.path.join(tmp, "export")
+        written = rebuild.export(doc, out, ["stl"])
+        self.assertEqual(sorted(os.path.basename(f) for f in written),
+                         ["Metamold0.stl", "Pipe0.stl"])
+        m = Mesh.Mesh(os.path.join(out, "Pipe0.stl"))
+        self.assertTrue(m.isSolid())
+        self.assertAlmostEqual(m.Volume, want, delta=0.01 * want)
+        # the exploded view pulls it off its peg along its own axis, beyond its metamold
+        from MetamoldWorkbench.objects import assembly
+        ev = make.make_exploded_view(doc, 50.0)
+        doc.recompute()
+        moved = [o for o in ev.Group if o.Name.startswith("ExplodedPipe")]
+        self.assertEqual(len(moved), 1)
+        self.assertAlmostEqual(moved[0].Shape.Volume, want, delta=1e-6 * want)
+        move = moved[0].Placement.Base
+        self.assertAlmostEqual((move - V3(assembly.WALL_OUT * 50.0, 0,
+                                          assembly.METAMOLD * 50.0)).Length, 0.0, delta=1e-9)
+        # a vent without a pipe makes none; a pipe no wider than its peg is refused
+        vent.PipeDiameter = 0
+        doc.recompute()
+        self.assertTrue(mm.Pipes.isNull() or not mm.Pipes.Solids)
+        vent.PipeDiameter = peg_d
+        doc.recompute()
+        self.assertIn("Invalid", mm.State)
+
+
 class TestMeshSolid(unittest.TestCase):
     """objects.metamold.mesh_solid reads a closed mesh as B-rep text (core.io.brep)."""
 

@@ -279,3 +279,11 @@ def test_a_channel_across_the_pull_is_a_printed_pipe_on_a_peg(monkeypatch):
     assert res["vents"] + [res["spout"]] and all(
         c["pipe"] == any(sp["channel"] == k for sp in specs)
         for k, c in enumerate([res["spout"]] + res["vents"]))
+    # the document's Vent of each peg carries its pipe (make.make_feature_from_engine)
+    from MetamoldWorkbench.core.mold.document import document_features
+    for spec in specs:
+        pegs = [f for f in document_features(res, spec["piece"])
+                if f.get("pipe") and f["channel"] == spec["channel"]]
+        assert len(pegs) == 1 and pegs[0]["pipe_spec"] is spec
+    assert all("pipe_spec" not in f for i in range(len(res["features"]))
+               for f in document_features(res, i) if not f.get("pipe"))

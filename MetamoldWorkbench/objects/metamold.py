@@ -46,11 +46,14 @@ class Metamold(BaseProxy):
          "The printable side walls of this metamold (Fig. 13), a compound of solids", None),
         ("App::PropertyIntegerList", "WallIndices", "Walls",
          "Number of each wall in Walls (wall_<n>.stl of the engine)", None),
+        ("Part::PropertyPartShape", "Pipes", "Pipes",
+         "The printed pipes that stand on this metamold's pegs (Vents with a PipeDiameter), "
+         "a compound of solids in the order of Features", None),
     )
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        for name in ("BaseMesh", "BaseShape", "BaseShapeKey", "Walls"):
+        for name in ("BaseMesh", "BaseShape", "BaseShapeKey", "Walls", "Pipes"):
             obj.setEditorMode(name, 2)
         obj.setEditorMode("WallIndices", 1)
 
@@ -74,6 +77,40 @@ class Metamold(BaseProxy):
         if len(solids) == 1:
             shape = solids[0]
         obj.Shape = shape
+        pipes = [pipe_shape(f, shape) for f in pipe_pegs(obj)]
+        obj.Pipes = Part.makeCompound(pipes) if pipes else Part.Shape()
+
+
+def pipe_pegs(metamold):
+    """The Vents and PourSpouts of ``metamold`` that are pegs of a printed pipe, in the
+    order of its Features (that of ``Metamold.Pipes``)."""
+    return [f for f in metamold.Features if proxy_type(f) in ("Vent", "PourSpout")
+            and f.Operation == "Add" and float(getattr(f, "PipeDiameter", 0.0)) > 0]
+
+
+def pipe_shape(vent, metamold_shape):
+    """The printed pipe on the peg ``vent`` (§5.2, Fig. 12), as the engine makes it
+    (core.mold.channels.pipe_solid): the channel's cylinder from the peg's foot out to
+    ``PipeLength``, less the metamold it stands on (so its foot follows that surface) and a
+    socket that fits over the peg with the engine's ``SOCKET_CLEARANCE_MM`` of play."""
+    from MetamoldWorkbench.core.mold.channels import SOCKET_CLEARANCE_MM
+    axis = V(vent.Axis)
+    if axis.Length == 0:
+        raise ValueError(f"{vent.Label}: its Axis is zero")
+    axis.normalize()
+    embed, peg = float(vent.Embed), float(vent.Length)
+    if float(vent.PipeLength) <= peg or float(vent.PipeDiameter) <= float(vent.Diameter):
+        raise ValueError(f"{vent.Label}: its pipe must be longer and wider than its peg "
+                         f"(PipeLength > Length, PipeDiameter > Diameter)")
+    start = V(vent.Position) - axis * embed
+    body = Part.makeCylinder(float(vent.PipeDiameter) / 2.0, embed + float(vent.PipeLength),
+                             start, axis)
+    socket = Part.makeCylinder((float(vent.Diameter) + SOCKET_CLEARANCE_MM) / 2.0,
+                               embed + peg + SOCKET_CLEARANCE_MM, start, axis)
+    solids = sorted(body.cut([socket, metamold_shape]).Solids, key=lambda s: -s.Volume)
+    if not solids:
+        raise ValueError(f"{vent.Label}: nothing of its pipe is left outside the metamold")
+    return solids[0]
 
 
 def dam_key(dams):
@@ -234,7 +271,9 @@ def _rod(obj):
 
 
 class Vent(_Feature):
-    """An air-vent peg and pipe at a local maximum along the resin direction (§5.2)."""
+    """An air-vent rod at a local maximum along the resin direction (§5.2); with a
+    ``PipeDiameter`` the rod is a peg and a separately printed pipe stands on it (Fig. 12),
+    made by its Metamold (``Metamold.Pipes``, :func:`pipe_shape`)."""
 
     Type = "Vent"
     PROPERTIES = (
@@ -245,6 +284,11 @@ class Vent(_Feature):
         ("App::PropertyLength", "Length", "Vent", "Length from Position to the channel end", 10.0),
         ("App::PropertyLength", "Embed", "Vent", "How far the rod reaches back into the metamold",
          1.0),
+        ("App::PropertyLength", "PipeDiameter", "Pipe",
+         "The channel's diameter in a printed pipe that stands on this rod as its peg "
+         "(0: no pipe, the rod is the channel)", 0.0),
+        ("App::PropertyLength", "PipeLength", "Pipe",
+         "From Position along Axis to the pipe's outer end, past the mold box", 0.0),
     )
 
     def execute(self, obj):

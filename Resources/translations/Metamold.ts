@@ -52,6 +52,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>The printed pipes that stand on this metamold's pegs (Vents with a PipeDiameter), a compound of solids in the order of Features</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>Add to or subtract from the metamold</source>
         <translation type="unfinished"></translation>
     </message>
@@ -77,6 +81,14 @@
     </message>
     <message>
         <source>How far the rod reaches back into the metamold</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>The channel's diameter in a printed pipe that stands on this rod as its peg (0: no pipe, the rod is the channel)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
+        <source>From Position along Axis to the pipe's outer end, past the mold box</source>
         <translation type="unfinished"></translation>
     </message>
     <message>

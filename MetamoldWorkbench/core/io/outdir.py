@@ -197,6 +197,7 @@ def write_document_spec(design, build, labels, segmentation_ply):
                 "print_frame": [list(map(float, a)) for a in mold["box"]["axes"]]} if split else {}
 
     bodies = design.document_bodies()
+    from ..mold.document import document_features
     metamolds = []
     for i, (Vb, Fb) in enumerate(bodies.bases):
         meshio.write_stl(os.path.join(build, f"base_{i}.stl"), Vb, Fb)
@@ -209,7 +210,7 @@ def write_document_spec(design, build, labels, segmentation_ply):
                           "index": i,
                           "direction": [float(x) for x in
                                         design.r["segmentation"][0]["directions"][i]],
-                          "features": mold["features"][i]})
+                          "features": document_features(mold, i)})
     walls = []
     for j, (V, F) in enumerate(mold["walls"]):
         meshio.write_stl(os.path.join(build, f"wall_{j}.stl"), V, F)

@@ -105,6 +105,18 @@ def with_dams(coarse_base, dams):
     return Vd, Fd
 
 
+def document_features(mold, i):
+    """Metamold ``i``'s features for build.json: ``mold["features"][i]``, each peg of a
+    printed pipe (``pipe`` True) with that pipe's ``channels.split_pipes`` dict as
+    ``pipe_spec``, which make.make_feature_from_engine turns into the Vent's pipe."""
+    pipe_of = {(int(p["piece"]), int(p["channel"])): p for p in mold.get("pipe_specs", [])}
+    out = []
+    for f in mold["features"][i]:
+        pipe = pipe_of.get((i, int(f.get("channel", -1)))) if f.get("pipe") else None
+        out.append(dict(f, pipe_spec=pipe) if pipe else f)
+    return out
+
+
 def document_bodies(mold, coarsen_all=None):
     """DocumentBodies of a mold (``metamold.build_mold``'s dict, ``Design.mold``);
     ``coarsen_all`` (default :func:`coarsened_all`) turns a list of bodies into their

@@ -2,7 +2,9 @@
 
 Prints a JSON dict of figures: wall-clock seconds, and process CPU seconds (closer to the
 quiet-machine figure when other jobs share the cores; the load average is printed too). Targets (issue 3, 2-core machine, no GPU): tubeness <= 20 s,
-moldability <= 10 s, peak memory <= 3 GB.
+moldability <= 10 s, peak memory <= 3 GB. Beside moldability, its floor (issue 21): the
+median time of one multi-source Dijkstra (the plain computation of one direction) times k,
+divided by the cores.
 
 Usage: .venv/bin/python tests/bench/bench_fields.py [--faces 60000] [--k 650] [--png DIR]
                                               [--visibility auto|opencl|facing]
@@ -104,6 +106,17 @@ def main():
     out["moldability_peak_traced_MB"] = round(tracemalloc.get_traced_memory()[1] / 2 ** 20, 1)
     tracemalloc.stop()
     out["moldability_target_s"] = 10.0
+    # its floor: the plain computation is one multi-source Dijkstra per direction (scipy,
+    # on the same shape-aware graph), spread over every core
+    G = MO.shape_aware_graph(V, F, t, mesh.bbox_diagonal(V))
+    sample = np.linspace(0, a.k - 1, min(a.k, 9)).astype(int)
+    laps = []
+    for j in sample:
+        t0 = time.perf_counter()
+        MO.visible_distance(G, F, vis[:, j], len(V))
+        laps.append(time.perf_counter() - t0)
+    out["one_multisource_dijkstra_s"] = round(float(np.median(laps)), 4)
+    out["moldability_floor_s"] = round(float(np.median(laps)) * a.k / (os.cpu_count() or 1), 3)
     out["m_shape"] = list(m.shape)
     out["m_dtype"] = str(m.dtype)
     hidden = m[~vis]

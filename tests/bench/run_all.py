@@ -246,7 +246,20 @@ def issue21_targets(rows, stage_figures, fullres=None):
         f = sum(t[s] for s in fields) if all(s in t for s in fields) else None
         L.append(f"| fields (visibility + tubeness + moldability) ≤ 15 s | {r['model']} | "
                  f"{'-' if f is None else f'{f:.1f} s'} | {_met(f, 15)} |")
-    rerun = dict(stage_figures).get("a vent change on a warm cache (issue 20)", {})
+    figs = dict(stage_figures)
+    vis, mold = figs.get("visibility (issue 3)", {}), \
+        figs.get("tubeness and moldability (issue 3)", {})
+    if vis.get("visibility_s") is not None:
+        L.append(f"| visibility beside its floor, the plain z-buffer (the same renders without "
+                 f"the cap and the depth relaxation) | armadillo.obj | {vis['visibility_s']} s "
+                 f"against {vis.get('plain_zbuffer_s', '-')} s | - |")
+    if mold.get("moldability_s") is not None:
+        L.append(f"| moldability beside its floor, one multi-source Dijkstra per direction "
+                 f"({mold.get('one_multisource_dijkstra_s', '-')} s each) on "
+                 f"{mold.get('cpu_count', '-')} cores | armadillo.obj | "
+                 f"{mold['moldability_s']} s against {mold.get('moldability_floor_s', '-')} s "
+                 f"| - |")
+    rerun = figs.get("a vent change on a warm cache (issue 20)", {})
     for key, label, target in (("clearance_12_on_warm_cache", "re-run after a clearance change",
                                 15), ("vent_diameter_4_on_warm_cache",
                                       "re-run after a vent change", 10)):
@@ -256,11 +269,11 @@ def issue21_targets(rows, stage_figures, fullres=None):
     w = rerun.get("rebuild_clearance_14_on_warm_cache", {}).get("wall_s")
     L.append(f"| `metamold rebuild` after a clearance change ≤ 15 s (engine and FreeCAD's "
              f"objects) | spot.obj | {'-' if w is None else f'{w:.1f} s'} | {_met(w, 15)} |")
-    L += ["", "The 100K-face scan of the issue is armadillo's own 86,482-face file above. Not "
-          "measured by this bench: each field beside the simplest implementation of the "
-          "same computation (a plain z-buffer, one multi-source Dijkstra), and the fields on "
-          "a GPU (this machine has none; the OpenCL path runs on PoCL in the tests). The "
-          "1.4M-face armadillo (target ≤ 120 s, peak ≤ 3 GB) is in its own section below."]
+    L += ["", "The 100K-face scan of the issue is armadillo's own 86,482-face file above. "
+          "The floors are from the stage benchmarks below (armadillo, 60,000 faces, k = 650). "
+          "Not measured by this bench: the fields on a GPU (this machine has none; the "
+          "OpenCL path runs on PoCL in the tests). The 1.4M-face armadillo (target ≤ 120 s, "
+          "peak ≤ 3 GB) is in its own section below."]
     return L
 
 

@@ -126,6 +126,40 @@ def test_two_legs_3_mm_apart_are_parted_without_a_retry(tmp_path):
     check(d)
 
 
+def test_a_membrane_shared_by_two_pieces_gets_a_registration_key():
+    """A lying torus pulled up and down: its membrane spans the hole, the upper piece on one
+    side and the lower on the other, so it is part of their parting surface. Its key
+    (§5.2: "registration pegs and holes ... in correspondence of topological membranes
+    shared among different mold pieces") sits in the middle of the hole, on the membrane:
+    a peg of one piece in a hole of the other, both still balls."""
+    from MetamoldWorkbench.core.mold import metamold as mm
+    from MetamoldWorkbench.core.mold.solids import inside
+    from MetamoldWorkbench.core import topology as topo
+    V, F = pr.torus(30.0, 10.0, nu=96, nv=40)
+    D = np.array([[0, 0, 1.0], [0, 0, -1.0]])
+    lab = (M.face_centroids(V, F)[:, 2] < 0).astype(np.int64)
+    loops = topo.tunnel_loops(V, F)
+    V2, F2, mid = topo.add_membranes(V, F, loops)
+    sel = mid >= 0
+    lab2 = (M.face_centroids(V2, F2)[:, 2] < 0).astype(np.int64)
+    lab2[sel] = (M.face_normals(V2, F2)[sel, 2] < 0).astype(np.int64)  # the piece it faces
+    assert topo.membrane_cuts(V2, F2, mid, lab2) == []       # shared: no cut
+    Vs, Fs, _ = M.compact(V2, F2[sel])
+    res = mm.build_mold(V, F, lab, D, sheets=(Vs, Fs, lab2[sel]), grid_cells=70)
+    keys = [(i, f) for i, fs in enumerate(res["features"]) for f in fs
+            if f["type"] == "key" and f.get("membrane")]
+    assert sorted(f["sign"] for _, f in keys) == [-1, 1]    # a groove and a bump, one each
+    kp = np.asarray(keys[0][1]["position"])
+    assert np.hypot(kp[0], kp[1]) < 1.0 and abs(kp[2]) < 0.5   # the hole's centre
+    assert res["registration_keys"] == 5                    # and the four round the box
+    peg = [i for i, f in keys if f["sign"] == -1][0]        # metamold groove: the peg's piece
+    up = np.array([0, 0, 1.0 if peg == 1 else -1.0])        # towards the other piece
+    q = (kp + 0.3 * keys[0][1]["diameter"] * up)[None, :]
+    got = inside(res["base_pieces"], q)[:, 0]
+    assert got[peg] and not got[1 - peg]                    # peg of one in a hole of the other
+    assert_mold_contract(V, F, res, regions=res["base_pieces"])
+
+
 def test_standing_torus_pulled_across_its_hole_needs_its_membrane():
     """Pulled up and down, a standing torus's upper half is an arch: the silicone under it
     passes through the hole, so without the membrane each piece has a handle; the membrane

@@ -385,7 +385,7 @@ class Design:
                                             vent_diameter_mm=p.vent_diameter_mm,
                                             spout_diameter_mm=p.spout_diameter_mm,
                                             pocket_surface=(prep["V"], prep["F"]),
-                                            progress=progress)
+                                            progress=progress, sheets=sheets)
                     res.linked = mf.linked_when_plugged(res, parting.box["resin"], (V, F))
                     return res
                 feats = self._typed("features", "metamold",

@@ -84,7 +84,7 @@ class Features:
 
 def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diameter_mm=3.0,
                    spout_diameter_mm=8.0, wall_thickness_mm=3.0, pocket_surface=None,
-                   progress=None):
+                   progress=None, sheets=None):
     """Channels, dams and keys, and the silicone pieces they shape.
 
     Parameters
@@ -93,6 +93,8 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
     Manifolds. parting : parting.Parting; pieces : pieces.SiliconePieces (``linked`` None).
     clearance_mm, vent_diameter_mm, spout_diameter_mm, wall_thickness_mm : float.
     pocket_surface : (Vs, Fs) or None, where pockets are looked for (``channels``).
+    sheets : (Vs, Fs, Ls) or None, the membranes' faces: keys across those that two pieces
+        share (``seals.place_seals``).
 
     Returns
     -------
@@ -114,7 +116,8 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
     pipes = _channels.split_pipes(features, channels, parting.box["pour"])
     channel_solids = [_channels.channel_solid(ch, r, protrude) for ch in channels]
     prog(0.7, "sealing dams and registration keys")
-    seals = _seals.place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm)
+    seals = _seals.place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
+                               sheets=sheets)
     for k in range(P):
         features[k] += seals.features[k]
     prog(0.8, "booleans")

@@ -303,7 +303,8 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     feats = _features.build_features(V, F, M, Box, parting, pieces, clearance_mm=clearance_mm,
                                      vent_diameter_mm=vent_diameter_mm,
                                      spout_diameter_mm=spout_diameter_mm,
-                                     wall_thickness_mm=wall_thickness_mm, progress=progress)
+                                     wall_thickness_mm=wall_thickness_mm, progress=progress,
+                                     sheets=sheets)
     mm = build_metamolds(V, parting, pieces, feats, wall_thickness_mm=wall_thickness_mm)
     if progress:
         progress(1.0, "mold done")

@@ -10,7 +10,8 @@ Approximations (README): dams are round tubes (width = diameter, height = radius
 surface) along one loop at mid clearance; where no loop has one neighbouring piece under
 it all (three pieces, or a surface that leaves the loop), an open run, capped, along the
 part of a loop that lies between piece i and each neighbour; keys are spheres at the footprint's corners and side middles, and
-where fewer than two fit there, on the parting surface's own faces that leave them room.
+where fewer than two fit there, on the parting surface's own faces that leave them room;
+one more on each membrane shared by two pieces (§5.2), at its point farthest from the model.
 """
 from dataclasses import dataclass, field
 
@@ -47,8 +48,10 @@ class Seals:
     skipped: list = field(default_factory=list)
 
 
-def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
-    """Dams and keys on the P-1 parting surfaces.
+def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
+                sheets=None):
+    """Dams and keys on the P-1 parting surfaces, and a key across each topological
+    membrane shared by two pieces (:func:`membrane_key_spots`).
 
     Parameters
     ----------
@@ -56,6 +59,7 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
     the model and the mold box as Manifolds.
     parting : parting.Parting (its planes, box and label fields, for ``field.lift``).
     pieces : pieces.SiliconePieces. clearance_mm, wall_thickness_mm : float.
+    sheets : (Vs, Fs, Ls) or None, the membranes' faces (``metamold.build_mold``).
 
     Returns
     -------
@@ -75,6 +79,22 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
     dam_w = min(3.0, wall_thickness_mm)
     key_d = min(6.0, 0.5 * clearance_mm + 1.0)
     reach = 0.5 * float(np.max(bmax - bmin))
+    def keeps_topology(i, j, S):
+        """A ridge/peg S fused to piece i and cut from piece j leaves both one body of
+        the same genus (a feature that leaves the parting surface would not)."""
+        add = (S ^ Box) - M
+        for k, q in ((i, base_pieces[i] + add), (j, base_pieces[j] - S)):
+            b = largest_first(q)
+            if len(b) != 1 or b[0].genus() != base_pieces[k].genus():
+                return False
+        return True
+
+    def place(i, j, fd):
+        features[i].append(dict(fd, sign=-1))
+        features[j].append(dict(fd, sign=1))
+        added[i].append(fd)
+        cut[j].append(fd)
+
     for i in range(P - 1):
         n = parting.plane_normals[i]
         fr = orthonormal_frame(n)
@@ -85,28 +105,12 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
             pts = c + xy[:, 0:1] * fr[0] + xy[:, 1:2] * fr[1]
             return fld.lift(i, pts, n, reach)
 
-        def keeps_topology(i, j, S):
-            """A ridge/peg S fused to piece i and cut from piece j leaves both one body of
-            the same genus (a feature that leaves the parting surface would not)."""
-            add = (S ^ Box) - M
-            for k, q in ((i, base_pieces[i] + add), (j, base_pieces[j] - S)):
-                b = largest_first(q)
-                if len(b) != 1 or b[0].genus() != base_pieces[k].genus():
-                    return False
-            return True
-
         def sides_ok(pts, dist):
             up = inside(bp_meshes, pts + dist * n)
             dn = inside(bp_meshes, pts - dist * n)
             j = np.argmax(dn, axis=0)
             ok = up[i].all() and dn.any(axis=0).all() and np.all(j == j[0]) and j[0] != i
             return ok, int(j[0])
-
-        def place(i, j, fd):
-            features[i].append(dict(fd, sign=-1))
-            features[j].append(dict(fd, sign=1))
-            added[i].append(fd)
-            cut[j].append(fd)
         # dam: convex hull of the model footprint offset into the clearance, lifted onto the
         # parting surface; the first offset whose loop stays on the surface is used
         path = None
@@ -205,6 +209,31 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
                    "a larger --clearance gives the keys room")
             skipped.append({"kind": "key", "reason": f"only {len(placed_keys)} registration "
                             f"keys on parting surface {i}: {why}"})
+    # §5.2: "registration pegs and holes are added on the parting surface in correspondence
+    # of topological membranes shared among different mold pieces"
+    placed_at = []
+    for p, nm in membrane_key_spots(V, F, sheets, key_d) if sheets is not None else []:
+        probe = 0.6 * key_d
+        up, dn = inside(bp_meshes, (p + probe * nm)[None, :])[:, 0], \
+            inside(bp_meshes, (p - probe * nm)[None, :])[:, 0]
+        if not (up.any() and dn.any()):
+            continue
+        a, b = int(np.argmax(up)), int(np.argmax(dn))
+        if a == b or any(np.linalg.norm(p - q) < 2.5 * key_d for q in placed_at):
+            continue        # one piece fills the tunnel, or the other side of a keyed one
+        kp = fld.lift(a, p[None, :], nm, 2.0 * fld.h)[0]
+        if not np.all(np.isfinite(kp)):
+            kp = p
+        fk = dict(type="key", position=kp.tolist(), diameter=key_d, membrane=True)
+        if keeps_topology(a, b, feature_solid(fk)):
+            place(a, b, fk)
+            placed_at.append(p)
+            n_keys += 1
+        else:
+            skipped.append({"kind": "key", "reason": f"no registration key across the "
+                            f"membrane between pieces {a} and {b} at "
+                            f"({kp[0]:.1f}, {kp[1]:.1f}, {kp[2]:.1f}): a {key_d:.0f} mm key "
+                            "there would change a piece's topology"})
     for a_, b_ in _neighbours(F, parting.labels):
         if (a_, b_) not in dammed:
             skipped.append({"kind": "dam", "reason": f"no sealing dam between pieces {a_} "
@@ -212,6 +241,34 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm):
                             f"{DAM_RUN_MM:.0f} mm or more, stays on their parting surface"})
     return Seals(features=features, added=added, cut=cut, dams=n_dams, keys=n_keys,
                  skipped=skipped)
+
+
+def membrane_key_spots(V, F, sheets, key_d, rim_mm=1.5):
+    """Where a registration key goes on each side of every membrane: [(point (3,), unit
+    normal (3,))], the face centre of that side farthest from the model, where a key of
+    diameter ``key_d`` keeps ``rim_mm`` of silicone to the model; a side with no such room
+    has none. ``sheets``: (Vs, Fs, Ls), every membrane's faces (each side its own copy)."""
+    import igl
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+    from ..geometry.mesh import face_centroids, face_normals
+    Vs, Fs = np.asarray(sheets[0], np.float64), np.asarray(sheets[1], np.int64)
+    if not len(Fs):
+        return []
+    m = len(Fs)
+    A = sp.coo_matrix((np.ones(3 * m), (np.repeat(np.arange(m), 3), Fs.ravel())),
+                      shape=(m, len(Vs))).tocsr()
+    _, comp = connected_components(A @ A.T, directed=False)
+    C, N = face_centroids(Vs, Fs), face_normals(Vs, Fs)
+    d = np.sqrt(np.maximum(igl.point_mesh_squared_distance(
+        C, np.asarray(V, np.float64), np.asarray(F, np.int64))[0], 0.0))
+    spots = []
+    for c in np.unique(comp):
+        idx = np.flatnonzero(comp == c)
+        k = idx[np.argmax(d[idx])]
+        if d[k] >= 0.5 * key_d + rim_mm:
+            spots.append((C[k], N[k]))
+    return spots
 
 
 def _neighbours(F, labels):

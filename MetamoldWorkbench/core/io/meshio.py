@@ -386,13 +386,18 @@ def _fix_slivers(V, F, bad, crumb):
     it in this pass shares a face with it. ``crumb``: a triangle whose longest edge is below
     this (mm) is collapsed like a needle."""
     F = F.copy()
+    # every query below names a corner of a sliver, and a face only ever takes the corners
+    # of a sliver: scanning the faces round the slivers' corners is scanning all of them
+    # (scans of the whole mesh cost 40 s on an 800,000-face scan's piece)
+    near = np.flatnonzero(np.isin(F, np.unique(F[bad])).any(axis=1))
 
     def faces_of(v):
-        return set(np.flatnonzero((F == v).any(axis=1)).tolist())
+        return set(near[(F[near] == v).any(axis=1)].tolist())
 
     def face_with_edge(a, b):
-        hit = np.flatnonzero(((F[:, 0] == a) & (F[:, 1] == b)) | ((F[:, 1] == a) & (F[:, 2] == b))
-                             | ((F[:, 2] == a) & (F[:, 0] == b)))
+        G = F[near]
+        hit = near[((G[:, 0] == a) & (G[:, 1] == b)) | ((G[:, 1] == a) & (G[:, 2] == b))
+                   | ((G[:, 2] == a) & (G[:, 0] == b))]
         return int(hit[0]) if len(hit) else None
 
     dead, touched, changed = set(), set(), False

@@ -162,7 +162,7 @@ def test_step_merges_coplanar_triangles_into_faces_with_holes():
     assert text.count("=FACE_SURFACE(") == 10 and len(re.findall(r"=FACE_BOUND\(", text)) == 2
 
 
-def test_step_simplified_within_its_tolerance():
+def test_step_simplified_within_its_tolerance(monkeypatch):
     """A sphere of radius 20 mm in 20,480 triangles is written in far fewer within 0.05 mm:
     every point of the file lies within 0.05 mm of the sphere (chords of the exact mesh
     are within 0.01 mm of it) and the volume is the exact mesh's to 0.1%."""
@@ -179,6 +179,11 @@ def test_step_simplified_within_its_tolerance():
     assert signed_volume(body.V, body.F) == pytest.approx(signed_volume(V, F), rel=1e-3)
     exact = simplified_within(V, F, 0.0)
     assert exact.deviation_mm == 0.0 and len(exact.F) == len(F)
+    from MetamoldWorkbench.core.geometry import simplify   # above MAX_FACES: kept exact
+    monkeypatch.setattr(simplify, "MAX_FACES", len(F) - 1)
+    big = simplified_within(V, F, 0.05)
+    assert big.deviation_mm == 0.0 and len(big.F) == len(F)
+    monkeypatch.undo()
     text = step.step_text(body.V, body.F, "sphere")
     pts = np.array([[float(x) for x in m.split(",")] for m in
                     re.findall(r"CARTESIAN_POINT\('',\(([^)]*)\)\)", text)][:-1])

@@ -14,6 +14,12 @@ mesh. Quadric collapse does not bound its error and spreads it over the body
 (keeping the exact faces where one pass went too far moved the error elsewhere), hence the
 ladder. The bound is the largest distance measured at those samples: the distance between two
 triangles can peak between samples, so it is measured, not proven.
+
+A body of more than :data:`MAX_FACES` triangles (a scan at full detail) is kept exact: the
+measurement grows with the samples and with the body (libigl's nearest-point queries took
+0.14 ms each on a 780,000-triangle silicone piece, whose box faces are long triangles that
+the search tree cannot separate; a full-resolution armadillo's export took 17 minutes),
+and even a 0.6 share of such a body is no STEP a CAD program opens quickly.
 """
 from dataclasses import dataclass
 
@@ -23,6 +29,8 @@ from .mesh import is_closed_manifold, signed_volume
 
 #: the shares of the faces tried, finest first
 SHARES = (0.6, 0.4, 0.25)
+#: bodies with more triangles than this are kept exact (see the module docstring)
+MAX_FACES = 300_000
 
 
 @dataclass
@@ -71,15 +79,15 @@ def simplified_within(V, F, tolerance_mm, shares=SHARES):
 
     Returns
     -------
-    Simplified; the exact mesh (deviation 0) when no share stays within the tolerance or
-    the collapse would open the surface.
+    Simplified; the exact mesh (deviation 0) when no share stays within the tolerance,
+    the collapse would open the surface, or the body has more than ``MAX_FACES`` triangles.
     """
     from ..prepare import meshlab
     from ..errors import MetamoldError
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64)
     exact = Simplified(V, F, 0.0)
-    if tolerance_mm <= 0 or len(F) < 2000:
+    if tolerance_mm <= 0 or len(F) < 2000 or len(F) > MAX_FACES:
         return exact
     vol0 = signed_volume(V, F)
     best = exact

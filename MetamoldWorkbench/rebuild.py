@@ -142,7 +142,8 @@ def apply_result(doc, out):
 def export(doc, folder, fmt, progress=None):
     """Every Metamold (after a recompute) as ``<Label>.<fmt>``, each of its side walls as
     ``Wall<n>.<fmt>`` and each printed pipe on its pegs as ``Pipe<k>.<fmt>`` (numbered over
-    the metamolds in order, as the engine's pipe_<k>.stl) in ``folder``, in mm; files are
+    the metamolds and their Features in order: the engine's pipe_<k>.stl for a document as
+    built) in ``folder``, in mm; files are
     written then renamed. Returns the paths. PrintSplit parts go out one file each.
     ``fmt``: one format or a sequence of them, each solid checked once for all.
 
@@ -163,6 +164,8 @@ def export(doc, folder, fmt, progress=None):
     todo = []
     for o in mms:
         shape = o.Shape
+        if "Invalid" in o.State or "Error" in o.State:     # its Shape and Pipes are stale
+            raise ValueError(f"{o.Label} did not recompute; fix its features first")
         if shape.isNull() or not shape.isValid() or len(shape.Solids) != 1:
             raise ValueError(f"{o.Label} is not one valid solid; fix its features first")
         todo.append((o.Label, shape))

@@ -531,13 +531,16 @@ class TestPrintedPipe(unittest.TestCase):
         move = moved[0].Placement.Base
         self.assertAlmostEqual((move - V3(assembly.WALL_OUT * 50.0, 0,
                                           assembly.METAMOLD * 50.0)).Length, 0.0, delta=1e-9)
-        # a vent without a pipe makes none; a pipe no wider than its peg is refused
+        # a vent without a pipe makes none; a pipe no wider than its peg's socket is
+        # refused, and Export then refuses the document
         vent.PipeDiameter = 0
         doc.recompute()
         self.assertTrue(mm.Pipes.isNull() or not mm.Pipes.Solids)
-        vent.PipeDiameter = peg_d
+        vent.PipeDiameter = peg_d + 0.2      # wider than the peg, not than its socket
         doc.recompute()
         self.assertIn("Invalid", mm.State)
+        with self.assertRaises(ValueError):    # no stale metamold or pipe goes out
+            rebuild.export(doc, out, ["stl"])
 
 
 class TestMeshSolid(unittest.TestCase):

@@ -76,8 +76,8 @@ class Metamold(BaseProxy):
         solids = shape.Solids
         if len(solids) == 1:
             shape = solids[0]
+        pipes = [pipe_shape(f, shape) for f in pipe_pegs(obj)]   # before either is set
         obj.Shape = shape
-        pipes = [pipe_shape(f, shape) for f in pipe_pegs(obj)]
         obj.Pipes = Part.makeCompound(pipes) if pipes else Part.Shape()
 
 
@@ -99,14 +99,15 @@ def pipe_shape(vent, metamold_shape):
         raise ValueError(f"{vent.Label}: its Axis is zero")
     axis.normalize()
     embed, peg = float(vent.Embed), float(vent.Length)
-    if float(vent.PipeLength) <= peg or float(vent.PipeDiameter) <= float(vent.Diameter):
-        raise ValueError(f"{vent.Label}: its pipe must be longer and wider than its peg "
-                         f"(PipeLength > Length, PipeDiameter > Diameter)")
+    c = SOCKET_CLEARANCE_MM
+    if float(vent.PipeLength) <= peg + c or float(vent.PipeDiameter) <= float(vent.Diameter) + c:
+        raise ValueError(f"{vent.Label}: its pipe must be longer and wider than its peg's "
+                         f"socket (PipeLength > Length + {c:g} mm, PipeDiameter > Diameter + "
+                         f"{c:g} mm)")
     start = V(vent.Position) - axis * embed
     body = Part.makeCylinder(float(vent.PipeDiameter) / 2.0, embed + float(vent.PipeLength),
                              start, axis)
-    socket = Part.makeCylinder((float(vent.Diameter) + SOCKET_CLEARANCE_MM) / 2.0,
-                               embed + peg + SOCKET_CLEARANCE_MM, start, axis)
+    socket = Part.makeCylinder((float(vent.Diameter) + c) / 2.0, embed + peg + c, start, axis)
     solids = sorted(body.cut([socket, metamold_shape]).Solids, key=lambda s: -s.Volume)
     if not solids:
         raise ValueError(f"{vent.Label}: nothing of its pipe is left outside the metamold")

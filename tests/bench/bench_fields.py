@@ -4,7 +4,7 @@ Prints a JSON dict of figures: wall-clock seconds, and process CPU seconds (clos
 quiet-machine figure when other jobs share the cores; the load average is printed too). Targets (issue 3, 2-core machine, no GPU): tubeness <= 20 s,
 moldability <= 10 s, peak memory <= 3 GB. Beside moldability, its floor (issue 21): the
 median time of one multi-source Dijkstra (the plain computation of one direction) times k,
-divided by the cores.
+divided by the worker processes the engine's moldability uses.
 
 Usage: .venv/bin/python tests/bench/bench_fields.py [--faces 60000] [--k 650] [--png DIR]
                                               [--visibility auto|opencl|facing]
@@ -115,8 +115,11 @@ def main():
         t0 = time.perf_counter()
         MO.visible_distance(G, F, vis[:, j], len(V))
         laps.append(time.perf_counter() - t0)
+    from MetamoldWorkbench.core import parallel
+    workers = max(1, parallel.workers_for(a.k, MO.PARALLEL_MIN))    # the engine's processes
     out["one_multisource_dijkstra_s"] = round(float(np.median(laps)), 4)
-    out["moldability_floor_s"] = round(float(np.median(laps)) * a.k / (os.cpu_count() or 1), 3)
+    out["moldability_workers"] = workers
+    out["moldability_floor_s"] = round(float(np.median(laps)) * a.k / workers, 3)
     out["m_shape"] = list(m.shape)
     out["m_dtype"] = str(m.dtype)
     hidden = m[~vis]

@@ -256,7 +256,8 @@ def issue21_targets(rows, stage_figures, fullres=None):
     if mold.get("moldability_s") is not None:
         L.append(f"| moldability beside its floor, one multi-source Dijkstra per direction "
                  f"({mold.get('one_multisource_dijkstra_s', '-')} s each) on "
-                 f"{mold.get('cpu_count', '-')} cores | armadillo.obj | "
+                 f"{mold.get('moldability_workers', mold.get('cpu_count', '-'))} worker "
+                 f"processes | armadillo.obj | "
                  f"{mold['moldability_s']} s against {mold.get('moldability_floor_s', '-')} s "
                  f"| - |")
     rerun = figs.get("a vent change on a warm cache (issue 20)", {})

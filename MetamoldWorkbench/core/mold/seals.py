@@ -211,23 +211,27 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
                             f"keys on parting surface {i}: {why}"})
     # §5.2: "registration pegs and holes are added on the parting surface in correspondence
     # of topological membranes shared among different mold pieces"
-    placed_at = []
+    tried = []
     for p, nm in membrane_key_spots(V, F, sheets, key_d) if sheets is not None else []:
+        if any(np.linalg.norm(p - q) < 2.5 * key_d for q in tried):
+            continue        # the other side of a membrane tried already
         probe = 0.6 * key_d
         up, dn = inside(bp_meshes, (p + probe * nm)[None, :])[:, 0], \
             inside(bp_meshes, (p - probe * nm)[None, :])[:, 0]
         if not (up.any() and dn.any()):
             continue
         a, b = int(np.argmax(up)), int(np.argmax(dn))
-        if a == b or any(np.linalg.norm(p - q) < 2.5 * key_d for q in placed_at):
-            continue        # one piece fills the tunnel, or the other side of a keyed one
+        if a == b:
+            continue        # one piece fills the tunnel: no seam there
+        tried.append(p)
         kp = fld.lift(a, p[None, :], nm, 2.0 * fld.h)[0]
         if not np.all(np.isfinite(kp)):
             kp = p
         fk = dict(type="key", position=kp.tolist(), diameter=key_d, membrane=True)
-        if keeps_topology(a, b, feature_solid(fk)):
-            place(a, b, fk)
-            placed_at.append(p)
+        S = feature_solid(fk)
+        fits = next(((x, y) for x, y in ((a, b), (b, a)) if keeps_topology(x, y, S)), None)
+        if fits is not None:        # the peg on either piece, the hole in the other
+            place(*fits, fk)
             n_keys += 1
         else:
             skipped.append({"kind": "key", "reason": f"no registration key across the "

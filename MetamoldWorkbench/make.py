@@ -217,8 +217,9 @@ def set_silicone_pieces(segmentation, mesh_files, volumes):
 def make_exploded_view(doc, distance=None):
     """The exploded assembly (Fig. 2) as an ExplodedView group: a link to every Metamold
     (or its PrintSplit), copies of the side walls, printed pipes and silicone pieces, and
-    the model, each moved along its piece's direction (a pipe also along its own axis). ``distance`` defaults to 0.6 of the metamolds'
-    diagonal. An existing ExplodedView is replaced; the GUI shows only the new one."""
+    the model, each moved along its piece's direction (a pipe also along its own axis).
+    ``distance`` defaults to 0.6 of the metamolds' diagonal. An existing ExplodedView is
+    replaced; the GUI shows only the new one."""
     import Mesh
     from MetamoldWorkbench.objects import assembly
     from MetamoldWorkbench.objects.project import Segmentation

@@ -143,9 +143,9 @@ def export(doc, folder, fmt, progress=None):
     """Every Metamold (after a recompute) as ``<Label>.<fmt>``, each of its side walls as
     ``Wall<n>.<fmt>`` and each printed pipe on its pegs as ``Pipe<k>.<fmt>`` (numbered over
     the metamolds and their Features in order: the engine's pipe_<k>.stl for a document as
-    built) in ``folder``, in mm; files are
-    written then renamed. Returns the paths. PrintSplit parts go out one file each.
-    ``fmt``: one format or a sequence of them, each solid checked once for all.
+    built) in ``folder``, in mm; files are written then renamed. Returns the paths.
+    PrintSplit parts go out one file each. ``fmt``: one format or a sequence of them, each
+    solid checked once for all.
 
     ``progress(done, total, label)`` is called before each file; when it returns False the
     export stops there (the files already written are whole)."""

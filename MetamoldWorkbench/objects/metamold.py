@@ -94,17 +94,13 @@ def pipe_shape(vent, metamold_shape):
     ``PipeLength``, less the metamold it stands on (so its foot follows that surface) and a
     socket that fits over the peg with the engine's ``SOCKET_CLEARANCE_MM`` of play."""
     from MetamoldWorkbench.core.mold.channels import SOCKET_CLEARANCE_MM
-    axis = V(vent.Axis)
-    if axis.Length == 0:
-        raise ValueError(f"{vent.Label}: its Axis is zero")
-    axis.normalize()
+    axis, start = _rod_start(vent)
     embed, peg = float(vent.Embed), float(vent.Length)
     c = SOCKET_CLEARANCE_MM
     if float(vent.PipeLength) <= peg + c or float(vent.PipeDiameter) <= float(vent.Diameter) + c:
         raise ValueError(f"{vent.Label}: its pipe must be longer and wider than its peg's "
                          f"socket (PipeLength > Length + {c:g} mm, PipeDiameter > Diameter + "
                          f"{c:g} mm)")
-    start = V(vent.Position) - axis * embed
     body = Part.makeCylinder(float(vent.PipeDiameter) / 2.0, embed + float(vent.PipeLength),
                              start, axis)
     socket = Part.makeCylinder((float(vent.Diameter) + c) / 2.0, embed + peg + c, start, axis)
@@ -259,12 +255,17 @@ class _Feature(BaseProxy):
                 for name in self.STATE + tuple(p[1] for p in self.PROPERTIES)}
 
 
-def _rod(obj):
+def _rod_start(obj):
+    """A Vent's unit axis and where its rod starts: ``Embed`` back into the metamold."""
     axis = V(obj.Axis)
     if axis.Length == 0:
         raise ValueError(f"{obj.Label}: its Axis is zero")
     axis.normalize()
-    start = V(obj.Position) - axis * float(obj.Embed)
+    return axis, V(obj.Position) - axis * float(obj.Embed)
+
+
+def _rod(obj):
+    axis, start = _rod_start(obj)
     height = float(obj.Embed) + float(obj.Length)
     if float(obj.Diameter) <= 0 or height <= 0:
         raise ValueError(f"{obj.Label}: Diameter and Length must be positive")

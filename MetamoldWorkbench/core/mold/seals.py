@@ -253,16 +253,11 @@ def membrane_key_spots(V, F, sheets, key_d, rim_mm=1.5):
     diameter ``key_d`` keeps ``rim_mm`` of silicone to the model; a side with no such room
     has none. ``sheets``: (Vs, Fs, Ls), every membrane's faces (each side its own copy)."""
     import igl
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-    from ..geometry.mesh import face_centroids, face_normals
+    from ..geometry.mesh import face_centroids, face_components, face_normals
     Vs, Fs = np.asarray(sheets[0], np.float64), np.asarray(sheets[1], np.int64)
     if not len(Fs):
         return []
-    m = len(Fs)
-    A = sp.coo_matrix((np.ones(3 * m), (np.repeat(np.arange(m), 3), Fs.ravel())),
-                      shape=(m, len(Vs))).tocsr()
-    _, comp = connected_components(A @ A.T, directed=False)
+    _, comp = face_components(Fs)
     C, N = face_centroids(Vs, Fs), face_normals(Vs, Fs)
     d = np.sqrt(np.maximum(igl.point_mesh_squared_distance(
         C, np.asarray(V, np.float64), np.asarray(F, np.int64))[0], 0.0))

@@ -7,6 +7,7 @@ Every GUI command calls one of these, so every action is also a script line::
     make.make_vent(mm, position=(0, 0, 40), axis=(0, 0, 1), diameter=3, length=20)
 """
 import contextlib
+import math
 import os
 
 import FreeCAD
@@ -182,7 +183,8 @@ def populate(doc, spec, folder):
     metamolds = [o for o in made if _type(o) == "Metamold"]
     for i, mm in enumerate(metamolds):
         walls = [w for w in spec.get("walls", []) if w["metamold"] == i]
-        set_walls(mm, [path(w["mesh"]) for w in walls], [w["index"] for w in walls])
+        set_walls(mm, [path(w["mesh"]) for w in walls], [w["index"] for w in walls],
+                  [path(w["plain_mesh"]) if w.get("plain_mesh") else None for w in walls])
         for w in walls:
             if w.get("print_cuts"):
                 made.append(make_print_split(mm, w["print_cuts"], w["print_frame"],
@@ -193,12 +195,20 @@ def populate(doc, spec, folder):
     return made
 
 
-def set_walls(metamold, mesh_files, indices):
-    """The printable side walls of ``metamold`` (Fig. 13) from the engine's wall meshes."""
+def set_walls(metamold, mesh_files, indices, plain_files=None):
+    """The printable side walls of ``metamold`` (Fig. 13) from the engine's wall meshes;
+    ``plain_files``: the same walls without their pipe holes (None for a wall without),
+    which objects.metamold.wall_solids cuts again round the document's pipes."""
     import Part
     solids = [shape_from_mesh_file(f) for f in mesh_files]
     metamold.Walls = Part.makeCompound(solids) if solids else Part.Shape()
     metamold.WallIndices = [int(i) for i in indices]
+    plain_files = plain_files or [None] * len(solids)
+    if any(plain_files):
+        metamold.PlainWalls = Part.makeCompound(
+            [shape_from_mesh_file(p) if p else s for p, s in zip(plain_files, solids)])
+    else:
+        metamold.PlainWalls = Part.Shape()
 
 
 def set_silicone_pieces(segmentation, mesh_files, volumes):
@@ -224,7 +234,7 @@ def make_exploded_view(doc, distance=None):
     from MetamoldWorkbench.objects import assembly
     from MetamoldWorkbench.objects.project import Segmentation
     from MetamoldWorkbench.objects.base import find
-    from MetamoldWorkbench.objects.metamold import pipe_pegs
+    from MetamoldWorkbench.objects.metamold import pipe_pegs, wall_solids
     remove_exploded_views(doc)
     mms = find(doc, "Metamold")
     if not mms:
@@ -249,7 +259,7 @@ def make_exploded_view(doc, distance=None):
         link.setLink(splits.get((mm.Name, -1), mm))
         link.Label = f"{mm.Label} (exploded)"
         add(link, d, assembly.METAMOLD, piece=mm.PieceIndex)
-        for n, solid in zip(mm.WallIndices, mm.Walls.Solids):
+        for n, solid in wall_solids(mm):
             src = splits.get((mm.Name, n))
             wall = doc.addObject("Part::Feature", f"ExplodedWall{n}")
             wall.Shape = src.Shape if src else solid
@@ -619,8 +629,9 @@ def add_feature_at(metamold, point, kind, touch_mm=1.0, progress=None):
     and the matching hole ("Subtract") on every other Metamold that touches the point
     (within ``touch_mm``), so the silicone pieces cast on them register. A vent is made on
     every other Metamold whose silicone piece its channel passes through too, from where it
-    enters that piece, so the air reaches the outside of the whole mold
-    (:func:`rod_span_in_piece`). ``progress``: as :func:`recompute`'s."""
+    enters that piece, so the air reaches the outside of the whole mold, and its last
+    stretch is a peg and a pipe where it runs across its piece's pull
+    (:func:`_add_vent_through`). ``progress``: as :func:`recompute`'s."""
     import json
     from MetamoldWorkbench.objects.base import find
     doc = metamold.Document
@@ -629,18 +640,9 @@ def add_feature_at(metamold, point, kind, touch_mm=1.0, progress=None):
     if kind == "Vent":
         axis = FreeCAD.Vector(*result.get("resin_pour_direction", (0.0, 0.0, 1.0)))
         axis.normalize()
-        bb = metamold.Shape.BoundBox
-        length = max(abs((FreeCAD.Vector(x, y, z) - point).dot(axis))
-                     for x in (bb.XMin, bb.XMax) for y in (bb.YMin, bb.YMax)
-                     for z in (bb.ZMin, bb.ZMax)) + 5.0
         d = float(project[0].VentDiameter) if project else 3.0
-        obj = make_vent(metamold, point, axis, d, length, 1.0)
-        for other in find(doc, "Metamold"):
-            span = None if other is metamold else rod_span_in_piece(
-                doc, int(other.PieceIndex), point, axis, length, d)
-            if span is not None:
-                make_vent(other, FreeCAD.Vector(point) + axis * span[0], axis, d,
-                          length - span[0], 1.0)
+        made = _add_vent_through(doc, metamold, FreeCAD.Vector(point), axis, d, result)
+        obj = made[0]
     else:
         keys = find(doc, "RegistrationKey")
         d = float(keys[0].Diameter) if keys else 6.0
@@ -651,6 +653,51 @@ def add_feature_at(metamold, point, kind, touch_mm=1.0, progress=None):
                 make_registration_key(other, p, d, "Subtract")
     recompute(doc, progress)
     return obj
+
+
+def _add_vent_through(doc, metamold, point, axis, d, result):
+    """The Vents of a channel from ``point`` on ``metamold`` along ``axis`` out past every
+    Metamold and side wall, as the engine makes them (core.mold.channels): one on each
+    Metamold whose piece it crosses, from where it enters that piece. The last stretch
+    (the one that leaves the mold) becomes a peg and a printed pipe where it runs more than
+    ``PIPE_DEG`` from its piece's silicone pouring direction (``split_pipes``): a rod there
+    would hold the silicone on its metamold. Returns the Vents, ``metamold``'s first."""
+    from MetamoldWorkbench.core.mold import channels
+    mms = find(doc, "Metamold")
+    boxes = [o.Shape.BoundBox for o in mms if not o.Shape.isNull()]
+    boxes += [o.Walls.BoundBox for o in mms if not o.Walls.isNull()]
+    length = max(((FreeCAD.Vector(x, y, z) - point).dot(axis) for bb in boxes
+                  for x in (bb.XMin, bb.XMax) for y in (bb.YMin, bb.YMax)
+                  for z in (bb.ZMin, bb.ZMax)), default=0.0) + 5.0
+    spans = []
+    for o in mms:
+        span = rod_span_in_piece(doc, int(o.PieceIndex), point, axis, length, d)
+        if o is metamold:
+            spans.append((o, 0.0, span[1] if span else 0.0))
+        elif span is not None:
+            spans.append((o, span[0], span[1]))
+    outer = max(spans, key=lambda s: s[2])[0]
+    pours = {int(p["index"]): p.get("silicone_pour_direction")
+             for p in result.get("pieces", [])}
+    made = []
+    for o, t0, t1 in spans:
+        start = point + axis * t0
+        # an inner stretch ends a millimetre into its metamold past its piece, as the
+        # engine's: further on it would run through the next piece's walls
+        pour = pours.get(int(o.PieceIndex)) or tuple(o.Direction)
+        pour = FreeCAD.Vector(*pour)
+        across = (o is outer and pour.Length > 0 and abs(axis.dot(pour)) / pour.Length
+                  < math.cos(math.radians(channels.PIPE_DEG)))
+        if across:      # split_pipes' peg and pipe
+            made.append(make_vent(o, start, axis, channels.PEG_SHARE * d,
+                                  min(channels.PEG_MM, length - t0), 1.0, "Add", d,
+                                  length - t0 + channels.PIPE_GRIP_MM))
+        else:
+            inner = o is not outer and t1 > t0
+            made.append(make_vent(o, start, axis, d, (t1 - t0 + 1.0) if inner
+                                  else length - t0, 1.0))
+    first = [s[0] for s in spans].index(metamold)
+    return [made[first]] + made[:first] + made[first + 1:]
 
 
 def rod_span_in_piece(doc, piece, point, axis, length, diameter):

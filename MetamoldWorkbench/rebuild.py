@@ -152,10 +152,14 @@ def export(doc, folder, fmt, progress=None):
     import Mesh
     import MeshPart
     from MetamoldWorkbench.core import params
+    from MetamoldWorkbench.objects.metamold import wall_solids
     fmts = [fmt] if isinstance(fmt, str) else list(fmt)
     for f in fmts:
         if f not in params.EXPORT_FORMATS:
             raise ValueError(f"unknown format '{f}'; use step, stl or 3mf")
+    for sp in find(doc, "PrintSplit"):
+        if sp.Wall >= 0:    # its wall's pipe holes follow pegs on any metamold
+            sp.touch()
     doc.recompute()
     mms = find(doc, "Metamold")
     if not mms:
@@ -169,7 +173,7 @@ def export(doc, folder, fmt, progress=None):
         if shape.isNull() or not shape.isValid() or len(shape.Solids) != 1:
             raise ValueError(f"{o.Label} is not one valid solid; fix its features first")
         todo.append((o.Label, shape))
-        for n, solid in zip(o.WallIndices, o.Walls.Solids):
+        for n, solid in wall_solids(o):
             todo.append((f"Wall{n}", solid))
     pipes = [solid for o in mms for solid in o.Pipes.Solids]
     todo += [(f"Pipe{k}", solid) for k, solid in enumerate(pipes)]

@@ -542,6 +542,64 @@ class TestPrintedPipe(unittest.TestCase):
         with self.assertRaises(ValueError):    # no stale metamold or pipe goes out
             rebuild.export(doc, out, ["stl"])
 
+    def test_add_vent_across_the_pull_is_a_peg_with_a_pipe_through_a_hole_in_the_wall(self):
+        """Add vent where the resin direction (x) runs across the piece's silicone pouring
+        direction (z): a rod there would hold the silicone, so it is split_pipes' peg and
+        pipe; the side wall in its way gets a hole round the pipe, which follows the peg."""
+        import json
+        from MetamoldWorkbench import make, rebuild
+        from MetamoldWorkbench.core.mold import channels
+        from MetamoldWorkbench.objects.metamold import wall_solid
+        tmp = tempfile.mkdtemp(prefix="metamold-addpipe-")
+        self.addCleanup(shutil.rmtree, tmp, True)
+        doc = FreeCAD.newDocument("AddPipeTest")
+        self.addCleanup(FreeCAD.closeDocument, doc.Name)
+        base, wall = os.path.join(tmp, "base.stl"), os.path.join(tmp, "wall.stl")
+        Mesh.Mesh(Part.makeBox(40, 30, 20).tessellate(0.1)).write(base)
+        t = 3.0     # a side wall beyond the box's face x = 40
+        Mesh.Mesh(Part.makeBox(t, 36, 20, FreeCAD.Vector(40, -3, 0)).tessellate(0.1)).write(wall)
+        mm = make.make_metamold(doc, base, 0, (0, 0, 1))
+        make.set_walls(mm, [wall], [0], [wall])
+        project = make.make_project(doc, "")
+        project.Result = json.dumps({"resin_pour_direction": [1, 0, 0], "pieces": [
+            {"index": 0, "silicone_pour_direction": [0, 0, 1]}]})
+        d = float(project.VentDiameter)
+        doc.recompute()
+        wall_volume = wall_solid(mm, 0).Volume
+        self.assertAlmostEqual(wall_volume, t * 36 * 20, delta=1e-6)
+        vent = make.add_feature_at(mm, FreeCAD.Vector(40, 15, 10), "Vent")
+        self.assertEqual(float(vent.PipeDiameter), d)
+        self.assertAlmostEqual(float(vent.Diameter), channels.PEG_SHARE * d)
+        self.assertAlmostEqual(float(vent.Length), channels.PEG_MM)
+        # the pipe runs out past the wall (5 mm) and grip (PIPE_GRIP_MM) beyond
+        self.assertAlmostEqual(float(vent.PipeLength), t + 5.0 + channels.PIPE_GRIP_MM)
+        (pipe,) = mm.Pipes.Solids
+        self.assertAlmostEqual(pipe.BoundBox.XMax, 40 + t + 5.0 + channels.PIPE_GRIP_MM,
+                               delta=1e-6)
+        # the wall as printed has a hole the pipe passes with WALL_CLEARANCE_MM of play
+        printed = wall_solid(mm, 0)
+        r_hole = (d + channels.WALL_CLEARANCE_MM) / 2.0
+        self.assertAlmostEqual(wall_volume - printed.Volume, math.pi * r_hole ** 2 * t,
+                               delta=1e-6 * wall_volume)
+        self.assertLess(printed.common(pipe).Volume, 1e-9)
+        # moved along the face, the hole goes with it, and Export writes that wall
+        vent.Position = FreeCAD.Vector(40, 8, 6)
+        doc.recompute()
+        printed = wall_solid(mm, 0)
+        self.assertTrue(printed.isInside(FreeCAD.Vector(41.5, 15, 10), 1e-6, True))
+        self.assertFalse(printed.isInside(FreeCAD.Vector(41.5, 8, 6), 1e-6, True))
+        out = os.path.join(tmp, "export")
+        names = sorted(os.path.basename(f) for f in rebuild.export(doc, out, ["stl"]))
+        self.assertEqual(names, ["Metamold0.stl", "Pipe0.stl", "Wall0.stl"])
+        m = Mesh.Mesh(os.path.join(out, "Wall0.stl"))
+        self.assertAlmostEqual(m.Volume, printed.Volume, delta=0.01 * printed.Volume)
+        # along the pull the same pick is a plain rod, through no wall
+        project.Result = json.dumps({"resin_pour_direction": [0, 0, 1], "pieces": [
+            {"index": 0, "silicone_pour_direction": [0, 0, 1]}]})
+        rod = make.add_feature_at(mm, FreeCAD.Vector(20, 15, 20), "Vent")
+        self.assertEqual((float(rod.PipeDiameter), float(rod.Diameter)), (0.0, d))
+        self.assertEqual(len(mm.Pipes.Solids), 1)
+
 
 class TestMeshSolid(unittest.TestCase):
     """objects.metamold.mesh_solid reads a closed mesh as B-rep text (core.io.brep)."""

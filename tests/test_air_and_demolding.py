@@ -253,6 +253,18 @@ def test_a_channel_across_the_pull_is_a_printed_pipe_on_a_peg(monkeypatch):
     specs, pipes = res["pipe_specs"], res["pipes"]
     assert len(pipes) == len(specs) >= 1
     walls = [to_manifold(*w) for w in res["walls"]]
+    # the walls without their holes (the document cuts them again round its pipes): each
+    # is its wall with exactly the pipes' clearances put back
+    import manifold3d as m3
+    clear = m3.Manifold.batch_boolean([chn.pipe_clearance(p) for p in res["pipe_specs"]],
+                                      m3.OpType.Add)
+    plain = [to_manifold(*w) for w in res["plain_walls"]]
+    assert len(plain) == len(walls)
+    holed = 0
+    for W, Wp in zip(walls, plain):
+        assert abs((Wp - clear).volume() - W.volume()) < 1e-6 * Wp.volume()
+        holed += (Wp ^ clear).volume() > 1.0
+    assert holed >= 1
     silicone = [to_manifold(*p) for p in res["pieces"]]
     lo, hi = np.asarray(res["box"]["min"]), np.asarray(res["box"]["max"])
     axes = np.asarray(res["box"]["axes"])

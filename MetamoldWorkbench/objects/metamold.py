@@ -46,6 +46,10 @@ class Metamold(BaseProxy):
          "The printable side walls of this metamold (Fig. 13), a compound of solids", None),
         ("App::PropertyIntegerList", "WallIndices", "Walls",
          "Number of each wall in Walls (wall_<n>.stl of the engine)", None),
+        ("Part::PropertyPartShape", "PlainWalls", "Walls",
+         "The side walls without holes for pipes (as Walls; empty: the engine made no "
+         "holes); the walls as printed have a hole round each pipe of the document as it "
+         "is now (wall_solids)", None),
         ("Part::PropertyPartShape", "Pipes", "Pipes",
          "The printed pipes that stand on this metamold's pegs (Vents with a PipeDiameter), "
          "a compound of solids in the order of Features", None),
@@ -53,7 +57,7 @@ class Metamold(BaseProxy):
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        for name in ("BaseMesh", "BaseShape", "BaseShapeKey", "Walls", "Pipes"):
+        for name in ("BaseMesh", "BaseShape", "BaseShapeKey", "Walls", "PlainWalls", "Pipes"):
             obj.setEditorMode(name, 2)
         obj.setEditorMode("WallIndices", 1)
 
@@ -409,11 +413,54 @@ class PrintSplit(BaseProxy):
 
 
 def wall_solid(metamold, n):
-    """The side wall number ``n`` of ``metamold`` (its Walls compound) as a solid."""
+    """The side wall number ``n`` of ``metamold`` as printed (:func:`wall_solids`)."""
+    for m, solid in wall_solids(metamold):
+        if m == n:
+            return solid
+    raise ValueError(f"{metamold.Label} has no side wall {n}")
+
+
+def wall_solids(metamold):
+    """[(n, solid)]: the side walls of ``metamold`` as printed. A printed pipe of any
+    Metamold of the document passes through the walls in its way, so each wall is its
+    ``PlainWalls`` solid less a hole round every pipe as the pegs are now (the engine's
+    ``WALL_CLEARANCE_MM`` wider than the pipe, core.mold.channels.pipe_clearance): a hole
+    follows a moved peg, and a pipe added in FreeCAD gets one. A document without
+    PlainWalls (its engine cut no hole, or it is older) has the engine's ``Walls``."""
     indices = list(metamold.WallIndices)
-    if n not in indices or len(metamold.Walls.Solids) != len(indices):
-        raise ValueError(f"{metamold.Label} has no side wall {n}")
-    return metamold.Walls.Solids[indices.index(n)]
+    walls = metamold.Walls.Solids
+    if len(walls) != len(indices):
+        raise ValueError(f"{metamold.Label}: its Walls and WallIndices differ; rebuild the mold")
+    plain = metamold.PlainWalls.Solids if not metamold.PlainWalls.isNull() else []
+    if len(plain) != len(indices):
+        plain = None
+    clear = pipe_clearances(metamold.Document) if plain is not None or walls else []
+    if plain is None and not clear:
+        return list(zip(indices, walls))
+    out = []
+    for n, solid in zip(indices, plain if plain is not None else walls):
+        bb = solid.BoundBox
+        holes = [c for c in clear if c.BoundBox.intersect(bb)]
+        if holes:
+            cut = solid.cut(holes).Solids
+            solid = max(cut, key=lambda s: s.Volume) if cut else solid
+        out.append((n, solid))
+    return out
+
+
+def pipe_clearances(doc):
+    """What the side walls leave free round each printed pipe of ``doc``: its cylinder
+    ``WALL_CLEARANCE_MM`` wider and a millimetre longer (core.mold.channels.pipe_clearance)."""
+    from MetamoldWorkbench.core.mold.channels import WALL_CLEARANCE_MM
+    from MetamoldWorkbench.objects.base import find
+    out = []
+    for mm in find(doc, "Metamold"):
+        for vent in pipe_pegs(mm):
+            axis, start = _rod_start(vent)
+            out.append(Part.makeCylinder(
+                (float(vent.PipeDiameter) + WALL_CLEARANCE_MM) / 2.0,
+                float(vent.Embed) + float(vent.PipeLength) + 1.0, start, axis))
+    return out
 
 
 def _half_space(n, offset, size):

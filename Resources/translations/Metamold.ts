@@ -52,6 +52,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>The side walls without holes for pipes (as Walls; empty: the engine made no holes); the walls as printed have a hole round each pipe of the document as it is now (wall_solids)</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>The printed pipes that stand on this metamold's pegs (Vents with a PipeDiameter), a compound of solids in the order of Features</source>
         <translation type="unfinished"></translation>
     </message>
@@ -627,7 +631,7 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
-        <source>Add an air vent at the point picked on a metamold</source>
+        <source>Add an air vent at the point picked on a metamold, along the resin pour direction through every piece it crosses; where it leaves the mold across a piece's pull it is a peg with a printed pipe</source>
         <translation type="unfinished"></translation>
     </message>
 </context>

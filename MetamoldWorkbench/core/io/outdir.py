@@ -212,9 +212,14 @@ def write_document_spec(design, build, labels, segmentation_ply):
                                         design.r["segmentation"][0]["directions"][i]],
                           "features": document_features(mold, i)})
     walls = []
+    plain = mold.get("plain_walls") or [None] * len(mold["walls"])
     for j, (V, F) in enumerate(mold["walls"]):
         meshio.write_stl(os.path.join(build, f"wall_{j}.stl"), V, F)
-        walls.append({"mesh": f"wall_{j}.stl", "index": j,
+        entry = {}
+        if plain[j] is not None and len(plain[j][1]) != len(F):   # it has pipe holes
+            meshio.write_stl(os.path.join(build, f"wall_plain_{j}.stl"), *plain[j])
+            entry["plain_mesh"] = f"wall_plain_{j}.stl"
+        walls.append({"mesh": f"wall_{j}.stl", **entry, "index": j,
                       "metamold": int(mold["wall_owner"][j]), **print_cuts(f"wall_{j}")})
     pieces = []
     for i, (V, F) in enumerate(mold["pieces"]):    # for the exploded view: decimated

@@ -82,7 +82,9 @@ class Metamolds:
     ----------
     bases : list of P (V (n, 3) float64, F (m, 3) int64), metamold i before its features.
     metamolds : list of P (V, F), with them. volumes_mm3 : list of P floats.
-    walls : list of 4P (V, F) side walls; wall_owner : list of 4P ints, their metamold.
+    walls : list of 4P (V, F) side walls, with a hole where a pipe passes; wall_owner :
+    list of 4P ints, their metamold. plain_walls : the same walls without the holes (the
+    FreeCAD document cuts them again round its pipes as edited).
     pipes : list of (V, F), the printed pipes in ``Features.pipes``' order.
     seconds : float.
     """
@@ -93,6 +95,7 @@ class Metamolds:
     volumes_mm3: list
     pipes: list = field(default_factory=list)
     seconds: float = 0.0
+    plain_walls: list = field(default_factory=list)
 
     def to_cache(self):
         arrays = {}
@@ -100,6 +103,7 @@ class Metamolds:
         pack_meshes(arrays, "metamold", self.metamolds)
         w = pack_meshes(arrays, "wall", self.walls)
         npipes = pack_meshes(arrays, "pipe", self.pipes)
+        pack_meshes(arrays, "plain_wall", self.plain_walls)
         return arrays, {"n": n, "n_walls": w, "wall_owner": self.wall_owner,
                         "volumes": self.volumes_mm3, "n_pipes": npipes,
                         "seconds": self.seconds}
@@ -112,7 +116,8 @@ class Metamolds:
                    walls=unpack_meshes(arrays, "wall", meta["n_walls"]),
                    wall_owner=list(meta["wall_owner"]), volumes_mm3=list(meta["volumes"]),
                    pipes=unpack_meshes(arrays, "pipe", meta["n_pipes"]),
-                   seconds=float(meta["seconds"]))
+                   seconds=float(meta["seconds"]),
+                   plain_walls=unpack_meshes(arrays, "plain_wall", meta["n_walls"]))
 
 
 def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=None):
@@ -168,6 +173,7 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
             raise MetamoldError(f"the printed pipe of channel {pipe['channel']} has no body "
                                 "outside its metamold; try a smaller clearance", 3)
         pipes.append(from_manifold(solid))
+    plain_walls = list(walls)
     if feats.pipes:     # every wall a pipe passes gets a hole it slides through
         holes = m3.Manifold.batch_boolean([_channels.pipe_clearance(p) for p in feats.pipes],
                                           m3.OpType.Add)
@@ -177,7 +183,8 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
             if cut.volume() < W.volume() - 1e-9:
                 walls[j] = from_manifold(largest_first(cut)[0])
     return Metamolds(bases=bases, metamolds=metamolds, walls=walls, wall_owner=wall_owner,
-                     volumes_mm3=mm_vol, pipes=pipes, seconds=time.perf_counter() - t0)
+                     volumes_mm3=mm_vol, pipes=pipes, seconds=time.perf_counter() - t0,
+                     plain_walls=plain_walls)
 
 
 def assemble(V, M, parting, pieces, feats, metamolds):
@@ -188,6 +195,7 @@ def assemble(V, M, parting, pieces, feats, metamolds):
         metamolds=metamolds.metamolds, metamold_bases=metamolds.bases,
         features=feats.features,
         walls=metamolds.walls, wall_owner=metamolds.wall_owner, pipes=metamolds.pipes,
+        plain_walls=metamolds.plain_walls,
         pipe_specs=feats.pipes,
         parting_surfaces=pieces.parting_surfaces,
         box=dict(min=parting.box["min"], max=parting.box["max"], axes=parting.box["axes"]),
@@ -261,7 +269,8 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     dict: ``pieces``, ``metamolds``, ``metamold_bases``, ``walls`` (lists of (V, F)),
     ``base_pieces`` (each piece with its dams and keys, before its channels are cut: what
     a plug of its own channels must stay within),
-    ``wall_owner`` (list of int), ``pipes`` (list of (V, F), the printed pipes) and
+    ``wall_owner`` (list of int), ``plain_walls`` (the walls without their pipe holes),
+    ``pipes`` (list of (V, F), the printed pipes) and
     ``pipe_specs`` (``channels.split_pipes``' dicts, same order),
     ``features`` (list per metamold of feature dicts),
     ``parting_surfaces`` (list of open (V, F): piece i's faces that are neither model nor box,

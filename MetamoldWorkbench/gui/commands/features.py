@@ -96,7 +96,9 @@ class CommandAddVent(_CommandAddAtPoint):
         return {"Pixmap": paths.icon("Metamold_AddVent.svg"),
                 "MenuText": QtCore.QT_TRANSLATE_NOOP("Metamold_AddVent", "Add vent"),
                 "ToolTip": QtCore.QT_TRANSLATE_NOOP(
-                    "Metamold_AddVent", "Add an air vent at the point picked on a metamold")}
+                    "Metamold_AddVent", "Add an air vent at the point picked on a metamold, "
+                    "along the resin pour direction through every piece it crosses; where it "
+                    "leaves the mold across a piece's pull it is a peg with a printed pipe")}
 
 
 class CommandAddKey(_CommandAddAtPoint):

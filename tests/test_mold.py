@@ -171,7 +171,7 @@ def test_a_small_handle_is_found_in_a_small_box_where_it_is_and_moved_away():
     piece = ball + ring
     assert piece.genus() == 1
     cell = 1.0
-    boxes = _handle_boxes(piece, cell)
+    boxes = list(_handle_boxes(piece, cell))
     assert boxes
     # the place a refusal names: a box of a few cells round the ring
     a, b = _handle_place(piece, cell)

@@ -104,9 +104,11 @@ def _handle_boxes(Pm, cell, fill=None, max_boxes=24):
     counts (say, silicone around a finger), so callers must check any change globally;
     with ``fill`` (the model) the test is on ``Pm U fill``, which closes such rings.
 
-    Returns
-    -------
-    list of (lo (3,), hi (3,)) float64 world boxes, smallest scale only.
+    Yields
+    ------
+    (lo (3,), hi (3,)) float64 world boxes, smallest scale only, as the depth-first search
+    finds them: a caller that needs one good box stops the search there (the whole search
+    visits thousands of nodes on a scan's piece, where its rings are many).
     """
     lo, hi = (np.asarray(b, np.float64) for b in np.split(np.asarray(Pm.bounding_box()), 2))
     out = []
@@ -125,15 +127,26 @@ def _handle_boxes(Pm, cell, fill=None, max_boxes=24):
             c = 0.5 * (a + b)
             if all(np.max(np.abs(c - 0.5 * (x + y))) > 2.0 * cell for x, y in out):
                 out.append((a, b))
+                yield a, b
             return
         if any(np.all(a >= x - cell) and np.all(b <= y + cell) for x, y in out):
             return
         mid, q = 0.5 * (a + b), (b - a) / 8.0
         for k in range(8):
             bits = np.array([(k >> 2) & 1, (k >> 1) & 1, k & 1], bool)
-            rec(np.where(bits, mid - q, a), np.where(bits, b, mid + q), X)
-    rec(lo - 1e-3, hi + 1e-3, Q)
-    return out
+            yield from rec(np.where(bits, mid - q, a), np.where(bits, b, mid + q), X)
+    yield from rec(lo - 1e-3, hi + 1e-3, Q)
+
+
+def _handle_boxes_closed_first(Pm, cell, model):
+    """:func:`_handle_boxes` on ``Pm U model`` (no ring round a finger), and only where that
+    finds none, on Pm alone."""
+    found = False
+    for box in _handle_boxes(Pm, cell, fill=model):
+        found = True
+        yield box
+    if not found:
+        yield from _handle_boxes(Pm, cell)
 
 
 def _handle_place(Pm, cell):
@@ -185,8 +198,7 @@ def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
             if g <= 0:
                 break
             done = False
-            boxes = _handle_boxes(pieces[i], cell, fill=model) or _handle_boxes(pieces[i], cell)
-            for a, b in boxes:
+            for a, b in _handle_boxes_closed_first(pieces[i], cell, model):
                 C = cube(a - cell, b + cell)
                 X = pieces[i] ^ C
                 for j in range(P):

@@ -51,6 +51,21 @@ def _sparse_max(A, h):
     return m
 
 
+def _rows_max(A, h, rows):
+    """(len(rows),) largest of h over each of those rows of the graph A (the vertex
+    itself included)."""
+    ip, ix = A.indptr, A.indices
+    starts, lens = ip[rows], ip[rows + 1] - ip[rows]
+    m = h[rows].copy()
+    nz = lens > 0
+    if nz.any():
+        s, n = starts[nz], lens[nz]
+        offs = np.r_[0, np.cumsum(n)[:-1]]
+        idx = ix[np.repeat(s - offs, n) + np.arange(int(n.sum()))]
+        m[nz] = np.maximum(m[nz], np.maximum.reduceat(h[idx], offs))
+    return m
+
+
 class MaximaFinder:
     """Finds tilt-tolerant local maxima of a mesh quickly, also on full-resolution scans.
 
@@ -109,10 +124,14 @@ class MaximaFinder:
         return np.flatnonzero(self.local_max(h, self.mask & (self.N @ up > 0.0)))
 
     def local_max(self, h, pre):
-        """(n,) bool: ``pre`` and h is the largest over the vertex's neighbourhood."""
-        if self.A is not None:
-            return pre & np.isfinite(h) & (h >= _sparse_max(self.A, h))
+        """(n,) bool: ``pre`` and h is the largest over the vertex's neighbourhood. The
+        1-ring test picks the candidates (a ball holds its 1-ring), and only their balls
+        are checked: a few hundred rows of the graph, not all of them."""
         cand = np.flatnonzero(pre & (h >= _sparse_max(self.ring, h)) & np.isfinite(h))
+        if self.A is not None:
+            out = np.zeros(len(h), bool)
+            out[cand] = h[cand] >= _rows_max(self.A, h, cand)
+            return out
         out = np.zeros(len(h), bool)
         for chunk in np.array_split(cand, max(1, len(cand) // 4096)):
             if len(chunk) == 0:

@@ -140,12 +140,13 @@ def make_metamold(doc, base, index, direction, name=None, base_with_dams=None):
     with the engine's sealing dams applied, so the first recompute need not redo them.
     """
     import Mesh
-    from MetamoldWorkbench.objects.metamold import Metamold
+    from MetamoldWorkbench.objects.metamold import Metamold, mesh_solid
     obj = _feature_python(doc, "Metamold", name or f"Metamold{index}", Metamold)
     if isinstance(base, str):
         obj.BaseMesh = Mesh.Mesh(base)
         if base_with_dams:
-            obj.BaseShape = shape_from_mesh_file(base_with_dams)
+            obj.DammedMesh = Mesh.Mesh(base_with_dams)
+            obj.BaseShape = mesh_solid(obj.DammedMesh.Topology)
     else:
         obj.BaseShape = base
     obj.PieceIndex = int(index)

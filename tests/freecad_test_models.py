@@ -138,6 +138,12 @@ class _ModelDocument:
             else:               # the hole inside the body grows
                 expected = -(key.Shape.common(base).Volume - old.common(base).Volume)
             self.assertGreater(abs(expected), 1.0, op)
+            # measured on the true spheres; the metamold's key is the engine's 24-segment
+            # polyhedron (objects.metamold.feature_manifold), 3.9% less in volume
+            from MetamoldWorkbench.paths import import_manifold3d
+            from MetamoldWorkbench.objects.metamold import ROUND_SEGMENTS
+            expected *= import_manifold3d().Manifold.sphere(1.0, ROUND_SEGMENTS).volume() / (
+                4.0 * math.pi / 3.0)
             self.assertAlmostEqual(dv / expected, 1.0, delta=0.02, msg=op)
 
     def test_dam_width_changes_the_volume_by_half_the_tube(self):

@@ -647,7 +647,16 @@ class TestDocumentOfTheVersionBefore(unittest.TestCase):
                 o.touch()
             doc.recompute()
             self.assertTrue(mm.Shape.isValid())
-            self.assertAlmostEqual(mm.Shape.Volume, 32143.98966, delta=0.05)
+            # 0.2.0 fused a true cylinder (176.7146 mm3 of it outside the 32,000 mm3 box)
+            # and cut a true half sphere (32.7249 mm3) into the box: 32,143.98966 mm3. The
+            # features are the engine's polyhedra now (objects.metamold.feature_manifold):
+            # a 24-sided prism and manifold3d's 24-segment sphere
+            from MetamoldWorkbench.paths import import_manifold3d
+            from MetamoldWorkbench.objects.metamold import ROUND_SEGMENTS as n
+            prism = n * math.sin(2 * math.pi / n) / (2 * math.pi)
+            sphere = import_manifold3d().Manifold.sphere(1.0, n).volume() / (4 * math.pi / 3)
+            want = 32143.98966 - (1 - prism) * 176.7146 + (1 - sphere) * 32.7249
+            self.assertAlmostEqual(mm.Shape.Volume, want, delta=0.05)
             project.Clearance = 9.0          # the staleness of today's parameter table
             self.assertIn("parting: stale", project.StageStatus)
             self.assertIn("tubeness: done", project.StageStatus)

@@ -41,6 +41,25 @@ def test_primitives_have_known_genus_and_volume(make, genus, volume):
         assert M.signed_volume(V, F) > 0
 
 
+def test_shells_that_touch_at_a_corner_are_two_edge_connected_components():
+    """edge_connected_count (numpy only, for FreeCAD's interpreter) counts shells as
+    OpenCASCADE's shell check does: two boxes sharing one corner vertex are two."""
+    V, F = primitives.box((1, 1, 1), 1)
+    assert M.edge_connected_count(F) == 1
+    W = V.copy()
+    W[:, 0] += 1.0 - V[:, 0].min() + V[:, 0].max()      # a second box beside the first
+    pinch = int(np.argmax(V @ [1, 1, 1]))               # the first box's far corner ...
+    far = int(np.argmin(W @ [1, 1, 1]))
+    W[far] = V[pinch]                                    # ... is the second's near corner
+    G = F + len(V)
+    G[G == far + len(V)] = pinch                         # the same vertex index
+    both = np.vstack([F, G])
+    assert M.edge_connected_count(both) == 2
+    assert len(np.intersect1d(F, G)) == 1                   # one vertex in common
+    assert M.edge_connected_count(np.vstack([F, F + len(V), F + 2 * len(V)])) == 3
+    assert M.edge_connected_count(F[:0]) == 0
+
+
 def test_face_adjacency_of_a_closed_mesh():
     V, F = primitives.icosphere(1.0, 2)
     pairs, shared = M.face_adjacency(F)

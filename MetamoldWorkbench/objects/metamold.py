@@ -25,9 +25,13 @@ class Metamold(BaseProxy):
     Shape pipeline (fast path for editing, issue 7): ``BaseMesh`` is the engine's base body
     without features. Sealing dams run along the whole parting surface, and OpenCASCADE's
     booleans of a faceted tube with a faceted body do not end in minutes, so they are applied
-    to the mesh (manifold3d) and the result is turned into a B-rep once, cached in
-    ``BaseShape`` under ``BaseShapeKey`` (the dams' parameters). Vents, spout and keys are
-    few small solids: B-rep booleans on the cached body, about 1 s per pass on 8,000 faces.
+    to the mesh (manifold3d), brought back to the base's triangle budget, and cached as
+    ``DammedMesh`` and its B-rep ``BaseShape`` under ``BaseShapeKey`` (the dams'
+    parameters). Vents, spout and keys are fused or cut on ``DammedMesh`` by manifold3d too
+    (:func:`body_with_features`) and the result read as B-rep text: OpenCASCADE's booleans of
+    those few solids with an 8,000-face body took 3-5 s a metamold, the mesh path about
+    half a second. Rods and keys are the engine's polyhedra (core.mold.solids), so the
+    document's metamold is the engine's body.
     """
 
     Type = "Metamold"
@@ -42,6 +46,8 @@ class Metamold(BaseProxy):
          "Cache: the base body with its sealing dams, as a solid", None),
         ("App::PropertyString", "BaseShapeKey", "Metamold",
          "Cache key: the sealing dams BaseShape was built with", ""),
+        ("Mesh::PropertyMeshKernel", "DammedMesh", "Metamold",
+         "Cache: BaseShape as a mesh, which the vents, spout and keys are applied to", None),
         ("Part::PropertyPartShape", "Walls", "Walls",
          "The printable side walls of this metamold (Fig. 13), a compound of solids", None),
         ("App::PropertyIntegerList", "WallIndices", "Walls",
@@ -57,26 +63,39 @@ class Metamold(BaseProxy):
 
     def ensure_properties(self, obj):
         super().ensure_properties(obj)
-        for name in ("BaseMesh", "BaseShape", "BaseShapeKey", "Walls", "PlainWalls", "Pipes"):
+        for name in ("BaseMesh", "BaseShape", "BaseShapeKey", "DammedMesh", "Walls",
+                     "PlainWalls", "Pipes"):
             obj.setEditorMode(name, 2)
         obj.setEditorMode("WallIndices", 1)
 
     def execute(self, obj):
+        import Mesh
         dams = [f for f in obj.Features if proxy_type(f) == "SealingDam"]
         key = dam_key(dams)
-        if obj.BaseMesh.CountFacets > 0 and (key != obj.BaseShapeKey or obj.BaseShape.isNull()):
-            obj.BaseShape = body_with_dams(obj.BaseMesh, dams)
+        if obj.BaseMesh.CountFacets > 0 and (key != obj.BaseShapeKey or obj.BaseShape.isNull()
+                                             or obj.DammedMesh.CountFacets == 0):
+            topology = mesh_with_dams(obj.BaseMesh, dams)
+            pts, tris = topology
+            obj.DammedMesh = Mesh.Mesh(([V(*map(float, p)) for p in pts],
+                                        [tuple(int(i) for i in t) for t in tris]))
+            obj.BaseShape = mesh_solid(topology)
             obj.BaseShapeKey = key
         shape = obj.BaseShape
         if shape.isNull():
             raise ValueError(f"{obj.Label}: its base body is empty; rebuild the mold")
+        # a feature that did not recompute (its own error is shown) is left out
         others = [f for f in obj.Features if proxy_type(f) != "SealingDam" and not f.Shape.isNull()]
-        adds = [f.Shape for f in others if getattr(f, "Operation", "Add") == "Add"]
-        subs = [f.Shape for f in others if getattr(f, "Operation", "") == "Subtract"]
-        if adds:
-            shape = shape.fuse(adds)
-        if subs:
-            shape = shape.cut(subs)
+        meshed = (body_with_features(obj.DammedMesh, others)
+                  if others and obj.DammedMesh.CountFacets > 0 else None)
+        if meshed is not None:
+            shape = meshed
+        elif others:    # no base mesh, or not one shell: OpenCASCADE's booleans
+            adds = [f.Shape for f in others if getattr(f, "Operation", "Add") == "Add"]
+            subs = [f.Shape for f in others if getattr(f, "Operation", "") == "Subtract"]
+            if adds:
+                shape = shape.fuse(adds)
+            if subs:
+                shape = shape.cut(subs)
         solids = shape.Solids
         if len(solids) == 1:
             shape = solids[0]
@@ -125,27 +144,91 @@ def dam_key(dams):
 
 def body_with_dams(base_mesh, dams):
     """BaseMesh with its dams fused ("Add") or cut ("Subtract") by manifold3d, as a solid."""
+    return mesh_solid(mesh_with_dams(base_mesh, dams))
+
+
+def _manifold_of(mesh, what):
+    """A FreeCAD mesh as a manifold3d solid (float64); a clear ValueError when it is not
+    closed."""
     import numpy as np
     from MetamoldWorkbench.paths import import_manifold3d
     from MetamoldWorkbench.core.geometry.booleans import NotManifold, to_manifold as manifold
-    if not dams:
-        return mesh_solid(base_mesh.Topology)
     import_manifold3d()     # the engine's copy on sys.path when FreeCAD has none
-    pts, tris = base_mesh.Topology
+    pts, tris = mesh.Topology
     try:
-        M = manifold([tuple(p) for p in pts], tris)
+        return manifold(np.array([tuple(p) for p in pts], np.float64).reshape(-1, 3),
+                        np.array(tris, np.int64).reshape(-1, 3))
     except NotManifold:
-        raise ValueError("the base mesh is not a closed manifold; rebuild the mold") from None
+        raise ValueError(f"{what} is not a closed manifold; rebuild the mold") from None
+
+
+def _largest_mesh(M, empty_message):
+    """(V, F) of the largest body of a manifold3d solid."""
+    import numpy as np
+    parts = sorted(M.decompose(), key=lambda q: -q.volume())
+    if not parts or parts[0].is_empty():
+        raise ValueError(empty_message)
+    mesh = parts[0].to_mesh64()
+    return (np.asarray(mesh.vert_properties)[:, :3].copy(),
+            np.asarray(mesh.tri_verts, np.int64).copy())
+
+
+def mesh_with_dams(base_mesh, dams):
+    """(points, triangles) of BaseMesh with its dams fused or cut by manifold3d, back at the
+    base's triangle budget; BaseMesh itself without dams."""
+    if not dams:
+        return base_mesh.Topology
+    from MetamoldWorkbench.core.geometry.booleans import to_manifold as manifold
+    M = _manifold_of(base_mesh, "the base mesh")
     for d in dams:
         tube = manifold(*dam_tube(d))
         M = M + tube if d.Operation == "Add" else M - tube
+    V, F = _largest_mesh(M, "the sealing dams leave nothing of the metamold")
+    return _decimated((V, F), base_mesh.CountFacets)
+
+
+#: sides of a rod's prism and segments of a key's sphere: the engine's (core.mold.solids)
+ROUND_SEGMENTS = 24
+
+
+def feature_manifold(feature):
+    """A Vent's, PourSpout's or RegistrationKey's solid as manifold3d builds it: the rod
+    (:func:`_rod_start`, Embed + Length long) or the key's sphere at Position."""
+    from MetamoldWorkbench.paths import import_manifold3d
+    m3 = import_manifold3d()
+    from MetamoldWorkbench.core.mold.solids import cylinder
+    kind = proxy_type(feature)
+    if kind == "RegistrationKey":
+        return m3.Manifold.sphere(float(feature.Diameter) / 2.0, ROUND_SEGMENTS).translate(
+            [float(c) for c in feature.Position])
+    axis, start = _rod_start(feature)
+    return cylinder(tuple(start), tuple(axis), float(feature.Embed) + float(feature.Length),
+                    float(feature.Diameter), ROUND_SEGMENTS)
+
+
+def body_with_features(dammed_mesh, features):
+    """The Metamold's solid: ``dammed_mesh`` (its base with the dams) with the vents, spout
+    and keys ``features`` fused ("Add") or cut ("Subtract") by manifold3d, as B-rep; None
+    where the result is not one shell (two bodies that touch at a corner: OpenCASCADE
+    finds such a solid invalid, and its own booleans make it one)."""
+    from MetamoldWorkbench.paths import import_manifold3d
+    from MetamoldWorkbench.core.geometry.mesh import edge_connected_count
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    m3 = import_manifold3d()
+    M = _manifold_of(dammed_mesh, "the metamold's base body")
+    adds = [feature_manifold(f) for f in features if f.Operation == "Add"]
+    subs = [feature_manifold(f) for f in features if f.Operation == "Subtract"]
+    if adds:
+        M = m3.Manifold.batch_boolean([M] + adds, m3.OpType.Add)
+    if subs:
+        M = m3.Manifold.batch_boolean([M] + subs, m3.OpType.Subtract)
     parts = sorted(M.decompose(), key=lambda q: -q.volume())
     if not parts or parts[0].is_empty():
-        raise ValueError("the sealing dams leave nothing of the metamold")
-    mesh = parts[0].to_mesh64()
-    V = np.asarray(mesh.vert_properties)[:, :3]
-    F = np.asarray(mesh.tri_verts, np.int64)
-    return mesh_solid(_decimated((V, F), base_mesh.CountFacets))
+        raise ValueError("the features leave nothing of the metamold")
+    V, F = from_manifold(parts[0])     # the booleans' slivers collapsed, as the engine's
+    if edge_connected_count(F) != 1:
+        return None
+    return mesh_solid((V, F))
 
 
 def _engine_decimated(topology, target):

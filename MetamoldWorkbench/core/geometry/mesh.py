@@ -82,6 +82,26 @@ def edges(F):
     return E, inv.reshape(-1, 3)
 
 
+def edge_connected_count(F):
+    """How many edge-connected components the faces F form, numpy only (FreeCAD's
+    interpreter may have no scipy): labels spread along shared edges, with pointer jumping.
+    Two shells that touch at a vertex count as two, as OpenCASCADE's shell check sees them."""
+    if not len(F):
+        return 0
+    pairs, _ = face_adjacency(F)
+    lab = np.arange(len(F))
+    a, b = pairs[:, 0], pairs[:, 1]
+    while True:
+        m = np.minimum(lab[a], lab[b])
+        new = lab.copy()
+        np.minimum.at(new, a, m)
+        np.minimum.at(new, b, m)
+        new = new[new]
+        if np.array_equal(new, lab):
+            return int(len(np.unique(lab)))
+        lab = new
+
+
 def edge_face_counts(F):
     """How many faces use each unique edge: (E (e,2), counts (e,))."""
     E, fe = edges(F)

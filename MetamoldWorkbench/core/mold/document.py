@@ -24,13 +24,23 @@ def coarsened(V, F):
     """A closed body simplified within TOLERANCE_MM, then decimated to MAX_FACES."""
     Vb, Fb = from_manifold(to_manifold(V, F).simplify(TOLERANCE_MM))
     if len(Fb) > MAX_FACES:
-        from ..prepare import meshlab
-        try:
-            Vd, Fd = meshlab.decimate(Vb, Fb, MAX_FACES)
-            Vb, Fb = from_manifold(to_manifold(Vd, Fd))
-        except MetamoldError:
-            pass    # decimation broke the solid: keep the finer body
+        Vb, Fb = _decimated_whole(Vb, Fb, MAX_FACES)
     return Vb, Fb
+
+
+def _decimated_whole(V, F, budget):
+    """(V, F) decimated to ``budget`` faces, or (V, F) itself where the decimation broke
+    the solid or pinched it into shells that touch at a corner (OpenCASCADE finds such a
+    B-rep invalid)."""
+    from ..geometry.mesh import edge_connected_count
+    from ..prepare import meshlab
+    try:
+        Vd, Fd = from_manifold(to_manifold(*meshlab.decimate(V, F, budget)))
+    except MetamoldError:
+        return V, F
+    if edge_connected_count(Fd) != edge_connected_count(F):
+        return V, F
+    return Vd, Fd
 
 
 @dataclass
@@ -97,11 +107,7 @@ def with_dams(coarse_base, dams):
     Vd, Fd = apply_features(coarse_base, dams)
     budget = len(coarse_base[1])
     if len(Fd) > budget:
-        from ..prepare import meshlab
-        try:
-            Vd, Fd = from_manifold(to_manifold(*meshlab.decimate(Vd, Fd, budget)))
-        except MetamoldError:
-            pass    # decimation broke the solid: keep the finer body
+        Vd, Fd = _decimated_whole(Vd, Fd, budget)
     return Vd, Fd
 
 

@@ -683,8 +683,6 @@ def _add_vent_through(doc, metamold, point, axis, d, result):
     made = []
     for o, t0, t1 in spans:
         start = point + axis * t0
-        # an inner stretch ends a millimetre into its metamold past its piece, as the
-        # engine's: further on it would run through the next piece's walls
         pour = pours.get(int(o.PieceIndex)) or tuple(o.Direction)
         pour = FreeCAD.Vector(*pour)
         across = (o is outer and pour.Length > 0 and abs(axis.dot(pour)) / pour.Length
@@ -693,7 +691,8 @@ def _add_vent_through(doc, metamold, point, axis, d, result):
             made.append(make_vent(o, start, axis, channels.PEG_SHARE * d,
                                   min(channels.PEG_MM, length - t0), 1.0, "Add", d,
                                   length - t0 + channels.PIPE_GRIP_MM))
-        else:
+        else:   # an inner stretch ends 1 mm into its metamold past its piece, as the
+            # engine's: further on it would run through the next piece's side walls
             inner = o is not outer and t1 > t0
             made.append(make_vent(o, start, axis, d, (t1 - t0 + 1.0) if inner
                                   else length - t0, 1.0))

@@ -44,6 +44,10 @@
         <translation type="unfinished"></translation>
     </message>
     <message>
+        <source>Cache: BaseShape as a mesh, which the vents, spout and keys are applied to</source>
+        <translation type="unfinished"></translation>
+    </message>
+    <message>
         <source>The printable side walls of this metamold (Fig. 13), a compound of solids</source>
         <translation type="unfinished"></translation>
     </message>

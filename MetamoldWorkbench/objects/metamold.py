@@ -509,7 +509,8 @@ def wall_solids(metamold):
     ``PlainWalls`` solid less a hole round every pipe as the pegs are now (the engine's
     ``WALL_CLEARANCE_MM`` wider than the pipe, core.mold.channels.pipe_clearance): a hole
     follows a moved peg, and a pipe added in FreeCAD gets one. A document without
-    PlainWalls (its engine cut no hole, or it is older) has the engine's ``Walls``."""
+    PlainWalls (its engine cut no hole, or it is older) has the engine's ``Walls``, with
+    those holes cut into them too."""
     indices = list(metamold.WallIndices)
     walls = metamold.Walls.Solids
     if len(walls) != len(indices):

@@ -151,6 +151,10 @@ def test_a_piece_with_a_handle_is_refused_before_the_metamolds():
                       progress=lambda f, msg: seen.append(msg))
     assert err.value.index in (0, 1) and err.value.exit_code == 3
     assert f"piece {err.value.index} came out with a handle within x " in str(err.value)
+    # what to try names a grid finer than the one that failed (40 cells: at least 160)
+    assert "on a grid of 40 cells: try --grid-cells 160 " in str(err.value)
+    from MetamoldWorkbench.core.errors import LinkedPiece as L
+    assert "grid of 186 cells: try --grid-cells 260 " in str(L(0, None, 186))
     # the handle runs round the whole torus: the box it is named by holds the band
     lo, hi = (np.asarray(x) for x in err.value.box)
     band = C[lab == 1]

@@ -28,17 +28,21 @@ class MetamoldError(Exception):
 class LinkedPiece(MetamoldError):
     """A silicone piece has a handle, so it would lock onto the cast (CONTRACT: every piece
     a topological ball once its channels are plugged). The pipeline retries it on a finer
-    parting grid before it gives up with this message."""
+    parting grid before it gives up with this message, which suggests a grid finer than
+    the last it tried (``grid_cells``): fertility at 8,000 faces kept a handle at 186 cells
+    and was designed at 260."""
 
-    def __init__(self, index, box=None):
+    def __init__(self, index, box=None, grid_cells=None):
         where = ""
         if box is not None:
             lo, hi = box
             where = " within x {:.0f}..{:.0f}, y {:.0f}..{:.0f}, z {:.0f}..{:.0f} mm".format(
                 *(v for pair in zip(lo, hi) for v in pair))
+        finer = max(160, int(round(1.4 * grid_cells))) if grid_cells else 160
+        grid = f" on a grid of {int(grid_cells)} cells" if grid_cells else ""
         super().__init__(
             f"silicone piece {index} came out with a handle{where} (not a topological ball "
             "once its channels are plugged), so it could not be pulled off the cast; this "
-            "version cannot part this segmentation: try --max-pieces 3, another --faces, or "
-            "--grid-cells 160", exit_code=MetamoldError.ENGINE)
+            f"version could not part this segmentation{grid}: try --grid-cells {finer} "
+            "(slower), --max-pieces 3, or another --faces", exit_code=MetamoldError.ENGINE)
         self.index, self.box = index, box

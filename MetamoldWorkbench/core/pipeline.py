@@ -395,7 +395,7 @@ class Design:
             if linked is None:
                 break
             if attempt == 3:
-                raise LinkedPiece(linked, where)
+                raise LinkedPiece(linked, where, cells)
             if far and parting.field.far_plane is not None:
                 far = False
                 self.report.info("a silicone piece came out with a handle; rebuilding the "

@@ -307,7 +307,7 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     pieces = _pieces.build_pieces(V, F, directions, parting, membranes=membranes,
                                   blade_mm=blade_mm, M=M, progress=progress)
     if pieces.linked is not None:
-        raise LinkedPiece(pieces.linked, pieces.linked_box)
+        raise LinkedPiece(pieces.linked, pieces.linked_box, grid_cells)
     Box = box_mesh_manifold(parting.box)
     feats = _features.build_features(V, F, M, Box, parting, pieces, clearance_mm=clearance_mm,
                                      vent_diameter_mm=vent_diameter_mm,

@@ -210,6 +210,33 @@ def test_step_simplified_within_its_tolerance(monkeypatch):
     assert np.abs(np.linalg.norm(pts, axis=1) - 20.0).max() <= 0.05 + 1e-6
 
 
+def test_step_simplification_collapses_flat_faces_and_keeps_curved_detail():
+    """A box 40 x 30 x 20 mm in 19,200 triangles with a sphere of radius 8 mm on its top
+    (29,400 triangles): the bounded collapse leaves the flat sides a few triangles each, so
+    the body is written in under 5% of its triangles (quadric collapse alone, at a quarter
+    of them, measured 0.009 mm), every point of it within 0.05 mm of the analytic union,
+    the volume the exact mesh's to 0.1%. A speck the booleans could leave (a tetrahedron
+    of 1e-9 of the volume, apart from the body) goes, the body stays."""
+    import numpy as np
+    from MetamoldWorkbench.core.geometry import primitives, simplify
+    from MetamoldWorkbench.core.geometry.mesh import signed_volume
+    V, F = primitives.union(primitives.box((40, 30, 20), n=40),
+                            primitives.icosphere(8.0, 5, center=(0, 0, 10)))
+    body = simplify.simplified_within(V, F, 0.05)
+    assert len(body.F) <= 0.05 * len(F) and 0.0 < body.deviation_mm <= 0.05
+    q = np.abs(body.V) - [20.0, 15.0, 10.0]
+    box_sd = np.linalg.norm(np.maximum(q, 0), axis=1) + np.minimum(q.max(axis=1), 0)
+    sphere_sd = np.linalg.norm(body.V - [0, 0, 10], axis=1) - 8.0
+    assert np.abs(np.minimum(box_sd, sphere_sd)).max() <= 0.05 + 0.005   # + chords
+    assert signed_volume(body.V, body.F) == pytest.approx(signed_volume(V, F), rel=1e-3)
+    Vb, Fb = primitives.box((40, 30, 20), n=4)
+    tet = np.array([[30, 0, 0], [30.001, 0, 0], [30, 0.001, 0], [30, 0, 0.001]])
+    Vs = np.vstack([Vb, tet])
+    Fs = np.vstack([Fb, len(Vb) + np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])])
+    V2, F2 = simplify._without_specks(Vs, Fs)
+    assert len(F2) == len(Fb) and signed_volume(V2, F2) == pytest.approx(24000.0)
+
+
 def test_dam_path_picked_on_a_curved_face_follows_it_not_the_far_side():
     """A loop picked at four points round a tube wall 1 mm thick (outer radius 20, inner 19,
     48 sides) is laid on the outer face: the chords between the picks pass 14.1 mm from the

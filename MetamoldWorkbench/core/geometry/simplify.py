@@ -5,15 +5,28 @@ faceted STEP in time that grows with its faces (OpenCASCADE: about 0.5 ms a face
 77,000-triangle metamold takes 40 s to open. Far fewer triangles describe the same body
 within a twentieth of a millimetre, below what a printer resolves.
 
-Method: quadric edge collapse (Garland and Heckbert 1997, pymeshlab) to a share of the faces,
-then the two-sided distance is measured: every vertex of the exact mesh to the simplified
+Method, in two steps, each measured before it is kept:
+
+1. Edge collapse bounded by the tolerance (manifold3d's ``Manifold.simplify``): an edge is
+   collapsed only where the faces round it stay within the tolerance of their planes, so
+   flat and gently curved regions (the parting surface, the box, a remeshed model's faces)
+   lose most of their triangles and sharp detail keeps all of them. It can remove a feature
+   thinner than the tolerance (a needle of the cavity), so where a try measures beyond it
+   the try is repeated with the exact faces kept round those places (:data:`KEEP_RADII_MM`).
+2. Quadric edge collapse (Garland and Heckbert 1997, pymeshlab) of that result to a share of
+   its faces, the shares of :data:`SHARES` finest first; the coarsest that stays within the
+   tolerance is kept (the first that does not ends the search). Quadric collapse does not
+   bound its error and spreads it over the body, hence the ladder.
+
+The distance measured is two-sided: every vertex of the exact mesh to the simplified
 surface, and every vertex, edge midpoint and face centroid of the simplified mesh to the exact
-surface (libigl). The shares of :data:`SHARES` are tried finest first and the coarsest that
-stays within the tolerance is kept (the first that does not ends the search), else the exact
-mesh. Quadric collapse does not bound its error and spreads it over the body
-(keeping the exact faces where one pass went too far moved the error elsewhere), hence the
-ladder. The bound is the largest distance measured at those samples: the distance between two
-triangles can peak between samples, so it is measured, not proven.
+surface (libigl). The distance between two triangles can peak between samples, so the bound
+is measured, not proven. A step that opens the surface, changes the volume by more than
+0.1% or splits the body into more shells (a faceted STEP holds one closed shell) is not kept.
+The exact body the distances are measured to is the mesh without the zero-volume fins and
+specks a boolean can leave (step 1 at :data:`FIN_MM`): a fin 1.5 mm long and a micrometre
+thick on an armadillo's cavity is nothing a printer makes, and would otherwise keep every
+triangle of the STEP.
 
 A body of more than :data:`MAX_FACES` triangles (a scan at full detail) is kept exact: the
 measurement grows with the samples and with the body (libigl's nearest-point queries took
@@ -25,10 +38,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh import is_closed_manifold, signed_volume
+from .mesh import edge_connected_count, is_closed_manifold, signed_volume
 
-#: the shares of the faces tried, finest first
+#: the shares of the faces the quadric step tries, finest first
 SHARES = (0.6, 0.4, 0.25)
+#: step 1 keeps the exact faces within these distances of where a try went beyond the
+#: tolerance, one radius per try (a thin feature is about as long as the first)
+KEEP_RADII_MM = (3.0, 6.0, 12.0)
 #: bodies with more triangles than this are kept exact (see the module docstring)
 MAX_FACES = 300_000
 
@@ -54,10 +70,10 @@ def _distances(P, V, F):
 
 
 def _samples(V, F):
-    """Vertices, edge midpoints and face centroids of (V, F), (n + 4m, 3)."""
-    T = V[F]
-    mids = 0.5 * (T + np.roll(T, -1, axis=1)).reshape(-1, 3)
-    return np.vstack([V, mids, T.mean(axis=1)])
+    """Vertices, edge midpoints (each edge once) and face centroids of (V, F)."""
+    E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+    E = np.unique(E, axis=0)
+    return np.vstack([V, 0.5 * (V[E[:, 0]] + V[E[:, 1]]), V[F].mean(axis=1)])
 
 
 def deviation(V0, F0, V1, F1):
@@ -67,44 +83,126 @@ def deviation(V0, F0, V1, F1):
     return _distances(V0, V1, F1), _distances(_samples(V1, F1), V0, F0)
 
 
+def _faithful(V, F, V1, F1, vol0, shells0):
+    """(V1, F1) is closed, of the exact body's volume (0.1%), in no more shells (a tiny
+    void the booleans left may close; what else went missing, the distance shows)."""
+    return (len(F1) > 0 and is_closed_manifold(F1) and edge_connected_count(F1) <= shells0
+            and abs(signed_volume(V1, F1) - vol0) <= 1e-3 * abs(vol0))
+
+
+def _within(V, F, V1, F1, tolerance_mm, vol0, shells0):
+    """The measured distance between (V1, F1) and the exact (V, F), or None where (V1, F1)
+    is not :func:`_faithful` or lies beyond the tolerance (a sparse subset of the samples is
+    measured first: a failure shows there)."""
+    if not _faithful(V, F, V1, F1, vol0, shells0):
+        return None
+    if float(_distances(_samples(V1, F1)[::PRECHECK_STRIDE], V, F).max(initial=0.0)) \
+            > tolerance_mm:
+        return None
+    d0, d1 = deviation(V, F, V1, F1)
+    worst = max(float(d0.max(initial=0.0)), float(d1.max(initial=0.0)))
+    return worst if worst <= tolerance_mm else None
+
+
+def _bounded_collapse(V, F, tolerance_mm, kept):
+    """Step 1 of the module docstring with the faces ``kept`` (m,) bool left as they are:
+    (V1, F1), or None where manifold3d refuses the mesh.
+
+    manifold3d collapses no edge between triangles of different face ids, so each kept
+    triangle gets one of its own and all the others share one."""
+    import manifold3d as m3
+    ids = np.where(kept, 1 + np.arange(len(F)), 0).astype(np.uint64)
+    try:
+        M = m3.Manifold(m3.Mesh64(vert_properties=np.ascontiguousarray(V, np.float64),
+                                  tri_verts=np.ascontiguousarray(F, np.uint64), face_id=ids))
+        mesh = M.simplify(float(tolerance_mm)).to_mesh64()
+    except Exception:       # manifold3d >= 4 raises on a mesh that is not a manifold
+        return None
+    return _without_specks(np.asarray(mesh.vert_properties, np.float64)[:, :3].copy(),
+                           np.asarray(mesh.tri_verts, np.int64).copy())
+
+
+#: a sheet thinner than this (mm) is a zero-volume fin of the booleans, not of the body
+FIN_MM = 1e-3
+#: a shell of less than this share of the body's volume is a speck: a boolean's leftover
+SPECK_SHARE = 1e-6
+
+
+def _without_specks(V, F):
+    """(V, F) without its edge-connected shells of |volume| below SPECK_SHARE of the whole
+    (a tetrahedron the collapse pinched off a needle's tip, a void the booleans left)."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+    from .mesh import face_adjacency
+    pairs, _ = face_adjacency(F)
+    n, lab = connected_components(sp.coo_matrix(
+        (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(F), len(F))),
+        directed=False)
+    if n == 1:
+        return V, F
+    vols = np.array([signed_volume(V, F[lab == c]) for c in range(n)])
+    keep = np.abs(vols) >= SPECK_SHARE * abs(vols.sum())
+    F = F[keep[lab]]
+    used, F = np.unique(F, return_inverse=True)
+    return V[used], F.reshape(-1, 3)
+
+
+def _collapsed_within(V, F, tolerance_mm, vol0, shells0):
+    """Step 1: the bounded collapse, repeated with the exact faces kept round every place
+    it measured beyond the tolerance (a thin feature it removed); a Simplified or None."""
+    from scipy.spatial import cKDTree
+    kept = np.zeros(len(F), bool)
+    centres = cKDTree(V[F].mean(axis=1))
+    for radius in KEEP_RADII_MM:
+        body = _bounded_collapse(V, F, tolerance_mm, kept)
+        if body is None or not _faithful(V, F, *body, vol0, shells0):
+            return None
+        d0, d1 = deviation(V, F, *body)
+        worst = max(float(d0.max(initial=0.0)), float(d1.max(initial=0.0)))
+        if worst <= tolerance_mm:
+            return Simplified(*body, worst)
+        far = np.vstack([V[d0 > tolerance_mm], _samples(*body)[d1 > tolerance_mm]])
+        for near in centres.query_ball_point(far, radius):
+            kept[near] = True
+    return None
+
+
 def simplified_within(V, F, tolerance_mm, shares=SHARES):
-    """The mesh (V, F) with the fewest triangles of ``shares`` whose measured distance to the
-    exact mesh stays within ``tolerance_mm``.
+    """The mesh (V, F) simplified as the module docstring says, with the fewest triangles
+    found whose measured distance to the exact mesh stays within ``tolerance_mm``.
 
     Parameters
     ----------
     V : (n, 3) float64; F : (m, 3) int64, closed and outward oriented.
     tolerance_mm : float; 0 or less keeps the exact mesh.
-    shares : the fractions of the faces to try, in decreasing order.
+    shares : the fractions of the faces the quadric step tries, in decreasing order.
 
     Returns
     -------
-    Simplified; the exact mesh (deviation 0) when no share stays within the tolerance,
-    the collapse would open the surface, or the body has more than ``MAX_FACES`` triangles.
+    Simplified; the exact mesh (deviation 0) when no step stays within the tolerance or
+    the body has more than ``MAX_FACES`` triangles.
     """
     from ..prepare import meshlab
     from ..errors import MetamoldError
     V = np.asarray(V, np.float64)
     F = np.asarray(F, np.int64)
-    exact = Simplified(V, F, 0.0)
+    best = Simplified(V, F, 0.0)
     if tolerance_mm <= 0 or len(F) < 2000 or len(F) > MAX_FACES:
-        return exact
-    vol0 = signed_volume(V, F)
-    best = exact
+        return best
+    vol0, shells0 = signed_volume(V, F), edge_connected_count(F)
+    # the distances are measured to the body without its zero-volume fins (module docstring)
+    body = _bounded_collapse(V, F, FIN_MM, np.zeros(len(F), bool))
+    if body is not None and _faithful(V, F, *body, vol0, shells0):
+        V, F = body
+        shells0 = edge_connected_count(F)
+    best = _collapsed_within(V, F, tolerance_mm, vol0, shells0) or best
     for share in shares:
         try:
-            V1, F1 = meshlab.decimate(V, F, int(share * len(F)))
+            V1, F1 = meshlab.decimate(best.V, best.F, int(share * len(best.F)))
         except MetamoldError:
             break
-        if not is_closed_manifold(F1) or abs(signed_volume(V1, F1) - vol0) > 1e-3 * abs(vol0):
-            break
-        # a share that fails usually fails on a few samples: try a sparse subset first
-        S1 = _samples(V1, F1)[::PRECHECK_STRIDE]
-        if float(_distances(S1, V, F).max(initial=0.0)) > tolerance_mm:
-            break
-        d0, d1 = deviation(V, F, V1, F1)
-        worst = max(float(d0.max(initial=0.0)), float(d1.max(initial=0.0)))
-        if worst > tolerance_mm:
+        worst = _within(V, F, V1, F1, tolerance_mm, vol0, shells0)
+        if worst is None:
             break
         best = Simplified(V1, F1, worst)
     return best

@@ -72,7 +72,8 @@ def _distances(P, V, F):
 def _samples(V, F):
     """Vertices, edge midpoints (each edge once) and face centroids of (V, F)."""
     E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
-    E = np.unique(E, axis=0)
+    E = np.unique(E[:, 0] * len(V) + E[:, 1])
+    E = np.stack([E // len(V), E % len(V)], axis=1)
     return np.vstack([V, 0.5 * (V[E[:, 0]] + V[E[:, 1]]), V[F].mean(axis=1)])
 
 

@@ -16,14 +16,16 @@ import numpy as np
 
 
 def _f(x):
-    """STEP REAL literals: '%.9g' with the decimal point the grammar requires (1. and 1.E-05)."""
-    t = np.char.upper(np.char.mod("%.9g", np.asarray(x, dtype=np.float64) + 0.0))
-    has_dot = np.char.find(t, ".") >= 0
-    has_e = np.char.find(t, "E") >= 0
-    parts = np.char.partition(t, "E")
-    with_e = np.char.add(np.char.add(parts[:, 0] if parts.ndim > 1 else parts[0], "."),
-                         np.char.add("E", parts[:, 2] if parts.ndim > 1 else parts[2]))
-    return np.where(has_dot, t, np.where(has_e, with_e, np.char.add(t, ".")))
+    """STEP REAL literals, a list of str: '%.9G' with the decimal point the grammar
+    requires (1. and 1.E-05). Plain Python formatting: numpy's char functions were 5 times
+    slower here."""
+    out = []
+    for t in map("%.9G".__mod__, (np.asarray(x, dtype=np.float64).ravel() + 0.0).tolist()):
+        if "." not in t:
+            m, e, p = t.partition("E")
+            t = m + "." + e + p
+        out.append(t)
+    return out
 
 
 WELD_MM = 1e-5  # below OpenCASCADE's 1e-6..1e-5 mm vertex tolerance, slivers would not close
@@ -173,6 +175,10 @@ def _region_loops(V, G, n):
     return [loops[outer]] + [lp for k, lp in enumerate(loops) if k != outer]
 
 
+#: one triangle's six entities (step_chunks)
+_FACET = ("#%d=DIRECTION('',(%s,%s,%s));\n#%d=AXIS2_PLACEMENT_3D('',#%d,#%d,$);\n"
+          "#%d=PLANE('',#%d);\n#%d=POLY_LOOP('',(#%d,#%d,#%d));\n"
+          "#%d=FACE_OUTER_BOUND('',#%d,.T.);\n#%d=FACE_SURFACE('',(#%d),#%d,.T.);\n")
 CHUNK = 60000   # rows per block of text: a 1M-face metamold's STEP built whole took 8 GB
 
 
@@ -192,11 +198,10 @@ def step_chunks(V, F, name="metamold", counted=None):
            "FILE_SCHEMA(('AUTOMOTIVE_DESIGN { 1 0 10303 214 1 1 1 1 }'));\nENDSEC;\nDATA;\n")
     # Points #1..#nv
     for a in range(0, nv, CHUNK):
-        W = V[a:a + CHUNK]
-        xyz = np.char.add(np.char.add(np.char.add(np.char.add(_f(W[:, 0]), ","), _f(W[:, 1])),
-                                      ","), _f(W[:, 2]))
-        ids = np.arange(a + 1, a + len(W) + 1).astype(str)
-        yield "\n".join(("#" + ids + "=CARTESIAN_POINT('',(" + xyz + "));").tolist()) + "\n"
+        xyz = _f(V[a:a + CHUNK])
+        yield "".join(map("#%d=CARTESIAN_POINT('',(%s,%s,%s));\n".__mod__,
+                          zip(range(a + 1, a + 1 + len(xyz) // 3), xyz[0::3], xyz[1::3],
+                              xyz[2::3])))
     # Per triangle: DIRECTION (normal), AXIS2_PLACEMENT_3D, PLANE, POLY_LOOP, FACE_OUTER_BOUND,
     # FACE_SURFACE: ISO 10303-42 faceted_brep faces are planar face_surfaces bounded by poly_loops.
     single, polygons = planar_faces(V, F)
@@ -208,26 +213,20 @@ def step_chunks(V, F, name="metamold", counted=None):
         n = np.cross(V[G[:, 1]] - V[G[:, 0]], V[G[:, 2]] - V[G[:, 0]])
         L = np.linalg.norm(n, axis=1, keepdims=True)
         n = np.divide(n, L, out=np.tile([[0.0, 0.0, 1.0]], (len(G), 1)), where=L > 0)
-        e = base + 6 * np.arange(a, a + len(G))
-        s_ = [x.astype(str) for x in (e, e + 1, e + 2, e + 3, e + 4, e + 5)]
-        P = (G + 1).astype(str)
-        nxyz = np.char.add(np.char.add(np.char.add(np.char.add(_f(n[:, 0]), ","), _f(n[:, 1])),
-                                       ","), _f(n[:, 2]))
-        rows = np.stack([
-            "#" + s_[0] + "=DIRECTION('',(" + nxyz + "));",
-            "#" + s_[1] + "=AXIS2_PLACEMENT_3D('',#" + P[:, 0] + ",#" + s_[0] + ",$);",
-            "#" + s_[2] + "=PLANE('',#" + s_[1] + ");",
-            "#" + s_[3] + "=POLY_LOOP('',(#" + P[:, 0] + ",#" + P[:, 1] + ",#" + P[:, 2] + "));",
-            "#" + s_[4] + "=FACE_OUTER_BOUND('',#" + s_[3] + ",.T.);",
-            "#" + s_[5] + "=FACE_SURFACE('',(#" + s_[4] + "),#" + s_[2] + ",.T.);"], axis=1)
-        yield "\n".join(rows.ravel().tolist()) + "\n"
+        nxyz = _f(n)
+        e = range(base + 6 * a, base + 6 * (a + len(G)), 6)
+        P = (G + 1).tolist()
+        yield "".join(map(_FACET.__mod__, (
+            (k, nxyz[3 * i], nxyz[3 * i + 1], nxyz[3 * i + 2],
+             k + 1, p[0], k, k + 2, k + 1, k + 3, p[0], p[1], p[2], k + 4, k + 3,
+             k + 5, k + 4, k + 2) for i, (k, p) in enumerate(zip(e, P)))))
     faces = (base + 5 + 6 * np.arange(ns)).tolist()
     # Per polygon: the same, with a POLY_LOOP and a bound per boundary cycle (holes: FACE_BOUND)
     k = base + 6 * ns
     rows = []
     for normal, loops in polygons:
         d, ax, pl = k, k + 1, k + 2
-        rows += [f"#{d}=DIRECTION('',({','.join(_f(normal).tolist())}));",
+        rows += [f"#{d}=DIRECTION('',({','.join(_f(normal))}));",
                  f"#{ax}=AXIS2_PLACEMENT_3D('',#{loops[0][0] + 1},#{d},$);",
                  f"#{pl}=PLANE('',#{ax});"]
         k += 3

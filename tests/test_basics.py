@@ -41,9 +41,14 @@ def test_primitives_have_known_genus_and_volume(make, genus, volume):
         assert M.signed_volume(V, F) > 0
 
 
-def test_shells_that_touch_at_a_corner_are_two_edge_connected_components():
-    """edge_connected_count (numpy only, for FreeCAD's interpreter) counts shells as
-    OpenCASCADE's shell check does: two boxes sharing one corner vertex are two."""
+@pytest.mark.parametrize("scipy_there", [True, False])
+def test_shells_that_touch_at_a_corner_are_two_edge_connected_components(monkeypatch,
+                                                                          scipy_there):
+    """edge_connected_count (with scipy, and numpy only as in FreeCAD's interpreter) counts
+    shells as OpenCASCADE's shell check does: two boxes sharing one corner vertex are two."""
+    if not scipy_there:
+        import sys
+        monkeypatch.setitem(sys.modules, "scipy.sparse.csgraph", None)   # import fails
     V, F = primitives.box((1, 1, 1), 1)
     assert M.edge_connected_count(F) == 1
     W = V.copy()
@@ -215,8 +220,8 @@ def test_step_simplification_collapses_flat_faces_and_keeps_curved_detail():
     (29,400 triangles): the bounded collapse leaves the flat sides a few triangles each, so
     the body is written in under 5% of its triangles (quadric collapse alone, at a quarter
     of them, measured 0.009 mm), every point of it within 0.05 mm of the analytic union,
-    the volume the exact mesh's to 0.1%. A speck the booleans could leave (a tetrahedron
-    of 1e-9 of the volume, apart from the body) goes, the body stays."""
+    the volume the exact mesh's to 0.1%. A speck the booleans leave (an inverted
+    tetrahedron of 1e-13 of the volume pinched to a corner) goes, the body stays."""
     import numpy as np
     from MetamoldWorkbench.core.geometry import primitives, simplify
     from MetamoldWorkbench.core.geometry.mesh import signed_volume
@@ -229,12 +234,16 @@ def test_step_simplification_collapses_flat_faces_and_keeps_curved_detail():
     sphere_sd = np.linalg.norm(body.V - [0, 0, 10], axis=1) - 8.0
     assert np.abs(np.minimum(box_sd, sphere_sd)).max() <= 0.05 + 0.005   # + chords
     assert signed_volume(body.V, body.F) == pytest.approx(signed_volume(V, F), rel=1e-3)
+    from MetamoldWorkbench.core.geometry.mesh import edge_connected_count, without_specks
     Vb, Fb = primitives.box((40, 30, 20), n=4)
-    tet = np.array([[30, 0, 0], [30.001, 0, 0], [30, 0.001, 0], [30, 0, 0.001]])
-    Vs = np.vstack([Vb, tet])
-    Fs = np.vstack([Fb, len(Vb) + np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])])
-    V2, F2 = simplify._without_specks(Vs, Fs)
-    assert len(F2) == len(Fb) and signed_volume(V2, F2) == pytest.approx(24000.0)
+    corner = int(np.argmax(Vb @ [1, 1, 1]))         # an inverted tetrahedron pinched there
+    Vs = np.vstack([Vb, Vb[corner] + [[0.001, 0, 0], [0, 0.001, 0], [0, 0, 0.001]]])
+    t = [corner, len(Vb), len(Vb) + 1, len(Vb) + 2]
+    Fs = np.vstack([Fb, np.array(t)[[[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]]])
+    assert signed_volume(Vs, Fs) < signed_volume(Vb, Fb) and edge_connected_count(Fs) == 2
+    V2, F2 = without_specks(Vs, Fs)
+    assert len(F2) == len(Fb) and len(V2) == len(Vb)
+    assert signed_volume(V2, F2) == pytest.approx(24000.0)
 
 
 def test_dam_path_picked_on_a_curved_face_follows_it_not_the_far_side():

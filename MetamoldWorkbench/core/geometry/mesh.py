@@ -82,15 +82,23 @@ def edges(F):
     return E, inv.reshape(-1, 3)
 
 
-def edge_connected_count(F):
-    """How many edge-connected components the faces F form, numpy only (FreeCAD's
-    interpreter may have no scipy): labels spread along shared edges, with pointer jumping.
-    Two shells that touch at a vertex count as two, as OpenCASCADE's shell check sees them."""
-    if not len(F):
-        return 0
-    pairs, _ = face_adjacency(F)
+def edge_components(F):
+    """(m,) int64 labels of the edge-connected components of the faces F: scipy's
+    connected components where it is there, else (FreeCAD's interpreter may have no scipy)
+    the smallest face index of each, spread along shared edges with pointer jumping."""
     lab = np.arange(len(F))
+    if not len(F):
+        return lab
+    pairs, _ = face_adjacency(F)
     a, b = pairs[:, 0], pairs[:, 1]
+    try:
+        import scipy.sparse as sp
+        from scipy.sparse.csgraph import connected_components
+    except ImportError:
+        pass
+    else:
+        graph = sp.coo_matrix((np.ones(len(a)), (a, b)), shape=(len(F), len(F)))
+        return connected_components(graph, directed=False)[1].astype(np.int64)
     while True:
         m = np.minimum(lab[a], lab[b])
         new = lab.copy()
@@ -98,8 +106,38 @@ def edge_connected_count(F):
         np.minimum.at(new, b, m)
         new = new[new]
         if np.array_equal(new, lab):
-            return int(len(np.unique(lab)))
+            return lab
         lab = new
+
+
+def edge_connected_count(F):
+    """How many edge-connected components the faces F form (:func:`edge_components`).
+    Two shells that touch at a vertex count as two, as OpenCASCADE's shell check sees them."""
+    return int(len(np.unique(edge_components(F))))
+
+
+#: a shell of less than this share of the body's |volume| is a speck (:func:`without_specks`)
+SPECK_SHARE = 1e-6
+
+
+def without_specks(V, F, share=SPECK_SHARE):
+    """(V, F) without its edge-connected shells whose |signed volume| is below ``share`` of
+    the whole's: the booleans' leftovers (an inverted tetrahedron pinched off a needle's
+    tip, a void a micrometre across), which keep a body from being one shell. Unused
+    vertices are dropped only when a shell is."""
+    lab = edge_components(F)
+    roots = np.unique(lab)
+    if len(roots) < 2:
+        return V, F
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+    shell_vol = np.bincount(np.searchsorted(roots, lab), weights=vol)
+    keep = np.abs(shell_vol) >= share * abs(shell_vol.sum())
+    if keep.all():
+        return V, F
+    F = F[keep[np.searchsorted(roots, lab)]]
+    used, inv = np.unique(F, return_inverse=True)
+    return V[used], inv.reshape(-1, 3).astype(np.int64)
 
 
 def edge_face_counts(F):

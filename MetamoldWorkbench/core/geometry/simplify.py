@@ -24,9 +24,11 @@ surface (libigl). The distance between two triangles can peak between samples, s
 is measured, not proven. A step that opens the surface, changes the volume by more than
 0.1% or splits the body into more shells (a faceted STEP holds one closed shell) is not kept.
 The exact body the distances are measured to is the mesh without the zero-volume fins and
-specks a boolean can leave (step 1 at :data:`FIN_MM`): a fin 1.5 mm long and a micrometre
-thick on an armadillo's cavity is nothing a printer makes, and would otherwise keep every
-triangle of the STEP.
+specks a boolean can leave (step 1 at :data:`FIN_MM`). A hair of the booleans a few
+micrometres across (armadillo's cavities have them where the parting surface meets the
+model) is removed by step 1 at the tolerance whatever faces are kept round it (manifold3d
+collapses edges shorter than the tolerance regardless of face ids), so such a body keeps
+every triangle.
 
 A body of more than :data:`MAX_FACES` triangles (a scan at full detail) is kept exact: the
 measurement grows with the samples and with the body (libigl's nearest-point queries took
@@ -38,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh import edge_connected_count, is_closed_manifold, signed_volume
+from .mesh import edge_connected_count, is_closed_manifold, signed_volume, without_specks
 
 #: the shares of the faces the quadric step tries, finest first
 SHARES = (0.6, 0.4, 0.25)
@@ -119,35 +121,12 @@ def _bounded_collapse(V, F, tolerance_mm, kept):
         mesh = M.simplify(float(tolerance_mm)).to_mesh64()
     except Exception:       # manifold3d >= 4 raises on a mesh that is not a manifold
         return None
-    return _without_specks(np.asarray(mesh.vert_properties, np.float64)[:, :3].copy(),
-                           np.asarray(mesh.tri_verts, np.int64).copy())
+    return without_specks(np.asarray(mesh.vert_properties, np.float64)[:, :3].copy(),
+                          np.asarray(mesh.tri_verts, np.int64).copy())
 
 
 #: a sheet thinner than this (mm) is a zero-volume fin of the booleans, not of the body
 FIN_MM = 1e-3
-#: a shell of less than this share of the body's volume is a speck: a boolean's leftover
-SPECK_SHARE = 1e-6
-
-
-def _without_specks(V, F):
-    """(V, F) without its edge-connected shells of |volume| below SPECK_SHARE of the whole
-    (a tetrahedron the collapse pinched off a needle's tip, a void the booleans left)."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-    from .mesh import face_adjacency
-    pairs, _ = face_adjacency(F)
-    n, lab = connected_components(sp.coo_matrix(
-        (np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(F), len(F))),
-        directed=False)
-    if n == 1:
-        return V, F
-    vols = np.array([signed_volume(V, F[lab == c]) for c in range(n)])
-    keep = np.abs(vols) >= SPECK_SHARE * abs(vols.sum())
-    F = F[keep[lab]]
-    used, F = np.unique(F, return_inverse=True)
-    return V[used], F.reshape(-1, 3)
-
-
 def _collapsed_within(V, F, tolerance_mm, vol0, shells0):
     """Step 1: the bounded collapse, repeated with the exact faces kept round every place
     it measured beyond the tolerance (a thin feature it removed); a Simplified or None."""

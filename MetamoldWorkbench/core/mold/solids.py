@@ -11,6 +11,7 @@ import numpy as np
 from ..errors import MetamoldError
 from ..geometry import booleans as _booleans
 from ..geometry.directions import orthonormal_frame
+from ..geometry.mesh import without_specks
 
 
 def to_manifold(V, F):
@@ -28,7 +29,8 @@ def from_manifold(M, clean=True):
     1e-6 of the bounding-box diagonal, at least the manifold's own tolerance): edges shorter
     than that are collapsed, so the mesh written out has no near-zero-area triangles or
     coincident vertices, and re-importing it gives the same solid (surfaces move by less
-    than the tolerance).
+    than the tolerance). Shells of a speck's volume (core.geometry.mesh.without_specks)
+    are dropped.
     """
     if clean and not M.is_empty():
         lo, hi = (np.asarray(b, np.float64) for b in np.split(np.asarray(M.bounding_box()), 2))
@@ -42,7 +44,10 @@ def from_manifold(M, clean=True):
         # (an STL reader sees the same); keep the real body only
         parts = largest_first(to_manifold(*out))
         if len(parts) == 1 and len(to_manifold(*out).decompose()) > 1:
-            return from_manifold(parts[0], clean=False)
+            out = from_manifold(parts[0], clean=False)
+        # an inverted speck pinched to the body at a vertex is one body to manifold3d and
+        # a shell of its own to an STL reader and to OpenCASCADE
+        out = without_specks(*out)
     return out
 
 

@@ -29,8 +29,8 @@ MOLD_TYPES = ("Segmentation", "Metamold", "Vent", "PourSpout", "SealingDam", "Re
 
 def invalid_metamolds(objs):
     """Labels of Metamolds whose Shape is not one valid solid."""
-    return [o.Label for o in objs if proxy_type(o) == "Metamold"
-            and (o.Shape.isNull() or not o.Shape.isValid() or len(o.Shape.Solids) != 1)]
+    from MetamoldWorkbench.objects.metamold import is_one_valid_solid
+    return [o.Label for o in objs if proxy_type(o) == "Metamold" and not is_one_valid_solid(o)]
 
 
 def build_document(spec_path, out_path):
@@ -152,7 +152,7 @@ def export(doc, folder, fmt, progress=None):
     import Mesh
     import MeshPart
     from MetamoldWorkbench.core import params
-    from MetamoldWorkbench.objects.metamold import wall_solids
+    from MetamoldWorkbench.objects.metamold import is_one_valid_solid, wall_solids
     fmts = [fmt] if isinstance(fmt, str) else list(fmt)
     for f in fmts:
         if f not in params.EXPORT_FORMATS:
@@ -170,7 +170,7 @@ def export(doc, folder, fmt, progress=None):
         shape = o.Shape
         if "Invalid" in o.State or "Error" in o.State:     # its Shape and Pipes are stale
             raise ValueError(f"{o.Label} did not recompute; fix its features first")
-        if shape.isNull() or not shape.isValid() or len(shape.Solids) != 1:
+        if not is_one_valid_solid(o):
             raise ValueError(f"{o.Label} is not one valid solid; fix its features first")
         todo.append((o.Label, shape))
         for n, solid in wall_solids(o):

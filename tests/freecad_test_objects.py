@@ -70,6 +70,20 @@ class TestMoldDocument(unittest.TestCase):
         for v in [o for o in self.doc.Objects if _type(o) in ("Vent", "PourSpout")]:
             self.assertEqual(v.getTypeIdOfProperty("Diameter"), "App::PropertyLength")
 
+    def test_a_faceted_metamold_is_valid_as_claimed(self):
+        """A Metamold recomputed through the mesh path is taken as one valid solid without
+        OpenCASCADE's check (objects.metamold.faceted); the check agrees. One whose Shape
+        did not come that way (a document just opened) is checked."""
+        from MetamoldWorkbench.objects.metamold import is_one_valid_solid
+        for mm in self.metamolds():
+            self.assertFalse(getattr(mm.Proxy, "valid_by_construction", False))
+            mm.touch()
+        self.doc.recompute()
+        for mm in self.metamolds():
+            self.assertTrue(mm.Proxy.valid_by_construction, mm.Label)
+            self.assertTrue(is_one_valid_solid(mm))
+            self.assertTrue(mm.Shape.isValid() and len(mm.Shape.Solids) == 1)
+
     def test_walls_and_silicone_pieces_are_in_the_document(self):
         """Each metamold carries its four printable side walls (the engine's wall_<n>.stl);
         the Segmentation carries the silicone pieces with their volumes."""

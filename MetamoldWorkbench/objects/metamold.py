@@ -70,6 +70,7 @@ class Metamold(BaseProxy):
 
     def execute(self, obj):
         import Mesh
+        self.valid_by_construction = False
         dams = [f for f in obj.Features if proxy_type(f) == "SealingDam"]
         key = dam_key(dams)
         if obj.BaseMesh.CountFacets > 0 and (key != obj.BaseShapeKey or obj.BaseShape.isNull()
@@ -89,6 +90,7 @@ class Metamold(BaseProxy):
                   if others and obj.DammedMesh.CountFacets > 0 else None)
         if meshed is not None:
             shape = meshed
+            self.valid_by_construction = True
         elif others:    # no base mesh, or not one shell: OpenCASCADE's booleans
             adds = [f.Shape for f in others if getattr(f, "Operation", "Add") == "Add"]
             subs = [f.Shape for f in others if getattr(f, "Operation", "") == "Subtract"]
@@ -102,6 +104,17 @@ class Metamold(BaseProxy):
         pipes = [pipe_shape(f, shape) for f in pipe_pegs(obj)]   # before either is set
         obj.Shape = shape
         obj.Pipes = Part.makeCompound(pipes) if pipes else Part.Shape()
+
+
+def is_one_valid_solid(metamold):
+    """The Metamold's Shape is one valid solid. A shape its last recompute read as faceted
+    B-rep (:func:`faceted`) is one by construction; any other is checked by OpenCASCADE
+    (``isValid``: 3 s for an 8,000-face metamold, the largest share of building mold.FCStd)."""
+    shape = metamold.Shape
+    if shape.isNull() or len(shape.Solids) != 1:
+        return False
+    return (getattr(metamold.Proxy, "valid_by_construction", False)
+            and "Invalid" not in metamold.State) or shape.isValid()
 
 
 def pipe_pegs(metamold):
@@ -208,9 +221,10 @@ def feature_manifold(feature):
 
 def body_with_features(dammed_mesh, features):
     """The Metamold's solid: ``dammed_mesh`` (its base with the dams) with the vents, spout
-    and keys ``features`` fused ("Add") or cut ("Subtract") by manifold3d, as B-rep; None
-    where the result is not one shell (two bodies that touch at a corner: OpenCASCADE
-    finds such a solid invalid, and its own booleans make it one)."""
+    and keys ``features`` fused ("Add") or cut ("Subtract") by manifold3d, as faceted B-rep
+    (:func:`faceted`); None where the result is not one shell (two bodies that touch at a
+    corner: OpenCASCADE finds such a solid invalid, and its own booleans make it one) or
+    not a faceted solid."""
     from MetamoldWorkbench.paths import import_manifold3d
     from MetamoldWorkbench.core.geometry.mesh import edge_connected_count
     from MetamoldWorkbench.core.mold.solids import from_manifold
@@ -228,7 +242,7 @@ def body_with_features(dammed_mesh, features):
     V, F = from_manifold(parts[0])     # the booleans' slivers collapsed, as the engine's
     if edge_connected_count(F) != 1:
         return None
-    return mesh_solid((V, F))
+    return faceted((V, F))
 
 
 def _engine_decimated(topology, target):
@@ -283,12 +297,16 @@ def _decimated(topology, target, tolerance=0.05):
     return d.Topology
 
 
-def mesh_solid(topology, tolerance=0.01):
-    """(points, triangles) of a closed mesh -> one Part solid, a planar face per triangle.
+def faceted(topology):
+    """(points, triangles) of a closed, oriented mesh -> one Part solid read from B-rep text
+    written from the mesh's own edges (core.io.brep), a planar face per triangle; None for
+    any other mesh.
 
-    A closed, oriented mesh is read as B-rep text written from its own edges
-    (core.io.brep), 8-30 times faster than making and sewing the faces; any other mesh is
-    sewn by OpenCASCADE within ``tolerance`` (mm)."""
+    Such a solid is valid by construction: faceted_solid refuses a mesh that is not a
+    closed, oriented 2-manifold at its edges or holds a triangle of zero area, so every
+    wire is a closed triangle of shared line edges on its face's plane and the one shell
+    is closed and consistently oriented, which is what OpenCASCADE's check (BRepCheck)
+    verifies on such a B-rep."""
     import numpy as np
     from MetamoldWorkbench.core.io import brep
     pts, tris = topology
@@ -296,12 +314,24 @@ def mesh_solid(topology, tolerance=0.01):
         text = brep.faceted_solid(np.array([tuple(p) for p in pts], np.float64).reshape(-1, 3),
                                   np.array(tris, np.int64).reshape(-1, 3))
     except ValueError:
-        text = None
-    if text is not None:
-        solid = Part.Shape()
-        solid.importBrepFromString(text)
-        if solid.ShapeType == "Solid" and solid.Volume > 0:
-            return solid
+        return None
+    solid = Part.Shape()
+    solid.importBrepFromString(text)
+    if solid.ShapeType == "Solid" and solid.Volume > 0:
+        return solid
+    return None
+
+
+def mesh_solid(topology, tolerance=0.01):
+    """(points, triangles) of a closed mesh -> one Part solid, a planar face per triangle.
+
+    A closed, oriented mesh is read as B-rep text (:func:`faceted`), 8-30 times faster than
+    making and sewing the faces; any other mesh is sewn by OpenCASCADE within
+    ``tolerance`` (mm)."""
+    solid = faceted(topology)
+    if solid is not None:
+        return solid
+    pts, tris = topology
     shell = Part.Shape()
     shell.makeShapeFromMesh(([V(*map(float, p)) for p in pts],
                              [tuple(int(i) for i in t) for t in tris]), tolerance)

@@ -13,10 +13,12 @@ Method, in two steps, each measured before it is kept:
    lose most of their triangles and sharp detail keeps all of them. It can remove a feature
    thinner than the tolerance (a needle of the cavity), so where a try measures beyond it
    the try is repeated with the exact faces kept round those places (:data:`KEEP_RADII_MM`).
-2. Quadric edge collapse (Garland and Heckbert 1997, pymeshlab) of that result to a share of
-   its faces, the shares of :data:`SHARES` finest first; the coarsest that stays within the
-   tolerance is kept (the first that does not ends the search). Quadric collapse does not
-   bound its error and spreads it over the body, hence the ladder.
+2. Quadric edge collapse (Garland and Heckbert 1997, pymeshlab) of step 1's result to a
+   share of its faces, the shares of :data:`SHARES` finest first; the coarsest that stays
+   within the tolerance is kept (the first that does not ends the search). Quadric collapse
+   does not bound its error and spreads it over the body, hence the ladder. Where step 1
+   kept nothing the exact mesh is written: quadric collapse of it then failed too on every
+   body tried (after 5 s on armadillo).
 
 The distance measured is two-sided: every vertex of the exact mesh to the simplified
 surface, and every vertex, edge midpoint and face centroid of the simplified mesh to the exact
@@ -142,6 +144,8 @@ def _collapsed_within(V, F, tolerance_mm, vol0, shells0):
         if worst <= tolerance_mm:
             return Simplified(*body, worst)
         far = np.vstack([V[d0 > tolerance_mm], _samples(*body)[d1 > tolerance_mm]])
+        if kept[centres.query(far)[1]].all():
+            return None     # too far where the faces were kept already: a hair (docstring)
         for near in centres.query_ball_point(far, radius):
             kept[near] = True
     return None
@@ -175,7 +179,10 @@ def simplified_within(V, F, tolerance_mm, shares=SHARES):
     if body is not None and _faithful(V, F, *body, vol0, shells0):
         V, F = body
         shells0 = edge_connected_count(F)
-    best = _collapsed_within(V, F, tolerance_mm, vol0, shells0) or best
+    collapsed = _collapsed_within(V, F, tolerance_mm, vol0, shells0)
+    if collapsed is None:   # what step 1 could not keep within the tolerance, nor can step 2
+        return best
+    best = collapsed
     for share in shares:
         try:
             V1, F1 = meshlab.decimate(best.V, best.F, int(share * len(best.F)))

@@ -109,13 +109,14 @@ def _within(V, F, V1, F1, tolerance_mm, vol0, shells0):
     return worst if worst <= tolerance_mm else None
 
 
-def _bounded_collapse(V, F, tolerance_mm, kept):
-    """Step 1 of the module docstring with the faces ``kept`` (m,) bool left as they are:
-    (V1, F1), or None where manifold3d refuses the mesh.
+def bounded_collapse(V, F, tolerance_mm, kept=None):
+    """Step 1 of the module docstring with the faces ``kept`` (m,) bool left as they are
+    (default none): (V1, F1) without specks, or None where manifold3d refuses the mesh.
 
     manifold3d collapses no edge between triangles of different face ids, so each kept
     triangle gets one of its own and all the others share one."""
     import manifold3d as m3
+    kept = np.zeros(len(F), bool) if kept is None else kept
     ids = np.where(kept, 1 + np.arange(len(F)), 0).astype(np.uint64)
     try:
         M = m3.Manifold(m3.Mesh64(vert_properties=np.ascontiguousarray(V, np.float64),
@@ -136,7 +137,7 @@ def _collapsed_within(V, F, tolerance_mm, vol0, shells0):
     kept = np.zeros(len(F), bool)
     centres = cKDTree(V[F].mean(axis=1))
     for radius in KEEP_RADII_MM:
-        body = _bounded_collapse(V, F, tolerance_mm, kept)
+        body = bounded_collapse(V, F, tolerance_mm, kept)
         if body is None or not _faithful(V, F, *body, vol0, shells0):
             return None
         d0, d1 = deviation(V, F, *body)
@@ -175,7 +176,7 @@ def simplified_within(V, F, tolerance_mm, shares=SHARES):
         return best
     vol0, shells0 = signed_volume(V, F), edge_connected_count(F)
     # the distances are measured to the body without its zero-volume fins (module docstring)
-    body = _bounded_collapse(V, F, FIN_MM, np.zeros(len(F), bool))
+    body = bounded_collapse(V, F, FIN_MM)
     if body is not None and _faithful(V, F, *body, vol0, shells0):
         V, F = body
         shells0 = edge_connected_count(F)

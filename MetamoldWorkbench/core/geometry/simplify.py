@@ -81,11 +81,27 @@ def _samples(V, F):
     return np.vstack([V, 0.5 * (V[E[:, 0]] + V[E[:, 1]]), V[F].mean(axis=1)])
 
 
+def _in(P, Q):
+    """(len(P),) bool: the rows of P that are rows of Q, bit for bit."""
+    row = np.dtype((np.void, 24))
+    return np.isin(np.ascontiguousarray(P, np.float64).view(row).ravel(),
+                   np.ascontiguousarray(Q, np.float64).view(row).ravel())
+
+
 def deviation(V0, F0, V1, F1):
     """Both ways between an exact mesh (V0, F0) and a simplified one (V1, F1): d0 (n0,), the
     distance of each exact vertex to (V1, F1), and d1, the distances of the samples of
-    (V1, F1) (:func:`_samples`) to (V0, F0)."""
-    return _distances(V0, V1, F1), _distances(_samples(V1, F1), V0, F0)
+    (V1, F1) (:func:`_samples`) to (V0, F0). A point that is a vertex of both (an edge
+    collapse keeps the others where they are) is at distance 0 and is not queried."""
+    d0 = np.zeros(len(V0))
+    ask = ~_in(V0, V1)
+    d0[ask] = _distances(V0[ask], V1, F1)
+    S = _samples(V1, F1)
+    d1 = np.zeros(len(S))
+    ask = np.ones(len(S), bool)
+    ask[:len(V1)] = ~_in(V1, V0)
+    d1[ask] = _distances(S[ask], V0, F0)
+    return d0, d1
 
 
 def _faithful(V, F, V1, F1, vol0, shells0):

@@ -17,9 +17,8 @@ def write_outdir(design, folder, reporter):
     """Write every CONTRACT file of a finished design into ``folder``.
 
     mold.FCStd is built by freecadcmd, a process of its own, started as soon as the
-    document's bodies are coarsened; the pictures, STLs and STEP files are written here
-    while it runs (issue 21). They stay in this thread: pymeshlab corrupted the heap when
-    called from a second one.
+    document's bodies are coarsened; the pictures and STLs are written here and the STEP
+    files by worker processes while it runs (issue 21).
     """
     prep_a = design.r["prepare"][0]
     seg_a, _ = design.r["segmentation"]
@@ -47,29 +46,77 @@ def write_outdir(design, folder, reporter):
 def write_pictures_and_meshes(design, folder, labels):
     """preview.png, exploded.png and every STL and STEP of OUTDIR.
 
-    Every STL as it is stored (float32 corners) without slivers: meshio.stl_ready."""
+    Every STL as it is stored (float32 corners) without slivers: meshio.stl_ready. The
+    STEP files, the longest of these, are written by worker processes meanwhile
+    (:func:`_steps_beside`)."""
     prep_a = design.r["prepare"][0]
     seg_a = design.r["segmentation"][0]
-    from ..segmentation import render_segmentation_png
-    render_segmentation_png(os.path.join(folder, "preview.png"), prep_a["V"], prep_a["F"],
-                            labels, seg_a["directions"])
     mold = design.mold
-    render_exploded_png(os.path.join(folder, "exploded.png"), prep_a["V_full"], prep_a["F_full"],
-                        mold, seg_a["directions"])
-    for i, (V, F) in enumerate(mold["pieces"]):
-        meshio.write_stl(os.path.join(folder, f"piece_{i}.stl"), *meshio.stl_ready(V, F))
-    step_files = []
-    for i, (V, F) in enumerate(mold["metamolds"]):
-        V, F = meshio.stl_ready(V, F)
-        meshio.write_stl(os.path.join(folder, f"metamold_{i}.stl"), V, F)
-        step_files.append(step.write_step(
-            os.path.join(folder, f"metamold_{i}.step"), V, F,
-            tolerance_mm=design.params.step_tolerance_mm))
-    design.step_files = step_files
-    for i, (V, F) in enumerate(mold["walls"]):
-        meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), *meshio.stl_ready(V, F))
-    for k, (V, F) in enumerate(mold.get("pipes", [])):
-        meshio.write_stl(os.path.join(folder, f"pipe_{k}.stl"), *meshio.stl_ready(V, F))
+    readied = [meshio.stl_ready(V, F) for V, F in mold["metamolds"]]
+    steps = _steps_beside([(os.path.join(folder, f"metamold_{i}.step"), V, F, None,
+                            design.params.step_tolerance_mm)
+                           for i, (V, F) in enumerate(readied)])
+    try:
+        for i, (V, F) in enumerate(readied):
+            meshio.write_stl(os.path.join(folder, f"metamold_{i}.stl"), V, F)
+        for i, (V, F) in enumerate(mold["pieces"]):
+            meshio.write_stl(os.path.join(folder, f"piece_{i}.stl"), *meshio.stl_ready(V, F))
+        for i, (V, F) in enumerate(mold["walls"]):
+            meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), *meshio.stl_ready(V, F))
+        for k, (V, F) in enumerate(mold.get("pipes", [])):
+            meshio.write_stl(os.path.join(folder, f"pipe_{k}.stl"), *meshio.stl_ready(V, F))
+        from ..segmentation import render_segmentation_png
+        render_segmentation_png(os.path.join(folder, "preview.png"), prep_a["V"],
+                                prep_a["F"], labels, seg_a["directions"])
+        render_exploded_png(os.path.join(folder, "exploded.png"), prep_a["V_full"],
+                            prep_a["F_full"], mold, seg_a["directions"])
+    except BaseException:
+        steps(cancel=True)
+        raise
+    design.step_files = steps()
+
+
+#: metamolds of more triangles than this together get their STEP files written by worker
+#: processes (a worker takes about a second to start)
+STEP_PARALLEL_FACES = 60_000
+
+
+def _steps_beside(tasks):
+    """Start writing the STEP files of ``tasks`` (step.write_step's arguments) in worker
+    processes (core.parallel), beside this thread's STLs and pictures and the freecadcmd
+    that builds mold.FCStd; returns ``wait(cancel=False)``, which waits for them and
+    returns write_step's results in order, or with ``cancel`` stops them. With fewer than
+    two workers the files are written when it is called, in this thread (pymeshlab
+    corrupted the heap when called from a second one)."""
+    import threading
+    from .. import parallel
+    workers = min(len(tasks), parallel.workers_for(sum(len(t[2]) for t in tasks),
+                                                   STEP_PARALLEL_FACES))
+    if workers < 2:
+        return lambda cancel=False: [] if cancel else [step.write_step(*t) for t in tasks]
+    pool = parallel.Pool(workers, "MetamoldWorkbench.core.io.step:write_step", ())
+    out, failed = [None] * len(tasks), []
+
+    def collect():
+        try:
+            for i, result in pool.map(tasks):
+                out[i] = result
+        except BaseException as exc:        # raised in the waiting thread below
+            failed.append(exc)
+    waiter = threading.Thread(target=collect, daemon=True)
+    waiter.start()
+
+    def wait(cancel=False):
+        if cancel:
+            pool.close()        # tasks pending: the workers are killed
+        try:
+            waiter.join()
+        finally:
+            pool.close()
+        if failed and not cancel:
+            raise failed[0]
+        return out
+    return wait
 
 
 def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):

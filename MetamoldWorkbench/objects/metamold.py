@@ -70,7 +70,7 @@ class Metamold(BaseProxy):
 
     def execute(self, obj):
         import Mesh
-        self.valid_by_construction = False
+        self.valid_by_construction = False     # until this recompute has set the Shape
         dams = [f for f in obj.Features if proxy_type(f) == "SealingDam"]
         key = dam_key(dams)
         if obj.BaseMesh.CountFacets > 0 and (key != obj.BaseShapeKey or obj.BaseShape.isNull()
@@ -90,7 +90,6 @@ class Metamold(BaseProxy):
                   if others and obj.DammedMesh.CountFacets > 0 else None)
         if meshed is not None:
             shape = meshed
-            self.valid_by_construction = True
         elif others:    # no base mesh, or not one shell: OpenCASCADE's booleans
             adds = [f.Shape for f in others if getattr(f, "Operation", "Add") == "Add"]
             subs = [f.Shape for f in others if getattr(f, "Operation", "") == "Subtract"]
@@ -104,6 +103,7 @@ class Metamold(BaseProxy):
         pipes = [pipe_shape(f, shape) for f in pipe_pegs(obj)]   # before either is set
         obj.Shape = shape
         obj.Pipes = Part.makeCompound(pipes) if pipes else Part.Shape()
+        self.valid_by_construction = meshed is not None
 
 
 def is_one_valid_solid(metamold):
@@ -114,7 +114,8 @@ def is_one_valid_solid(metamold):
     if shape.isNull() or len(shape.Solids) != 1:
         return False
     return (getattr(metamold.Proxy, "valid_by_construction", False)
-            and "Invalid" not in metamold.State) or shape.isValid()
+            and "Invalid" not in metamold.State and "Error" not in metamold.State) \
+        or shape.isValid()
 
 
 def pipe_pegs(metamold):

@@ -21,14 +21,18 @@ class NotManifold(ValueError):
     """The mesh given is not a closed, oriented 2-manifold."""
 
 
-def to_manifold(V, F):
-    """(V (n, 3), F (m, 3)) -> manifold3d.Manifold in float64; raises NotManifold."""
+def to_manifold(V, F, face_ids=None):
+    """(V (n, 3), F (m, 3)) -> manifold3d.Manifold in float64; raises NotManifold.
+
+    ``face_ids`` (m,): manifold3d's face of each triangle (it collapses no edge between two
+    faces in ``simplify``); by default each triangle is a face of its own."""
     import manifold3d as m3
     F = np.ascontiguousarray(F, np.uint64)
     # each triangle a face of its own, as manifold3d 3.x assumed: 4.x otherwise groups
     # coplanar triangles into faces and re-triangulates them coarsely after a boolean
+    ids = np.arange(len(F)) if face_ids is None else face_ids
     mesh = m3.Mesh64(vert_properties=np.ascontiguousarray(V, np.float64), tri_verts=F,
-                     face_id=np.arange(len(F), dtype=np.uint64))
+                     face_id=np.ascontiguousarray(ids, np.uint64))
     try:
         M = m3.Manifold(mesh)
     except Exception as err:          # manifold3d >= 4: ManifoldError

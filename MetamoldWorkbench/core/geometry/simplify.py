@@ -131,15 +131,13 @@ def bounded_collapse(V, F, tolerance_mm, kept=None):
 
     manifold3d collapses no edge between triangles of different face ids, so each kept
     triangle gets one of its own and all the others share one."""
-    import manifold3d as m3
+    from . import booleans
     kept = np.zeros(len(F), bool) if kept is None else kept
-    ids = np.where(kept, 1 + np.arange(len(F)), 0).astype(np.uint64)
     try:
-        M = m3.Manifold(m3.Mesh64(vert_properties=np.ascontiguousarray(V, np.float64),
-                                  tri_verts=np.ascontiguousarray(F, np.uint64), face_id=ids))
-        mesh = M.simplify(float(tolerance_mm)).to_mesh64()
-    except Exception:       # manifold3d >= 4 raises on a mesh that is not a manifold
+        M = booleans.to_manifold(V, F, face_ids=np.where(kept, 1 + np.arange(len(F)), 0))
+    except booleans.NotManifold:
         return None
+    mesh = M.simplify(float(tolerance_mm)).to_mesh64()
     return without_specks(np.asarray(mesh.vert_properties, np.float64)[:, :3].copy(),
                           np.asarray(mesh.tri_verts, np.int64).copy())
 

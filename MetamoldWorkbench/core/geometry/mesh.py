@@ -57,10 +57,16 @@ def vertex_normals(V, F):
     return np.divide(N, L, out=np.zeros_like(N), where=L > 0)
 
 
+def face_volumes(V, F):
+    """(m,) each face's share of the enclosed volume (the tetrahedron it spans with the
+    origin): their sum over a closed shell is its signed volume."""
+    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
+    return np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
+
+
 def signed_volume(V, F):
     """Enclosed volume by the divergence theorem (positive for outward orientation)."""
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
+    return float(face_volumes(V, F).sum())
 
 
 def bbox_diagonal(V):
@@ -125,17 +131,14 @@ def without_specks(V, F, share=SPECK_SHARE):
     the whole's: the booleans' leftovers (an inverted tetrahedron pinched off a needle's
     tip, a void a micrometre across), which keep a body from being one shell. Unused
     vertices are dropped only when a shell is."""
-    lab = edge_components(F)
-    roots = np.unique(lab)
+    roots, shell = np.unique(edge_components(F), return_inverse=True)
     if len(roots) < 2:
         return V, F
-    a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    vol = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0
-    shell_vol = np.bincount(np.searchsorted(roots, lab), weights=vol)
+    shell_vol = np.bincount(shell, weights=face_volumes(V, F))
     keep = np.abs(shell_vol) >= share * abs(shell_vol.sum())
     if keep.all():
         return V, F
-    F = F[keep[np.searchsorted(roots, lab)]]
+    F = F[keep[shell]]
     used, inv = np.unique(F, return_inverse=True)
     return V[used], inv.reshape(-1, 3).astype(np.int64)
 

@@ -49,6 +49,8 @@ SHARES = (0.6, 0.4, 0.25)
 #: step 1 keeps the exact faces within these distances of where a try went beyond the
 #: tolerance, one radius per try (a thin feature is about as long as the first)
 KEEP_RADII_MM = (3.0, 6.0, 12.0)
+#: a sheet thinner than this (mm) is a zero-volume fin of the booleans, not of the body
+FIN_MM = 1e-3
 #: bodies with more triangles than this are kept exact (see the module docstring)
 MAX_FACES = 300_000
 
@@ -104,7 +106,12 @@ def deviation(V0, F0, V1, F1):
     return d0, d1
 
 
-def _faithful(V, F, V1, F1, vol0, shells0):
+def _largest(d0, d1):
+    """The largest of both ways' distances (:func:`deviation`)."""
+    return max(float(d0.max(initial=0.0)), float(d1.max(initial=0.0)))
+
+
+def _faithful(V1, F1, vol0, shells0):
     """(V1, F1) is closed, of the exact body's volume (0.1%), in no more shells (a tiny
     void the booleans left may close; what else went missing, the distance shows)."""
     return (len(F1) > 0 and is_closed_manifold(F1) and edge_connected_count(F1) <= shells0
@@ -115,13 +122,12 @@ def _within(V, F, V1, F1, tolerance_mm, vol0, shells0):
     """The measured distance between (V1, F1) and the exact (V, F), or None where (V1, F1)
     is not :func:`_faithful` or lies beyond the tolerance (a sparse subset of the samples is
     measured first: a failure shows there)."""
-    if not _faithful(V, F, V1, F1, vol0, shells0):
+    if not _faithful(V1, F1, vol0, shells0):
         return None
     if float(_distances(_samples(V1, F1)[::PRECHECK_STRIDE], V, F).max(initial=0.0)) \
             > tolerance_mm:
         return None
-    d0, d1 = deviation(V, F, V1, F1)
-    worst = max(float(d0.max(initial=0.0)), float(d1.max(initial=0.0)))
+    worst = _largest(*deviation(V, F, V1, F1))
     return worst if worst <= tolerance_mm else None
 
 
@@ -142,8 +148,6 @@ def bounded_collapse(V, F, tolerance_mm, kept=None):
                           np.asarray(mesh.tri_verts, np.int64).copy())
 
 
-#: a sheet thinner than this (mm) is a zero-volume fin of the booleans, not of the body
-FIN_MM = 1e-3
 def _collapsed_within(V, F, tolerance_mm, vol0, shells0):
     """Step 1: the bounded collapse, repeated with the exact faces kept round every place
     it measured beyond the tolerance (a thin feature it removed); a Simplified or None."""
@@ -152,10 +156,10 @@ def _collapsed_within(V, F, tolerance_mm, vol0, shells0):
     centres = cKDTree(V[F].mean(axis=1))
     for radius in KEEP_RADII_MM:
         body = bounded_collapse(V, F, tolerance_mm, kept)
-        if body is None or not _faithful(V, F, *body, vol0, shells0):
+        if body is None or not _faithful(*body, vol0, shells0):
             return None
         d0, d1 = deviation(V, F, *body)
-        worst = max(float(d0.max(initial=0.0)), float(d1.max(initial=0.0)))
+        worst = _largest(d0, d1)
         if worst <= tolerance_mm:
             return Simplified(*body, worst)
         far = np.vstack([V[d0 > tolerance_mm], _samples(*body)[d1 > tolerance_mm]])
@@ -191,7 +195,7 @@ def simplified_within(V, F, tolerance_mm, shares=SHARES):
     vol0, shells0 = signed_volume(V, F), edge_connected_count(F)
     # the distances are measured to the body without its zero-volume fins (module docstring)
     body = bounded_collapse(V, F, FIN_MM)
-    if body is not None and _faithful(V, F, *body, vol0, shells0):
+    if body is not None and _faithful(*body, vol0, shells0):
         V, F = body
         shells0 = edge_connected_count(F)
     collapsed = _collapsed_within(V, F, tolerance_mm, vol0, shells0)

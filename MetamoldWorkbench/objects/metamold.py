@@ -176,13 +176,20 @@ def _manifold_of(mesh, what):
         raise ValueError(f"{what} is not a closed manifold; rebuild the mold") from None
 
 
+def _largest_part(M, empty_message):
+    """The largest body of a manifold3d solid (core.mold.solids.largest_first); a clear
+    ValueError when there is none."""
+    from MetamoldWorkbench.core.mold.solids import largest_first
+    parts = largest_first(M)
+    if not parts or parts[0].is_empty():
+        raise ValueError(empty_message)
+    return parts[0]
+
+
 def _largest_mesh(M, empty_message):
     """(V, F) of the largest body of a manifold3d solid."""
     import numpy as np
-    parts = sorted(M.decompose(), key=lambda q: -q.volume())
-    if not parts or parts[0].is_empty():
-        raise ValueError(empty_message)
-    mesh = parts[0].to_mesh64()
+    mesh = _largest_part(M, empty_message).to_mesh64()
     return (np.asarray(mesh.vert_properties)[:, :3].copy(),
             np.asarray(mesh.tri_verts, np.int64).copy())
 
@@ -237,10 +244,8 @@ def body_with_features(dammed_mesh, features):
         M = m3.Manifold.batch_boolean([M] + adds, m3.OpType.Add)
     if subs:
         M = m3.Manifold.batch_boolean([M] + subs, m3.OpType.Subtract)
-    parts = sorted(M.decompose(), key=lambda q: -q.volume())
-    if not parts or parts[0].is_empty():
-        raise ValueError("the features leave nothing of the metamold")
-    V, F = from_manifold(parts[0])     # the booleans' slivers collapsed, as the engine's
+    # the booleans' slivers collapsed, as the engine's
+    V, F = from_manifold(_largest_part(M, "the features leave nothing of the metamold"))
     if edge_connected_count(F) != 1:
         return None
     return faceted((V, F))

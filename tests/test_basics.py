@@ -246,6 +246,29 @@ def test_step_simplification_collapses_flat_faces_and_keeps_curved_detail():
     assert signed_volume(V2, F2) == pytest.approx(24000.0)
 
 
+def test_handles_count_a_torus_handle_that_a_pinched_speck_hides_from_genus():
+    """manifold3d's genus() is 1 - chi / 2 of the whole mesh: a torus with an inverted
+    tetrahedron pinched to one of its vertices (what a boolean leaves) reads as genus 0,
+    two tori as genus 1. Counted shell by shell, specks left out, they have 1 and 2."""
+    from MetamoldWorkbench.core.geometry import booleans, primitives
+    from MetamoldWorkbench.core.geometry.mesh import handles
+    Vt, Ft = primitives.torus(30.0, 10.0, nu=48, nv=24)
+    top = int(np.argmax(Vt[:, 2]))
+    Vs = np.vstack([Vt, Vt[top] + [[0.001, 0, 0], [0, 0.001, 0], [0, 0, 0.001]]])
+    t = [top, len(Vt), len(Vt) + 1, len(Vt) + 2]
+    Fs = np.vstack([Ft, np.array(t)[[[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]]]])
+    M = booleans.to_manifold(Vs, Fs)
+    assert M.genus() == 0                                     # the handle hidden
+    assert handles(Vs, Fs) == 1 and booleans.handles(M) == 1
+    assert handles(Vt, Ft) == 1
+    two = (np.vstack([Vt, Vt + [100.0, 0, 0]]), np.vstack([Ft, Ft + len(Vt)]))
+    assert booleans.to_manifold(*two).genus() == 1 and handles(*two) == 2
+    Vb, Fb = primitives.box((40, 30, 20), n=4)
+    assert handles(Vb, Fb) == 0
+    Vi = np.vstack([Vb, 0.5 * Vb])                           # a box with a box-shaped void
+    assert handles(Vi, np.vstack([Fb, Fb[:, ::-1] + len(Vb)])) == 0
+
+
 def test_dam_path_picked_on_a_curved_face_follows_it_not_the_far_side():
     """A loop picked at four points round a tube wall 1 mm thick (outer radius 20, inner 19,
     48 sides) is laid on the outer face: the chords between the picks pass 14.1 mm from the

@@ -52,3 +52,14 @@ def tolerance(M):
     box = np.abs(np.asarray(M.bounding_box(), np.float64))
     return float(M.get_precision()) * float(box.max())
 
+
+
+def handles(M):
+    """M's handles counted shell by shell, specks left out (core.geometry.mesh.handles):
+    what ``M.genus()`` means to say, which a speck pinched to the body hides."""
+    from .mesh import handles as _handles
+    if M.is_empty():
+        return 0
+    mesh = M.to_mesh64()
+    return _handles(np.asarray(mesh.vert_properties, np.float64)[:, :3],
+                    np.asarray(mesh.tri_verts, np.int64))

@@ -143,6 +143,28 @@ def without_specks(V, F, share=SPECK_SHARE):
     return V[used], inv.reshape(-1, 3).astype(np.int64)
 
 
+def handles(V, F, share=SPECK_SHARE):
+    """Handles of a closed mesh, counted shell by shell: the sum of (2 - chi) / 2 over its
+    edge-connected shells, specks (:func:`without_specks`) left out. manifold3d's own
+    ``genus()`` is 1 - chi / 2 of the whole mesh, so a speck pinched to a body at a vertex
+    (a sphere, chi = 2) cancels one of the body's handles there."""
+    F = np.asarray(F, np.int64)
+    if not len(F):
+        return 0
+    _, shell = np.unique(edge_components(F), return_inverse=True)
+    shell_vol = np.bincount(shell, weights=face_volumes(V, F))
+    real = np.abs(shell_vol) >= share * abs(shell_vol.sum())
+    E, fe = edges(F)
+    n = len(shell_vol)
+    # shells share no edge; a pinch vertex counts once in each shell that uses it
+    e_shell = np.zeros(len(E), np.int64)
+    e_shell[fe.ravel()] = np.repeat(shell, 3)
+    v_pairs = np.unique(np.repeat(shell, 3) * (int(F.max()) + 1) + F.ravel())
+    chi = (np.bincount(v_pairs // (int(F.max()) + 1), minlength=n)
+           - np.bincount(e_shell, minlength=n) + np.bincount(shell, minlength=n))
+    return int(((2 - chi[real]) // 2).sum())
+
+
 def edge_face_counts(F):
     """How many faces use each unique edge: (E (e,2), counts (e,))."""
     E, fe = edges(F)

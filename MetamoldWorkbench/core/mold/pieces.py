@@ -19,6 +19,7 @@ import numpy as np
 
 from ..errors import MetamoldError
 from ..geometry import mesh as _mesh
+from ..geometry.booleans import handles
 from . import parting as _parting
 from .box import box_mesh_manifold
 from .solids import (box_frame, cube, from_manifold, largest_first, pack_meshes, pack_solids,
@@ -120,8 +121,7 @@ def _handle_boxes(Pm, cell, fill=None, max_boxes=24):
         if len(out) >= max_boxes:
             return
         X = Qp ^ cube(a, b)
-        parts = X.decompose()
-        if not any(p.genus() > 0 for p in parts):
+        if handles(X) == 0:
             return
         if np.max(b - a) <= 4.0 * cell:
             c = 0.5 * (a + b)
@@ -162,7 +162,7 @@ def _handle_place(Pm, cell):
             bits = np.array([(k >> 2) & 1, (k >> 1) & 1, k & 1], bool)
             ca, cb = np.where(bits, mid - q, a), np.where(bits, b, mid + q)
             Xc = X ^ cube(ca, cb)
-            if any(p.genus() > 0 for p in Xc.decompose()):
+            if handles(Xc) > 0:
                 a, b, X = ca, cb, Xc
                 break
         else:
@@ -194,7 +194,7 @@ def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
     fixed_count = 0
     for i in range(P):
         for _ in range(rounds):
-            g = pieces[i].genus()
+            g = handles(pieces[i])
             if g <= 0:
                 break
             done = False
@@ -209,8 +209,8 @@ def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
                         ni, nj = (pieces[i] - C, pieces[j] + X) if give else \
                             (pieces[i] + Y, pieces[j] - C)
                         bi, bj = largest_first(ni), largest_first(nj)
-                        if len(bi) != 1 or len(bj) != 1 or bi[0].genus() >= g or \
-                                bj[0].genus() > pieces[j].genus():
+                        if len(bi) != 1 or len(bj) != 1 or handles(bi[0]) >= g or \
+                                handles(bj[0]) > handles(pieces[j]):
                             continue
                         moved = X if give else Y
                         src, dst = (i, j) if give else (j, i)
@@ -359,12 +359,12 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
     slit_area = 0.0
     for mb in membranes or []:
         i = int(mb.get("label", -1))
-        if not 0 <= i < P or base_pieces[i].genus() == 0:
+        if not 0 <= i < P or handles(base_pieces[i]) == 0:
             continue
         Vm, Fm = mb["surface"]
         B = membrane_blade(Vm, Fm, blade_mm, extend=max(2.0 * fld.h, 1.5))
         trial = largest_first(base_pieces[i] - B)
-        if len(trial) == 1 and trial[0].genus() < base_pieces[i].genus():
+        if len(trial) == 1 and handles(trial[0]) < handles(base_pieces[i]):
             lp = _parting.boundary_loops(Fm, np.ones(len(Fm), bool))
             slit_area += min(blade_mm, BLADE_EDGE_MM) * sum(float(np.linalg.norm(
                 Vm[np.roll(q, -1)] - Vm[q], axis=1).sum()) for q in lp)
@@ -380,7 +380,7 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
         if bp.is_empty() or len(bp.decompose()) != 1:
             raise MetamoldError(f"silicone piece {i} is not one closed body; try a different "
                                 f"segmentation", 3)
-        if bp.genus() != 0:
+        if handles(bp) != 0:
             # channels, keys and dams do not remove a handle: stop before the metamolds
             return SiliconePieces([], [], [], [], linked=i,
                                   linked_box=[x.tolist() for x in _handle_place(bp, fld.h)],

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..geometry.booleans import handles
 from ..geometry.directions import orthonormal_frame
 from .solids import box_frame, feature_solid, inside, largest_first, tube
 
@@ -79,13 +80,15 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
     dam_w = min(3.0, wall_thickness_mm)
     key_d = min(6.0, 0.5 * clearance_mm + 1.0)
     reach = 0.5 * float(np.max(bmax - bmin))
+    base_handles = [handles(b) for b in base_pieces]
+
     def keeps_topology(i, j, S):
         """A ridge/peg S fused to piece i and cut from piece j leaves both one body of
         the same genus (a feature that leaves the parting surface would not)."""
         add = (S ^ Box) - M
         for k, q in ((i, base_pieces[i] + add), (j, base_pieces[j] - S)):
             b = largest_first(q)
-            if len(b) != 1 or b[0].genus() != base_pieces[k].genus():
+            if len(b) != 1 or handles(b[0]) != base_handles[k]:
                 return False
         return True
 

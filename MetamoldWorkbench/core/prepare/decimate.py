@@ -11,6 +11,7 @@ import sys
 def main(argv):
     from ..io import meshio
     from . import meshlab
+    from ..geometry.booleans import handles
     from ..mold.solids import from_manifold, to_manifold
     from .model import weld
     src, dst, n = argv[0], argv[1], int(argv[2])
@@ -18,7 +19,7 @@ def main(argv):
     M0 = to_manifold(V, F)
     Vd, Fd = meshlab.decimate(V, F, n)
     M = to_manifold(Vd, Fd)
-    if M.genus() != M0.genus() or len(M.decompose()) != 1:
+    if handles(M) != handles(M0) or len(M.decompose()) != 1:
         raise RuntimeError("decimation changed the body's topology")
     meshio.write_stl(dst + ".part.stl", *from_manifold(M))
     os.replace(dst + ".part.stl", dst)

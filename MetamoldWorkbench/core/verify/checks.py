@@ -8,6 +8,7 @@ air-trap maxima are recomputed with a KD-tree neighbourhood (not the builder's v
 import numpy as np
 from scipy.spatial import cKDTree
 
+from ..geometry.booleans import handles
 from ..geometry.directions import orthonormal_frame
 from ..geometry.mesh import vertex_normals
 
@@ -111,7 +112,7 @@ def piece_is_ball_when_plugged(piece, vents, spout, resin_dir, model=None, other
     own = _M(piece)
     # stray plug bits that do not touch this piece do not count
     bodies = [b for b in P.decompose() if (b ^ own).volume() > 1e-9 * own.volume()]
-    return len(bodies) == 1 and int(bodies[0].genus()) == 0
+    return len(bodies) == 1 and handles(bodies[0]) == 0
 
 
 def pieces_disjoint(pieces, model, rel_tol=1e-4):

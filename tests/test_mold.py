@@ -42,6 +42,41 @@ def _built(name):
     return _CACHE[name]
 
 
+def test_each_metamold_says_its_piece_number_on_its_underside():
+    """Metamold i carries i engraved 0.6 mm into its flat underside (§5.3: the printed
+    parts say where they go), 12 mm tall (a 80 mm box), centred, reading right seen from
+    outside: x along the first box axis across the underside, y = outward x x. Read back
+    by probing the seven segments' middles 0.3 mm inside: "0" lights all but the middle,
+    "1" the two right-hand ones; 0.8 mm inside the underside is solid."""
+    from MetamoldWorkbench.core.mold.solids import inside
+    V, F, lab, D, res = _built("sphere")
+    R = np.asarray(res["box"]["axes"])
+    h, t = 12.0, 12.0 / 7.0
+    w = h / 2
+    middles = {"a": (w / 2, h - t / 2), "b": (w - t / 2, 3 * h / 4), "c": (w - t / 2, h / 4),
+               "d": (w / 2, t / 2), "e": (t / 2, h / 4), "f": (t / 2, 3 * h / 4),
+               "g": (w / 2, h / 2)}
+    lit = {0: "abcdef", 1: "bc"}
+    for i, (Vm, Fm) in enumerate(res["metamolds"]):
+        pour = np.asarray(res["pour_directions"][i])
+        ax = int(np.argmax(np.abs(R @ pour)))
+        outward = -np.sign(R[ax] @ pour) * R[ax]
+        u = R[[a for a in range(3) if a != ax][0]]
+        v = np.cross(outward, u)
+        under = float(np.max(Vm @ outward))             # the underside, along outward
+        c = np.asarray(res["box"]["min"]) + np.asarray(res["box"]["max"])
+        centre = 0.5 * c @ R
+        centre = centre + (under - centre @ outward) * outward
+        pts = {s: centre + (x - w / 2) * u + (y - h / 2) * v - 0.3 * outward
+               for s, (x, y) in middles.items()}
+        solid = inside([(Vm, Fm)], np.array(list(pts.values())))[0]
+        cut = "".join(s for s, inner in zip(pts, solid) if not inner)
+        assert cut == lit[i], (i, cut)
+        deep = [centre + (x - w / 2) * u + (y - h / 2) * v - 0.8 * outward
+                for x, y in middles.values()]
+        assert inside([(Vm, Fm)], np.array(deep))[0].all()
+
+
 def test_sphere_two_hemispheres():
     V, F, lab, D, res = _built("sphere")
     assert_mold_contract(V, F, res)

@@ -381,6 +381,7 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
               "spout": {"diameter_mm": 8.0}, "materials": m}
     steps = pour_order(result)
     assert len(steps) == 2 + 3 + 1                 # print, 2 pieces, close, pour, open
+    assert "piece number engraved on its flat underside" in steps[0]
     assert "9.8 g of part A + 1.0 g of part B" in steps[1]      # 10.8 g at 10:1
     assert "19.6 g of part A + 2.0 g of part B" in steps[2]
     assert "walls 4 to 7 around metamold_1" in steps[2]

@@ -155,6 +155,7 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         parts = largest_first(base)
         if parts:  # keep the body (stray slivers of other pieces' space)
             base = parts[0]
+        base = base - engraved_number(box, ax, lo if sgn > 0 else hi, -sgn, i)
         base_mesh = from_manifold(base)
         bases.append(base_mesh)
         mmesh = from_manifold(_apply_features(to_manifold(*base_mesh), feats.features[i]))
@@ -318,6 +319,60 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     if progress:
         progress(1.0, "mold done")
     return assemble(V, M, parting, pieces, feats, mm)
+
+
+#: segments of each digit on a seven-segment display: a top, b top right, c bottom right,
+#: d bottom, e bottom left, f top left, g middle
+_SEGMENTS = {"0": "abcdef", "1": "bc", "2": "abdeg", "3": "abcdg", "4": "bcfg",
+             "5": "acdfg", "6": "acdefg", "7": "abc", "8": "abcdefg", "9": "abcdfg"}
+ENGRAVE_DEPTH_MM = 0.6
+ENGRAVE_HEIGHT_MM = 12.0
+
+
+def digit_strokes(text, height, stroke):
+    """Seven-segment strokes of the digits ``text``, a digit ``height`` tall and half as
+    wide, as (x0, y0, x1, y1) rectangles in a plane, the text centred on the origin."""
+    w, h, t = 0.5 * height, height, stroke
+    rects = {"a": (0, h - t, w, h), "b": (w - t, h / 2, w, h), "c": (w - t, 0, w, h / 2),
+             "d": (0, 0, w, t), "e": (0, 0, t, h / 2), "f": (0, h / 2, t, h),
+             "g": (0, h / 2 - t / 2, w, h / 2 + t / 2)}
+    pitch = w + 1.5 * t
+    x_left = -0.5 * (len(text) * pitch - 1.5 * t)
+    out = []
+    for k, ch in enumerate(text):
+        x = x_left + k * pitch
+        out += [(x + r[0], r[1] - h / 2, x + r[2], r[3] - h / 2) for r in
+                (rects[seg] for seg in _SEGMENTS[ch])]
+    return out
+
+
+def engraved_number(box, ax, plane, out_sign, number, depth=ENGRAVE_DEPTH_MM):
+    """The piece number as a solid to cut ``depth`` mm into a metamold's flat underside
+    (§5.3: the printed parts say which piece they shape), reading right when the underside
+    is seen from outside, centred on it, at most ENGRAVE_HEIGHT_MM tall and a quarter of
+    the underside's shorter side. The underside lies on no silicone, wall or bed seal.
+
+    box : the mold box; ax : box axis of the underside's normal; plane : its coordinate
+    along that axis (box frame); out_sign : +1 or -1, the side of the plane outside the
+    metamold. Returns a manifold3d.Manifold.
+    """
+    import manifold3d as m3
+    R, bmin, bmax = box_frame(box)
+    o1, o2 = [a for a in range(3) if a != ax]
+    height = min(ENGRAVE_HEIGHT_MM, 0.25 * float(min(bmax[o1] - bmin[o1], bmax[o2] - bmin[o2])))
+    stroke = max(0.8, height / 7.0)
+    outward = out_sign * R[ax]
+    u = R[o1]
+    v = np.cross(outward, u)
+    centre = np.zeros(3)
+    centre[[o1, o2]] = 0.5 * (bmin[[o1, o2]] + bmax[[o1, o2]])
+    centre[ax] = plane
+    centre = centre @ R                     # box frame -> world
+    eps = 0.05
+    cuts = [m3.Manifold.cube([x1 - x0, y1 - y0, depth + eps], False).translate([x0, y0, -depth])
+            for x0, y0, x1, y1 in digit_strokes(str(int(number)), height, stroke)]
+    T = np.hstack([np.stack([u, v, outward], 1), centre.reshape(3, 1)])
+    return m3.Manifold.batch_boolean(cuts, m3.OpType.Add).transform(T)
 
 
 def _l_walls(box, ax, lo, hi, thick, sgn, margin=2.0):

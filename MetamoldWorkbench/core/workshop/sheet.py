@@ -26,7 +26,8 @@ def pour_order(result):
     pieces = result["pieces"]
     mats = result.get("materials") or {}
     sil = {p["index"]: p for p in mats.get("silicone_g", [])}
-    steps = ["Print every metamold and wall of the print list."]
+    steps = ["Print every metamold and wall of the print list; each metamold has its piece "
+             "number engraved on its flat underside (metamold_0 a 0)."]
     pipes = result.get("pipes") or []
     for p in pieces:
         i = p["index"]

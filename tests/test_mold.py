@@ -77,6 +77,47 @@ def test_each_metamold_says_its_piece_number_on_its_underside():
         assert inside([(Vm, Fm)], np.array(deep))[0].all()
 
 
+def test_each_side_wall_says_its_metamold_number_upright_on_its_outer_faces():
+    """The four walls round metamold i carry i on the outer face of each of their legs,
+    upright with the silicone's pour direction up and reading right from outside: found
+    from the wall's own mesh (each leg's outer face is the wall's extreme plane across it)
+    and read back by probing the segments' middles 0.3 mm inside."""
+    from MetamoldWorkbench.core.mold.solids import inside
+    V, F, lab, D, res = _built("sphere")
+    R = np.asarray(res["box"]["axes"])
+    h, t = 12.0, 12.0 / 7.0
+    w = h / 2
+    middles = {"a": (w / 2, h - t / 2), "b": (w - t / 2, 3 * h / 4), "c": (w - t / 2, h / 4),
+               "d": (w / 2, t / 2), "e": (t / 2, h / 4), "f": (t / 2, 3 * h / 4),
+               "g": (w / 2, h / 2)}
+    lit = {0: "abcdef", 1: "bc"}
+    centre = 0.5 * (np.asarray(res["box"]["min"]) + np.asarray(res["box"]["max"]))
+    read = 0
+    for (Vw, Fw), i in zip(res["walls"], res["wall_owner"]):
+        pour = np.asarray(res["pour_directions"][i])
+        ax = int(np.argmax(np.abs(R @ pour)))
+        up = np.sign(R[ax] @ pour) * R[ax]
+        q = Vw @ R.T
+        for across in [a for a in range(3) if a != ax]:
+            far = q[:, across].max() if q[:, across].mean() > centre[across] else \
+                q[:, across].min()
+            outward = np.sign(far - centre[across]) * R[across]
+            face = q[np.abs(q[:, across] - far) < 1e-4]
+            along = 3 - ax - across
+            mid = np.zeros(3)
+            mid[across] = far
+            mid[along] = 0.5 * (face[:, along].min() + face[:, along].max())
+            mid[ax] = 0.5 * (face[:, ax].min() + face[:, ax].max())
+            mid = mid @ R
+            u = np.cross(up, outward)
+            pts = np.array([mid + (x - w / 2) * u + (y - h / 2) * up - 0.3 * outward
+                            for x, y in middles.values()])
+            solid = inside([(Vw, Fw)], pts)[0]
+            assert "".join(sg for sg, inner in zip(middles, solid) if not inner) == lit[i]
+            read += 1
+    assert read == 2 * len(res["walls"]) == 16
+
+
 def test_sphere_two_hemispheres():
     V, F, lab, D, res = _built("sphere")
     assert_mold_contract(V, F, res)

@@ -161,7 +161,7 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         mmesh = from_manifold(_apply_features(to_manifold(*base_mesh), feats.features[i]))
         metamolds.append(mmesh)
         mm_vol.append(float(to_manifold(*mmesh).volume()))
-        for wmesh in _l_walls(box, ax, lo, hi, wall_thickness_mm, sgn):
+        for wmesh in _l_walls(box, ax, lo, hi, wall_thickness_mm, sgn, number=i):
             walls.append(wmesh)
             wall_owner.append(i)
     pipes, solids_of = [], {}
@@ -348,35 +348,41 @@ def digit_strokes(text, height, stroke):
 
 def engraved_number(box, ax, plane, out_sign, number, depth=ENGRAVE_DEPTH_MM):
     """The piece number as a solid to cut ``depth`` mm into a metamold's flat underside
-    (§5.3: the printed parts say which piece they shape), reading right when the underside
-    is seen from outside, centred on it, at most ENGRAVE_HEIGHT_MM tall and a quarter of
-    the underside's shorter side. The underside lies on no silicone, wall or bed seal.
+    (§5.3: the printed parts say which piece they shape), centred on it, at most
+    ENGRAVE_HEIGHT_MM tall and a quarter of the underside's shorter side. The underside
+    lies on no silicone and no wall.
 
     box : the mold box; ax : box axis of the underside's normal; plane : its coordinate
     along that axis (box frame); out_sign : +1 or -1, the side of the plane outside the
-    metamold. Returns a manifold3d.Manifold.
+    metamold. Returns a manifold3d.Manifold (:func:`engraving`).
     """
-    import manifold3d as m3
     R, bmin, bmax = box_frame(box)
     o1, o2 = [a for a in range(3) if a != ax]
-    height = min(ENGRAVE_HEIGHT_MM, 0.25 * float(min(bmax[o1] - bmin[o1], bmax[o2] - bmin[o2])))
-    stroke = max(0.8, height / 7.0)
-    outward = out_sign * R[ax]
-    u = R[o1]
-    v = np.cross(outward, u)
     centre = np.zeros(3)
     centre[[o1, o2]] = 0.5 * (bmin[[o1, o2]] + bmax[[o1, o2]])
     centre[ax] = plane
-    centre = centre @ R                     # box frame -> world
+    height = min(ENGRAVE_HEIGHT_MM, 0.25 * float(min(bmax[o1] - bmin[o1], bmax[o2] - bmin[o2])))
+    return engraving(centre @ R, out_sign * R[ax], R[o1], str(int(number)), height, depth)
+
+
+def engraving(centre, outward, u, text, height, depth=ENGRAVE_DEPTH_MM):
+    """Seven-segment ``text`` as a solid to cut ``depth`` mm into a flat face: centred on
+    ``centre`` (world mm) of a face whose outward normal is ``outward``, its lines along
+    ``u`` (unit, in the face), reading right when the face is seen from outside (the second
+    in-face axis is outward x u). Returns a manifold3d.Manifold."""
+    import manifold3d as m3
+    outward, u = np.asarray(outward, np.float64), np.asarray(u, np.float64)
+    v = np.cross(outward, u)
     eps = 0.05
     cuts = [m3.Manifold.cube([x1 - x0, y1 - y0, depth + eps], False).translate([x0, y0, -depth])
-            for x0, y0, x1, y1 in digit_strokes(str(int(number)), height, stroke)]
-    T = np.hstack([np.stack([u, v, outward], 1), centre.reshape(3, 1)])
+            for x0, y0, x1, y1 in digit_strokes(text, height, max(0.8, height / 7.0))]
+    T = np.hstack([np.stack([u, v, outward], 1), np.asarray(centre, np.float64).reshape(3, 1)])
     return m3.Manifold.batch_boolean(cuts, m3.OpType.Add).transform(T)
 
 
-def _l_walls(box, ax, lo, hi, thick, sgn, margin=2.0):
-    """Four L-shaped side walls (Fig. 13) around the metamold slab, as (V, F) meshes."""
+def _l_walls(box, ax, lo, hi, thick, sgn, margin=2.0, number=None):
+    """Four L-shaped side walls (Fig. 13) around the metamold slab, as (V, F) meshes; with
+    ``number``, each carries it engraved on its outer faces (:func:`_wall_numbers`)."""
     import manifold3d as m3
     R, bmin, bmax = box_frame(box)
     o1, o2 = [a for a in range(3) if a != ax]
@@ -400,5 +406,35 @@ def _l_walls(box, ax, lo, hi, thick, sgn, margin=2.0):
                 mn[ax], mx[ax] = lo2, hi2
                 legs.append(m3.Manifold.cube((mx - mn).tolist(), False).translate(mn.tolist()))
             L = (legs[0] + legs[1]).transform(np.hstack([R.T, np.zeros((3, 1))]))
+            if number is not None:
+                L = L - _wall_numbers(R, ax, sgn, o1, o2, a1, a2, s1, s2, lo2, hi2, thick,
+                                      bmin, bmax, number)
             out.append(from_manifold(L))
     return out
+
+
+def _wall_numbers(R, ax, sgn, o1, o2, a1, a2, s1, s2, lo2, hi2, thick, bmin, bmax,
+                  number):
+    """The metamold's number engraved on the outer face of each leg of one L-shaped wall
+    (the face away from the silicone), upright with the silicone's pour direction up, half
+    as deep as the wall is thick at most."""
+    import manifold3d as m3
+    mid = 0.5 * (lo2 + hi2)
+    height = min(ENGRAVE_HEIGHT_MM, 0.5 * (hi2 - lo2))
+    depth = min(ENGRAVE_DEPTH_MM, 0.5 * thick)
+    cuts = []
+    for along, across, span, side in ((o1, o2, a1, s2), (o2, o1, a2, s1)):
+        if span[1] - span[0] < 0.6 * height + 4.0:
+            continue
+        q = np.zeros(3)
+        q[along] = 0.5 * (span[0] + span[1])
+        q[across] = bmin[across] - thick if side == 0 else bmax[across] + thick
+        q[ax] = mid
+        outward = (1.0 if side else -1.0) * R[across]
+        # lines run across the pour axis, so the digits stand upright on the bench
+        up = sgn * R[ax]
+        u = np.cross(up, outward)
+        cuts.append(engraving(q @ R, outward, u, str(int(number)), height, depth))
+    if not cuts:
+        return m3.Manifold()
+    return m3.Manifold.batch_boolean(cuts, m3.OpType.Add)

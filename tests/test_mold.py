@@ -118,6 +118,31 @@ def test_each_side_wall_says_its_metamold_number_upright_on_its_outer_faces():
     assert read == 2 * len(res["walls"]) == 16
 
 
+def test_print_sizes_are_the_box_footprint_and_each_metamold_height():
+    """result.json's sizes for the print list: the sphere's box is 80 mm a side, so each
+    metamold stands on an 80 x 80 mm footprint; its height is its extent along its pour
+    axis; each wall's legs are 40 mm + its 3 mm thickness, and it rises 2 mm past the box
+    face the silicone is poured up to, from the metamold's underside."""
+    from MetamoldWorkbench.core.io.outdir import part_sizes
+    V, F, lab, D, res = _built("sphere")
+    sizes = part_sizes(res)
+    R = np.asarray(res["box"]["axes"])
+    for i, (Vm, _) in enumerate(res["metamolds"]):
+        a, b, h = sizes["metamold_size_mm"][i]
+        assert a == pytest.approx(80.0, abs=0.1) and b == pytest.approx(80.0, abs=0.1)
+        ax = int(np.argmax(np.abs(R @ np.asarray(res["pour_directions"][i]))))
+        assert h == pytest.approx(float(np.ptp(Vm @ R[ax])), abs=0.05)
+    assert len(sizes["wall_size_mm"]) == 8
+    bmin, bmax = np.asarray(res["box"]["min"]), np.asarray(res["box"]["max"])
+    for (a, b, h), i in zip(sizes["wall_size_mm"], res["wall_owner"]):
+        assert a == pytest.approx(43.0, abs=0.1) and b == pytest.approx(43.0, abs=0.1)
+        ax = int(np.argmax(np.abs(R @ np.asarray(res["pour_directions"][i]))))
+        up = np.sign(R[ax] @ np.asarray(res["pour_directions"][i]))
+        q = res["metamolds"][i][0] @ R[ax]
+        rise = bmax[ax] - q.min() if up > 0 else q.max() - bmin[ax]
+        assert h == pytest.approx(rise + 2.0, abs=0.1)
+
+
 def test_sphere_two_hemispheres():
     V, F, lab, D, res = _built("sphere")
     assert_mold_contract(V, F, res)

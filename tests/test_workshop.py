@@ -409,5 +409,11 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     del result["pipes"]
     (tmp_path / "preview.png").write_bytes(b"png")
     page = casting_sheet_html(result, str(tmp_path))
+    assert "<td>metamold_1.stl</td><td>-</td>" in page       # no sizes given: none shown
+    m.update(metamold_size_mm=[[100.0, 90.2, 41.0], [100.0, 90.2, 55.5]],
+             wall_size_mm=[[53.0, 53.0, 43.0]] * 8)
+    sized = casting_sheet_html(result, str(tmp_path))
+    assert "<td>metamold_1.stl</td><td>100 x 90 x 56</td>" in sized
+    assert sized.count("<td>53 x 53 x 43</td>") == 8 and "wall_7.stl" in sized
     assert "preview.png" in page and "exploded.png" not in page    # only pictures there
     assert page.count("<li>") == len(steps) and "bunny.off" in page

@@ -376,6 +376,29 @@ def _masses(design, mold):
                      resin=mat.pick(data, "resins", p.resin),
                      plastic_density=float(data["plastic"]["density"]))
     out["resin_linear_shrinkage"] = p.shrinkage
+    out.update(part_sizes(mold))
+    return out
+
+
+def part_sizes(mold):
+    """Each printed part's size (mm, rounded to 0.1) in the mold box's frame, as it stands
+    on the bed: a metamold's footprint along the two box axes across its pour axis, then its
+    height along it; a wall's extents along its metamold's three axes. The casting sheet's
+    print list shows them where no printer bed was given."""
+    import numpy as np
+    from ..geometry.mesh import signed_volume
+    R = np.asarray(mold["box"]["axes"], np.float64)
+    out = {"metamold_size_mm": [], "wall_size_mm": []}
+    axes = []
+    for (V, _), d in zip(mold.get("metamolds", []), mold.get("pour_directions", [])):
+        ax = int(np.argmax(np.abs(R @ np.asarray(d, np.float64))))
+        order = [a for a in range(3) if a != ax] + [ax]
+        q = np.asarray(V) @ R.T
+        out["metamold_size_mm"].append([round(float(x), 1) for x in np.ptp(q, axis=0)[order]])
+        axes.append(order)
+    for (V, _), i in zip(mold.get("walls", []), mold.get("wall_owner", [])):
+        q = np.asarray(V) @ R.T
+        out["wall_size_mm"].append([round(float(x), 1) for x in np.ptp(q, axis=0)[axes[i]]])
     return out
 
 

@@ -80,6 +80,11 @@ def _count(n, what):
     return f"{n} {what}{'' if n == 1 else 's'}" if n else ""
 
 
+def _size(sizes, k):
+    """'a x b x c' mm of part k, '-' where result.json does not give it."""
+    return " x ".join(f"{x:.0f}" for x in sizes[k]) if k < len(sizes) else "-"
+
+
 def _vec(v):
     return "(" + ", ".join(f"{x:.2f}" for x in v) + ")" if v else "-"
 
@@ -135,10 +140,15 @@ def casting_sheet_html(result, folder=None, title=None):
         if plan.get("dowels"):
             L.append(f"<tr><td>print/dowel.stl x {plan['dowels']}</td><td>-</td><td>-</td></tr>")
     else:
+        sizes = mats.get("metamold_size_mm") or []
         for i, g in enumerate(plastic):
-            L.append(f"<tr><td>metamold_{i}.stl</td><td>-</td><td>{_fmt(g)}</td></tr>")
-        L.append(f"<tr><td>wall_*.stl</td><td>-</td><td>{_fmt(mats.get('wall_plastic_g'))}"
-                 "</td></tr>")
+            L.append(f"<tr><td>metamold_{i}.stl</td><td>{_size(sizes, i)}</td>"
+                     f"<td>{_fmt(g)}</td></tr>")
+        walls = mats.get("wall_size_mm") or []
+        for j in range(len(walls)):
+            L.append(f"<tr><td>wall_{j}.stl</td><td>{_size(walls, j)}</td><td>-</td></tr>")
+        L.append(f"<tr><td>{'the walls together' if walls else 'wall_*.stl'}</td><td>-</td>"
+                 f"<td>{_fmt(mats.get('wall_plastic_g'))}</td></tr>")
     L += ["</table>", "<h2>Pour order</h2>", "<ol>"]
     L += [f"<li>{e(step)}</li>" for step in pour_order(result)]
     L += ["</ol>", "</body></html>", ""]

@@ -386,7 +386,6 @@ def part_sizes(mold):
     height along it; a wall's extents along its metamold's three axes. The casting sheet's
     print list shows them where no printer bed was given."""
     import numpy as np
-    from ..geometry.mesh import signed_volume
     R = np.asarray(mold["box"]["axes"], np.float64)
     out = {"metamold_size_mm": [], "wall_size_mm": []}
     axes = []

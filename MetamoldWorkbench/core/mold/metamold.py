@@ -424,7 +424,7 @@ def _wall_numbers(R, ax, sgn, o1, o2, a1, a2, s1, s2, lo2, hi2, thick, bmin, bma
     depth = min(ENGRAVE_DEPTH_MM, 0.5 * thick)
     cuts = []
     for along, across, span, side in ((o1, o2, a1, s2), (o2, o1, a2, s1)):
-        if span[1] - span[0] < 0.6 * height + 4.0:
+        if span[1] - span[0] < len(str(int(number))) * 0.75 * height + 4.0:
             continue
         q = np.zeros(3)
         q[along] = 0.5 * (span[0] + span[1])

@@ -53,7 +53,6 @@ def tolerance(M):
     return float(M.get_precision()) * float(box.max())
 
 
-
 def handles(M):
     """M's handles counted shell by shell, specks left out (core.geometry.mesh.handles):
     what ``M.genus()`` means to say, which a speck pinched to the body hides."""

@@ -126,17 +126,21 @@ def edge_connected_count(F):
 SPECK_SHARE = 1e-6
 
 
+def _shells(V, F, share):
+    """Each face's edge-connected shell (m,) int64, numbered 0..s-1, and (s,) bool: the
+    shell holds at least ``share`` of the whole's |volume| (it is no speck)."""
+    _, shell = np.unique(edge_components(F), return_inverse=True)
+    shell_vol = np.bincount(shell, weights=face_volumes(V, F))
+    return shell, np.abs(shell_vol) >= share * abs(shell_vol.sum())
+
+
 def without_specks(V, F, share=SPECK_SHARE):
     """(V, F) without its edge-connected shells whose |signed volume| is below ``share`` of
     the whole's: the booleans' leftovers (an inverted tetrahedron pinched off a needle's
     tip, a void a micrometre across), which keep a body from being one shell. Unused
     vertices are dropped only when a shell is."""
-    roots, shell = np.unique(edge_components(F), return_inverse=True)
-    if len(roots) < 2:
-        return V, F
-    shell_vol = np.bincount(shell, weights=face_volumes(V, F))
-    keep = np.abs(shell_vol) >= share * abs(shell_vol.sum())
-    if keep.all():
+    shell, keep = _shells(V, F, share)
+    if len(keep) < 2 or keep.all():
         return V, F
     F = F[keep[shell]]
     used, inv = np.unique(F, return_inverse=True)
@@ -151,16 +155,14 @@ def handles(V, F, share=SPECK_SHARE):
     F = np.asarray(F, np.int64)
     if not len(F):
         return 0
-    _, shell = np.unique(edge_components(F), return_inverse=True)
-    shell_vol = np.bincount(shell, weights=face_volumes(V, F))
-    real = np.abs(shell_vol) >= share * abs(shell_vol.sum())
+    shell, real = _shells(V, F, share)
     E, fe = edges(F)
-    n = len(shell_vol)
+    n, nv = len(real), int(F.max()) + 1
     # shells share no edge; a pinch vertex counts once in each shell that uses it
     e_shell = np.zeros(len(E), np.int64)
     e_shell[fe.ravel()] = np.repeat(shell, 3)
-    v_pairs = np.unique(np.repeat(shell, 3) * (int(F.max()) + 1) + F.ravel())
-    chi = (np.bincount(v_pairs // (int(F.max()) + 1), minlength=n)
+    v_pairs = np.unique(np.repeat(shell, 3) * nv + F.ravel())
+    chi = (np.bincount(v_pairs // nv, minlength=n)
            - np.bincount(e_shell, minlength=n) + np.bincount(shell, minlength=n))
     return int(((2 - chi[real]) // 2).sum())
 

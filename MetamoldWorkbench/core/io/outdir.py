@@ -386,11 +386,12 @@ def part_sizes(mold):
     height along it; a wall's extents along its metamold's three axes. The casting sheet's
     print list shows them where no printer bed was given."""
     import numpy as np
+    from ..mold.solids import nearest_box_axis
     R = np.asarray(mold["box"]["axes"], np.float64)
     out = {"metamold_size_mm": [], "wall_size_mm": []}
     axes = []
     for (V, _), d in zip(mold.get("metamolds", []), mold.get("pour_directions", [])):
-        ax = int(np.argmax(np.abs(R @ np.asarray(d, np.float64))))
+        ax = nearest_box_axis(R, d)
         order = [a for a in range(3) if a != ax] + [ax]
         q = np.asarray(V) @ R.T
         out["metamold_size_mm"].append([round(float(x), 1) for x in np.ptp(q, axis=0)[order]])

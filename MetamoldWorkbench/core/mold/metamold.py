@@ -31,8 +31,8 @@ from . import parting as _parting
 from . import pieces as _pieces
 from .box import box_mesh_manifold
 from .pieces import membrane_blade  # noqa: F401  (scripting API)
-from .solids import (box_frame, feature_solid, from_manifold, largest_first, pack_meshes,
-                     slab, to_manifold, unpack_meshes)
+from .solids import (box_frame, feature_solid, from_manifold, largest_first,
+                     nearest_box_axis, pack_meshes, slab, to_manifold, unpack_meshes)
 from ..errors import LinkedPiece, MetamoldError
 
 
@@ -140,7 +140,7 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
     pour = np.asarray(box["pour"])
     bases, metamolds, walls, wall_owner, mm_vol = [], [], [], [], []
     for i in range(parting.P):
-        ax = int(np.argmax(np.abs(R @ pour[i])))
+        ax = nearest_box_axis(R, pour[i])
         sgn = np.sign(R[ax] @ pour[i])
         Vp, _ = pieces.meshes[i]
         q = Vp @ R.T

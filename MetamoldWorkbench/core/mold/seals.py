@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 
 from ..geometry.booleans import handles
 from ..geometry.directions import orthonormal_frame
-from .solids import box_frame, feature_solid, inside, largest_first, tube
+from .solids import box_frame, feature_solid, inside, largest_first, nearest_box_axis, tube
 
 DAM_OFFSETS = (0.5, 0.35, 0.65, 0.25, 0.8)   # shares of the clearance a dam's loop is tried at
 DAM_RUN_MM = 15.0   # an open dam shorter than this would hardly stop a leak
@@ -155,7 +155,7 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
                 dammed |= sealed
         # keys between the dam and the box walls: the footprint's corners, then the
         # middles of its sides, at most four, each on the surface with one piece either side
-        ax = int(np.argmax(np.abs(R @ n)))
+        ax = nearest_box_axis(R, n)
         o1, o2 = [a for a in range(3) if a != ax]
         inset = max(0.25 * clearance_mm, key_d)
         spots = [(s1, s2) for s1 in (0.0, 1.0) for s2 in (0.0, 1.0)] + \

@@ -93,6 +93,12 @@ def box_frame(box):
     return np.asarray(box["axes"]), np.asarray(box["min"]), np.asarray(box["max"])
 
 
+def nearest_box_axis(R, d):
+    """The box axis (0, 1 or 2; R's rows) nearest the direction d: a piece's pour axis, or
+    the axis a parting surface faces along."""
+    return int(np.argmax(np.abs(np.asarray(R) @ np.asarray(d, np.float64))))
+
+
 def slab(box, axis_k, lo, hi):
     """The box between lo and hi along its axis ``axis_k`` (box-frame coordinates)."""
     import manifold3d as m3

@@ -42,20 +42,31 @@ def _built(name):
     return _CACHE[name]
 
 
+def _cut_segments(mesh, centre, u, v, inward, depth, height=12.0):
+    """Which segments of a seven-segment digit ``height`` tall, centred on ``centre`` of a
+    face with u to the right and v up seen from outside, are cut out of ``mesh``: the
+    segments' middles probed ``depth`` mm along ``inward``, e.g. "bc" for an engraved 1."""
+    from MetamoldWorkbench.core.mold.solids import inside
+    h, t = height, height / 7.0
+    w = h / 2
+    middles = {"a": (w / 2, h - t / 2), "b": (w - t / 2, 3 * h / 4), "c": (w - t / 2, h / 4),
+               "d": (w / 2, t / 2), "e": (t / 2, h / 4), "f": (t / 2, 3 * h / 4),
+               "g": (w / 2, h / 2)}
+    centre, u, v, inward = (np.asarray(x, np.float64) for x in (centre, u, v, inward))
+    pts = np.array([centre + (x - w / 2) * u + (y - h / 2) * v + depth * inward
+                    for x, y in middles.values()])
+    solid = inside([mesh], pts)[0]
+    return "".join(sg for sg, inner in zip(middles, solid) if not inner)
+
+
 def test_each_metamold_says_its_piece_number_on_its_underside():
     """Metamold i carries i engraved 0.6 mm into its flat underside (§5.3: the printed
     parts say where they go), 12 mm tall (a 80 mm box), centred, reading right seen from
     outside: x along the first box axis across the underside, y = outward x x. Read back
     by probing the seven segments' middles 0.3 mm inside: "0" lights all but the middle,
     "1" the two right-hand ones; 0.8 mm inside the underside is solid."""
-    from MetamoldWorkbench.core.mold.solids import inside
     V, F, lab, D, res = _built("sphere")
     R = np.asarray(res["box"]["axes"])
-    h, t = 12.0, 12.0 / 7.0
-    w = h / 2
-    middles = {"a": (w / 2, h - t / 2), "b": (w - t / 2, 3 * h / 4), "c": (w - t / 2, h / 4),
-               "d": (w / 2, t / 2), "e": (t / 2, h / 4), "f": (t / 2, 3 * h / 4),
-               "g": (w / 2, h / 2)}
     lit = {0: "abcdef", 1: "bc"}
     for i, (Vm, Fm) in enumerate(res["metamolds"]):
         pour = np.asarray(res["pour_directions"][i])
@@ -67,14 +78,9 @@ def test_each_metamold_says_its_piece_number_on_its_underside():
         c = np.asarray(res["box"]["min"]) + np.asarray(res["box"]["max"])
         centre = 0.5 * c @ R
         centre = centre + (under - centre @ outward) * outward
-        pts = {s: centre + (x - w / 2) * u + (y - h / 2) * v - 0.3 * outward
-               for s, (x, y) in middles.items()}
-        solid = inside([(Vm, Fm)], np.array(list(pts.values())))[0]
-        cut = "".join(s for s, inner in zip(pts, solid) if not inner)
+        cut = _cut_segments((Vm, Fm), centre, u, v, -outward, 0.3)
         assert cut == lit[i], (i, cut)
-        deep = [centre + (x - w / 2) * u + (y - h / 2) * v - 0.8 * outward
-                for x, y in middles.values()]
-        assert inside([(Vm, Fm)], np.array(deep))[0].all()
+        assert _cut_segments((Vm, Fm), centre, u, v, -outward, 0.8) == ""
 
 
 def test_an_engraved_2_reads_right_from_outside_on_a_plate():
@@ -82,19 +88,13 @@ def test_an_engraved_2_reads_right_from_outside_on_a_plate():
     segments a, b, g, e, d, which no mirror of it does (top-bottom gives a, c, g, f, d;
     left-right a, f, g, c, d), and the cut is 0.6 mm deep."""
     import manifold3d as m3
-    from MetamoldWorkbench.core.mold.solids import from_manifold, inside
+    from MetamoldWorkbench.core.mold.solids import from_manifold
     plate = m3.Manifold.cube([60.0, 40.0, 5.0], True)
     cut = plate - mm.engraving([0.0, 0.0, 2.5], [0, 0, 1.0], [1.0, 0, 0], "2", 12.0)
-    h, t = 12.0, 12.0 / 7.0
-    w = h / 2
-    middles = {"a": (w / 2, h - t / 2), "b": (w - t / 2, 3 * h / 4), "c": (w - t / 2, h / 4),
-               "d": (w / 2, t / 2), "e": (t / 2, h / 4), "f": (t / 2, 3 * h / 4),
-               "g": (w / 2, h / 2)}
     body = from_manifold(cut)
-    for depth, want in ((2.5 - 0.3, "abdeg"), (2.5 - 0.7, "")):
-        pts = np.array([[x - w / 2, y - h / 2, depth] for x, y in middles.values()])
-        solid = inside([body], pts)[0]
-        assert "".join(s for s, inner in zip(middles, solid) if not inner) == want
+    for depth, want in ((0.3, "abdeg"), (0.7, "")):
+        assert _cut_segments(body, [0, 0, 2.5], [1.0, 0, 0], [0, 1.0, 0], [0, 0, -1.0],
+                             depth) == want
 
 
 def test_each_side_wall_says_its_metamold_number_upright_on_its_outer_faces():
@@ -102,14 +102,8 @@ def test_each_side_wall_says_its_metamold_number_upright_on_its_outer_faces():
     upright with the silicone's pour direction up and reading right from outside: found
     from the wall's own mesh (each leg's outer face is the wall's extreme plane across it)
     and read back by probing the segments' middles 0.3 mm inside."""
-    from MetamoldWorkbench.core.mold.solids import inside
     V, F, lab, D, res = _built("sphere")
     R = np.asarray(res["box"]["axes"])
-    h, t = 12.0, 12.0 / 7.0
-    w = h / 2
-    middles = {"a": (w / 2, h - t / 2), "b": (w - t / 2, 3 * h / 4), "c": (w - t / 2, h / 4),
-               "d": (w / 2, t / 2), "e": (t / 2, h / 4), "f": (t / 2, 3 * h / 4),
-               "g": (w / 2, h / 2)}
     lit = {0: "abcdef", 1: "bc"}
     centre = 0.5 * (np.asarray(res["box"]["min"]) + np.asarray(res["box"]["max"]))
     read = 0
@@ -130,10 +124,7 @@ def test_each_side_wall_says_its_metamold_number_upright_on_its_outer_faces():
             mid[ax] = 0.5 * (face[:, ax].min() + face[:, ax].max())
             mid = mid @ R
             u = np.cross(up, outward)
-            pts = np.array([mid + (x - w / 2) * u + (y - h / 2) * up - 0.3 * outward
-                            for x, y in middles.values()])
-            solid = inside([(Vw, Fw)], pts)[0]
-            assert "".join(sg for sg, inner in zip(middles, solid) if not inner) == lit[i]
+            assert _cut_segments((Vw, Fw), mid, u, up, -outward, 0.3) == lit[i]
             read += 1
     assert read == 2 * len(res["walls"]) == 16
 

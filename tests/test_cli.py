@@ -84,6 +84,19 @@ def test_tiny_model_asks_for_size(tmp_path):
     assert r.returncode == 2 and "--size" in last_line(r.stderr)
 
 
+def test_model_dwarfed_by_its_spout_is_refused_before_the_fields(tmp_path):
+    V, F = primitives.icosphere(6.0, 3)       # 12 mm: plausible in mm, but under two spouts
+    p = str(tmp_path / "bead.stl")
+    meshio.write_stl(p, V, F)
+    r = run(["design", p, "-o", str(tmp_path / "out"), "--work", str(tmp_path / "w"),
+             "--progress", "quiet"])
+    line = last_line(r.stderr)
+    assert r.returncode == 2 and leftovers(tmp_path) == []
+    assert "12 mm long" in line and "8 mm pour spout" in line
+    assert "--size" in line and "--spout-diameter" in line
+    assert not os.path.isdir(tmp_path / "w" / "visibility")   # refused before the fields
+
+
 def test_fifty_metre_model_asks_for_size_and_writes_nothing(tmp_path):
     V, F = primitives.box((50000.0, 20000.0, 30000.0), 4)    # 50 m long in "mm"
     p = str(tmp_path / "long.stl")

@@ -257,7 +257,9 @@ def test_zero_volume_refused():
 
 # -- units -----------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("scale,ok", [(0.01 / 40, False), (50000.0 / 40, False), (1.0, True)])
+# spot.obj is 1.7 units long: a mold for a 1.7 mm model is not what its user wants
+@pytest.mark.parametrize("scale,ok", [(0.01 / 40, False), (1.7 / 40, False), (50000.0 / 40, False),
+                                      (12.0 / 40, True), (1.0, True)])
 def test_size_must_be_plausible_without_size(scale, ok):
     V, _ = sphere_mm(r=20.0)
     if ok:

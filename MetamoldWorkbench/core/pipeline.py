@@ -19,8 +19,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import LinkedPiece
+from .errors import LinkedPiece, MetamoldError
 from .params import BY_NAME
+
+#: the model's longest side is at least this many pour-spout diameters: a smaller model is
+#: dwarfed by its own channels and keys (and usually is a file in metres or unit-less)
+SPOUTS_PER_SIDE = 2.0
 
 STAGES = ("prepare", "visibility", "tubeness", "moldability", "segmentation", "topology",
           "parting", "metamold", "export")
@@ -205,6 +209,13 @@ class Design:
                      "input_faces": P.input_faces})
 
         arrays, meta = self._run("prepare", "prepare", params, [], compute)
+        side = float(np.ptp(arrays["V_full"], axis=0).max())
+        if side < SPOUTS_PER_SIDE * p.spout_diameter_mm:
+            raise MetamoldError(
+                f"{os.path.basename(self.path)} is {side:.3g} mm long, too small for a "
+                f"{p.spout_diameter_mm:g} mm pour spout (the model must be at least "
+                f"{SPOUTS_PER_SIDE:g} times as long); pass --size MM for its longest side "
+                "in millimetres, or a smaller --spout-diameter")
         if self.last_hit:
             for line in meta["repairs"]:
                 self.report.info(line + " (cached)")

@@ -20,7 +20,7 @@ from ..geometry import mesh as M
 from ..io import meshio
 from ..errors import MetamoldError
 
-MIN_SIDE_MM = 1.0
+MIN_SIDE_MM = 10.0     # without --size: a smaller file is most likely in metres or unit-less
 MAX_SIDE_MM = 2000.0
 # the full mesh's edges at most this many times the segmentation mesh's mean edge (three
 # parted two legs 3 mm apart at 8,000 faces without a retry, four did not)

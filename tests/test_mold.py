@@ -135,6 +135,7 @@ def test_print_sizes_are_the_box_footprint_and_each_metamold_height():
     axis; each wall's legs are 40 mm + its 3 mm thickness, and it rises 2 mm past the box
     face the silicone is poured up to, from the metamold's underside."""
     from MetamoldWorkbench.core.io.outdir import part_sizes
+    from MetamoldWorkbench.core.workshop import printtime
     V, F, lab, D, res = _built("sphere")
     sizes = part_sizes(res)
     R = np.asarray(res["box"]["axes"])
@@ -142,6 +143,13 @@ def test_print_sizes_are_the_box_footprint_and_each_metamold_height():
         a, b, h = sizes["metamold_size_mm"][i]
         assert a == pytest.approx(80.0, abs=0.1) and b == pytest.approx(80.0, abs=0.1)
         assert 30.0 + 3.0 <= h <= 80.0 + 3.0     # a hemisphere on its 3 mm floor; box, rods
+        # its print estimate is of it standing on its underside, at 20% infill: less
+        # plastic than printed solid
+        ax = int(np.argmax(np.abs(R @ np.asarray(res["pour_directions"][i]))))
+        est = sizes["metamold_print"][i]
+        assert est == printtime.estimate(Vm, res["metamolds"][i][1], R[ax])
+        assert est != printtime.estimate(Vm, res["metamolds"][i][1], R[(ax + 1) % 3])
+        assert 0.0 < est["plastic_g"] < mh.signed_volume(Vm, res["metamolds"][i][1]) * 1.24e-3
     assert len(sizes["wall_size_mm"]) == 8
     bmin, bmax = np.asarray(res["box"]["min"]), np.asarray(res["box"]["max"])
     for (a, b, h), i in zip(sizes["wall_size_mm"], res["wall_owner"]):

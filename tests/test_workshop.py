@@ -98,6 +98,24 @@ def test_a_piece_linked_with_the_far_field_plane_is_parted_again_without_it(
     assert "without their far-field plane" in buf.getvalue()
 
 
+def test_print_estimate_of_a_cube_a_plate_and_a_standing_bar():
+    from MetamoldWorkbench.core.workshop.printtime import estimate
+    V, F = pr.box((20.0, 20.0, 20.0), 3)
+    # sides 1,600 mm2 x 3 perimeters of 0.45 mm = 2,160 mm3 at 0.45 x 0.2 x 40 = 3.6 mm3/s;
+    # top and bottom 800 mm2 x 4 layers of 0.2 mm = 640 mm3 and 20% of the 5,200 mm3 left
+    # at 7.2 mm3/s; 100 layers x 2 s: 600 + 233.3 + 200 s
+    assert estimate(V, F, (0, 0, 1)) == {"hours": round(1033.33 / 3600, 2),
+                                         "plastic_g": round(3840 / 1000 * 1.24, 1)}
+    # a 1 mm plate is thinner than its shell: printed solid, 1,600 mm3
+    V, F = pr.box((40.0, 40.0, 1.0), 3)
+    assert estimate(V, F, (0, 0, 1))["plastic_g"] == round(1600 / 1000 * 1.24, 1)
+    # a bar standing on end has six times the layers and more of its shell upright
+    V, F = pr.box((20.0, 10.0, 60.0), 3)
+    standing, lying = estimate(V, F, (0, 0, 1)), estimate(V, F, (1, 0, 0))
+    assert standing["hours"] > lying["hours"] and standing["plastic_g"] > lying["plastic_g"]
+    assert estimate(V, F, (0, 0, -1)) == standing
+
+
 def test_masses_from_volumes_densities_and_mix_ratios():
     data = mat.load()
     sil = mat.pick(data, "silicones", "platinum-10to1")
@@ -415,5 +433,14 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     sized = casting_sheet_html(result, str(tmp_path))
     assert "<td>metamold_1.stl</td><td>100 x 90 x 56</td>" in sized
     assert sized.count("<td>53 x 53 x 43</td>") == 8 and "wall_7.stl" in sized
+    # print estimates: a row per part, their sum, and the profile they assume
+    m.update(metamold_print=[{"hours": 3.5, "plastic_g": 80.0}, {"hours": 4.0, "plastic_g": 100.0}],
+             wall_print=[{"hours": 0.5, "plastic_g": 10.0}] * 8,
+             print_profile={"layer_mm": 0.2, "perimeters": 3, "infill": 0.15})
+    timed = casting_sheet_html(result, str(tmp_path))
+    assert "<td>metamold_0.stl</td><td>100 x 90 x 41</td><td>3.5</td><td>80.0</td>" in timed
+    assert "<td>all parts</td><td>-</td><td>11.5</td><td>260</td>" in timed
+    assert "3 perimeters and 15% infill" in timed
+    assert "Printed solid, the parts take 409 g" in timed     # 124 + 248 + 37.2
     assert "preview.png" in page and "exploded.png" not in page    # only pictures there
     assert page.count("<li>") == len(steps) and "bunny.off" in page

@@ -171,7 +171,9 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
 def write_print(design, folder):
     """OUTDIR/print/: every metamold and wall placed on the bed, turned or split to fit
     (core.workshop.printfit), the dowels, and print.json; returns result.json's ``print``."""
-    from ..workshop import printfit
+    from ..workshop import printfit, printtime
+    from ..workshop import materials as mat
+    plastic = (getattr(design, "materials", None) or mat.load())["plastic"]
     mold = design.mold
     seg_a = design.r["segmentation"][0]
     V_model = design.r["prepare"][0]["V_full"]
@@ -200,7 +202,10 @@ def write_print(design, folder):
             meshio.write_stl(os.path.join(folder, fname), Vp, Fp)
             files.append({"file": fname, "size_mm": [round(float(x), 2)
                                                     for x in np.ptp(Vp, axis=0)],
-                          "volume_mm3": round(float(_volume(Vp, Fp)), 1)})
+                          "volume_mm3": round(float(_volume(Vp, Fp)), 1),
+                          "print": printtime.estimate(Vp, Fp, (0.0, 0.0, 1.0),
+                                                      plastic.get("print"),
+                                                      float(plastic["density"]))})
         n_dowels = sum(len(c["dowels"]) for c in fit["cuts"])
         dowels += n_dowels
         if fit["dowel"] is not None and not os.path.exists(os.path.join(folder, "dowel.stl")):
@@ -376,29 +381,37 @@ def _masses(design, mold):
                      resin=mat.pick(data, "resins", p.resin),
                      plastic_density=float(data["plastic"]["density"]))
     out["resin_linear_shrinkage"] = p.shrinkage
-    out.update(part_sizes(mold))
+    from ..workshop.printtime import DEFAULT_PROFILE
+    out["print_profile"] = {**DEFAULT_PROFILE, **(data["plastic"].get("print") or {})}
+    out.update(part_sizes(mold, out["print_profile"], float(data["plastic"]["density"])))
     return out
 
 
-def part_sizes(mold):
+def part_sizes(mold, print_profile=None, density=1.24):
     """Each printed part's size (mm, rounded to 0.1) in the mold box's frame, as it stands
     on the bed: a metamold's footprint along the two box axes across its pour axis, then its
-    height along it; a wall's extents along its metamold's three axes. The casting sheet's
-    print list shows them where no printer bed was given."""
+    height along it; a wall's extents along its metamold's three axes. With each, its
+    estimated print time and plastic as printed in that stance (workshop.printtime). The
+    casting sheet's print list shows them where no printer bed was given."""
     import numpy as np
     from ..mold.solids import nearest_box_axis
+    from ..workshop import printtime
     R = np.asarray(mold["box"]["axes"], np.float64)
-    out = {"metamold_size_mm": [], "wall_size_mm": []}
+    out = {"metamold_size_mm": [], "wall_size_mm": [], "metamold_print": [],
+           "wall_print": []}
     axes = []
-    for (V, _), d in zip(mold.get("metamolds", []), mold.get("pour_directions", [])):
+    for (V, F), d in zip(mold.get("metamolds", []), mold.get("pour_directions", [])):
         ax = nearest_box_axis(R, d)
         order = [a for a in range(3) if a != ax] + [ax]
         q = np.asarray(V) @ R.T
         out["metamold_size_mm"].append([round(float(x), 1) for x in np.ptp(q, axis=0)[order]])
+        out["metamold_print"].append(printtime.estimate(V, F, R[ax], print_profile, density))
         axes.append(order)
-    for (V, _), i in zip(mold.get("walls", []), mold.get("wall_owner", [])):
+    for (V, F), i in zip(mold.get("walls", []), mold.get("wall_owner", [])):
         q = np.asarray(V) @ R.T
         out["wall_size_mm"].append([round(float(x), 1) for x in np.ptp(q, axis=0)[axes[i]]])
+        out["wall_print"].append(printtime.estimate(V, F, R[axes[i][2]], print_profile,
+                                                    density))
     return out
 
 

@@ -129,27 +129,41 @@ def casting_sheet_html(result, folder=None, title=None):
           f"{_fmt(mats.get('resin_volume_cm3'), ' cm3')}, {_fmt(rg.get('total_g'), ' g')} "
           f"(A {_fmt(rg.get('A_g'), ' g')}, B {_fmt(rg.get('B_g'), ' g')}).</p>",
           "<h2>Print list</h2>", "<table><tr><th>file</th><th>size (mm)</th>"
-          "<th>plastic (g)</th></tr>"]
-    plastic = mats.get("metamold_plastic_g", [])
+          "<th>print (h)</th><th>plastic (g)</th></tr>"]
     plan = result.get("print")
+    rows = []           # (file, size, {"hours", "plastic_g"} or None)
     if plan:
         for part in plan["parts"]:
-            for f in part["files"]:
-                L.append(f"<tr><td>print/{e(f['file'])}</td><td>"
-                         f"{' x '.join(f'{x:.0f}' for x in f['size_mm'])}</td><td>-</td></tr>")
+            rows += [(f"print/{f['file']}", " x ".join(f"{x:.0f}" for x in f["size_mm"]),
+                      f.get("print")) for f in part["files"]]
         if plan.get("dowels"):
-            L.append(f"<tr><td>print/dowel.stl x {plan['dowels']}</td><td>-</td><td>-</td></tr>")
+            rows.append((f"print/dowel.stl x {plan['dowels']}", "-", None))
     else:
-        sizes = mats.get("metamold_size_mm") or []
-        for i, g in enumerate(plastic):
-            L.append(f"<tr><td>metamold_{i}.stl</td><td>{_size(sizes, i)}</td>"
-                     f"<td>{_fmt(g)}</td></tr>")
-        walls = mats.get("wall_size_mm") or []
-        for j in range(len(walls)):
-            L.append(f"<tr><td>wall_{j}.stl</td><td>{_size(walls, j)}</td><td>-</td></tr>")
-        L.append(f"<tr><td>{'the walls together' if walls else 'wall_*.stl'}</td><td>-</td>"
-                 f"<td>{_fmt(mats.get('wall_plastic_g'))}</td></tr>")
-    L += ["</table>", "<h2>Pour order</h2>", "<ol>"]
+        sizes, est = mats.get("metamold_size_mm") or [], mats.get("metamold_print") or []
+        n = max(len(sizes), len(mats.get("metamold_plastic_g", [])))
+        rows += [(f"metamold_{i}.stl", _size(sizes, i), est[i] if i < len(est) else None)
+                 for i in range(n)]
+        walls, west = mats.get("wall_size_mm") or [], mats.get("wall_print") or []
+        rows += [(f"wall_{j}.stl", _size(walls, j), west[j] if j < len(west) else None)
+                 for j in range(len(walls))]
+    timed = [r[2] for r in rows if r[2]]
+    for name, size, t in rows:
+        L.append(f"<tr><td>{e(name)}</td><td>{size}</td><td>{_fmt(t and t['hours'])}</td>"
+                 f"<td>{_fmt(t and t['plastic_g'])}</td></tr>")
+    if timed:
+        L.append(f"<tr><td>all parts</td><td>-</td>"
+                 f"<td>{_fmt(round(sum(t['hours'] for t in timed), 1))}</td>"
+                 f"<td>{_fmt(round(sum(t['plastic_g'] for t in timed)))}</td></tr>")
+    L.append("</table>")
+    if timed:
+        prof = mats.get("print_profile") or {}
+        solid = sum(mats.get("metamold_plastic_g", [])) + (mats.get("wall_plastic_g") or 0)
+        L.append(f"<p>Times and grams are estimates for {prof.get('layer_mm', 0.2):g} mm "
+                 f"layers, {prof.get('perimeters', 3)} perimeters and "
+                 f"{100 * prof.get('infill', 0.2):.0f}% infill (Resources/materials.json); "
+                 "your slicer's figures are the ones to trust. Printed solid, the parts "
+                 f"take {solid:.0f} g.</p>")
+    L += ["<h2>Pour order</h2>", "<ol>"]
     L += [f"<li>{e(step)}</li>" for step in pour_order(result)]
     L += ["</ol>", "</body></html>", ""]
     return "\n".join(L)

@@ -237,8 +237,21 @@ def test_three_pieces_hand_labelled():
                     <= f["width"] for p in res["pieces"]]
             assert sum(near) == 2 and near[i], near
             sealed.add(tuple(k for k in range(3) if near[k]))
+            assert sorted(f["pieces"]) == [k for k in range(3) if near[k]]  # its seam's
     assert sealed == {(0, 1), (0, 2), (1, 2)}
     assert not [s for s in res["skipped_features"] if s["kind"] == "dam"]
+    # result.json's seams: the three pairs whose patches meet, each with its dams, and
+    # every key counted once on the seam whose pieces lie either side of it
+    from MetamoldWorkbench.core.io.outdir import seams
+    from MetamoldWorkbench.core.mold.solids import inside
+    table = seams(res, F)
+    assert [t["pieces"] for t in table] == [[0, 1], [0, 2], [1, 2]]
+    assert all(t["dams"] >= 1 for t in table)
+    assert sum(t["keys"] for t in table) == res["registration_keys"]
+    for f in (f for fs in res["features"] for f in fs if f["type"] == "key" and f["sign"] < 0):
+        shell = np.asarray(f["position"]) + 0.5 * f["diameter"] * 1.2 * pr.icosphere(1.0, 1)[0]
+        touched = sorted(set(np.nonzero(inside(res["pieces"], shell))[0].tolist()))
+        assert touched == sorted(f["pieces"]), (touched, f["pieces"])
 
 
 def test_checks_can_fail():

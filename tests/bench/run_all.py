@@ -77,12 +77,30 @@ def run_case(name, size, faces, k, work):
                    unvented=len(res.get("unvented_pockets", [])), dams=res.get("dams"),
                    keys=res.get("registration_keys"),
                    skipped=[s["reason"] for s in res.get("skipped_features", [])],
-                   interlock_mm2=res.get("interlock_area_mm2"))
+                   interlock_mm2=res.get("interlock_area_mm2"), seams=res.get("seams", []),
+                   **pockets_vented(out, res))
     else:
         row["error"] = (r.stderr.strip().splitlines() or ["?"])[-1]
         row["timings"] = {st: round(b - a, 3) for st, (a, b) in seen.items()}
         row["failed_in"] = list(seen)[-1] if seen else "?"
     return row
+
+
+def pockets_vented(out, res):
+    """The CONTRACT's pockets found on the design's segmentation mesh (what the engine vents)
+    along its resin direction, and how many of them a vent or the spout opens."""
+    from MetamoldWorkbench.core.io import meshio
+    from MetamoldWorkbench.core.verify import checks
+    mesh = meshio.read_mesh(os.path.join(out, "segmentation.ply"))[:2]
+    found = checks.pockets(mesh, res["resin_pour_direction"])
+    vented = sum(bool(checks.pocket_vented(pk, mesh, res["vents"], res["spout"]))
+                 for pk in found)
+    return {"pockets": len(found), "pockets_vented": vented}
+
+
+def _seam_cell(seams):
+    return "; ".join(f"{a}-{b}: {s['dams']}/{s['keys']}"
+                     for s in seams for a, b in [s["pieces"]]) or "-"
 
 
 STAGE_BENCHES = [("visibility (issue 3)", "bench_visibility.py", []),
@@ -165,17 +183,21 @@ def markdown(info, rows, stage_figures=(), document=None):
         L.append(f"| {stage} | ≤ {target} s | {'-' if val is None else f'{val:.1f} s'} |")
     L += ["", "## The mold on the bench (issue 18)", "",
           "From each design's result.json: channels (spout and vents) fused as rods and "
-          "printed as pipes, vents and the pockets left without one (`unvented_pockets`), "
-          "sealing dams and registration keys, what was left out, interlocking area per "
-          "parting surface.", "",
-          "| model | rods | pipes | vents | unvented pockets | dams | keys | skipped | "
-          "interlock (mm²) | parting (s) |", "|---|---|---|---|---|---|---|---|---|---|"]
+          "printed as pipes, vents, the CONTRACT's pockets found on segmentation.ply along "
+          "the resin direction and how many a vent or the spout opens (checked here, not "
+          "read from the engine), the pockets listed as unvented (`unvented_pockets`), "
+          "sealing dams and registration keys per seam (pieces a-b: dams/keys), what was "
+          "left out, interlocking area per parting surface.", "",
+          "| model | rods | pipes | vents | pockets vented / found | unvented pockets | "
+          "dams/keys per seam | skipped | interlock (mm²) | parting (s) |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r["exit"] != 0:
             L.append(f"| {r['model']} | failed | | | | | | | | |")
             continue
         L.append(f"| {r['model']} | {r['rods']} | {r['pipes']} | {r['vents']} | "
-                 f"{r['unvented']} | {r['dams']} | {r['keys']} | "
+                 f"{r['pockets_vented']} / {r['pockets']} | "
+                 f"{r['unvented']} | {_seam_cell(r['seams'])} | "
                  f"{len(r['skipped'])} | "
                  f"{', '.join(f'{a:.0f}' for a in r['interlock_mm2'] or [])} | "
                  f"{r['timings'].get('parting', 0):.1f} |")

@@ -345,6 +345,7 @@ def result_dict(design):
                   for k, p in enumerate(mold.get("pipe_specs", []))],
         "registration_keys": int(mold.get("registration_keys", 0)),
         "dams": int(mold.get("dams", 0)),
+        "seams": seams(mold, prep_a["F_full"]),
         "skipped_features": list(mold.get("skipped_features", [])),
         "unvented_pockets": list(mold.get("unvented_pockets", [])),
         "interlock_area_fraction": [round(float(x), 4)
@@ -362,6 +363,22 @@ def result_dict(design):
         "print": getattr(design, "print_plan", None),
         "step": getattr(design, "step_files", None),
     }
+
+
+def seams(mold, F_model):
+    """result.json's ``seams``: each pair of pieces whose patches meet on the model, with
+    the sealing dams (closed loops and open runs) and registration keys between them."""
+    from ..mold.seals import _neighbours
+    out = {}
+    labels = mold.get("labels")
+    if labels is not None and len(labels) == len(F_model):
+        out = {pair: {"dams": 0, "keys": 0} for pair in _neighbours(F_model, labels)}
+    for feats in mold.get("features", []):
+        for f in feats:
+            if f["type"] in ("dam", "key") and f.get("sign") == -1 and "pieces" in f:
+                seam = out.setdefault(tuple(sorted(f["pieces"])), {"dams": 0, "keys": 0})
+                seam[f["type"] + "s"] += 1
+    return [{"pieces": list(pair), **counts} for pair, counts in sorted(out.items())]
 
 
 def _masses(design, mold):

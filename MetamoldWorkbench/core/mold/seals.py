@@ -93,6 +93,7 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
         return True
 
     def place(i, j, fd):
+        fd = dict(fd, pieces=[int(i), int(j)])      # the seam it seals or registers
         features[i].append(dict(fd, sign=-1))
         features[j].append(dict(fd, sign=1))
         added[i].append(fd)

@@ -2,6 +2,7 @@
 10° tilt) and the vents the engine gives them; the refusal of pieces that cannot be pulled
 off (a closed bottle); on hand-made shapes with known answers."""
 import numpy as np
+import pytest
 
 from MetamoldWorkbench.core.geometry import primitives as pr
 from MetamoldWorkbench.core.mold import channels
@@ -288,6 +289,16 @@ def test_a_channel_across_the_pull_is_a_printed_pipe_on_a_peg(monkeypatch):
         # and it leaves the box, so it is pulled out along its own axis
         Q = Vp @ axes.T
         assert np.any(Q.max(axis=0) > hi + 1.0) or np.any(Q.min(axis=0) < lo - 1.0)
+    # the print list has each pipe standing on its end: a round footprint, its length up
+    from MetamoldWorkbench.core.io.outdir import part_sizes
+    from MetamoldWorkbench.core.workshop.printtime import estimate
+    sizes = part_sizes(res)
+    assert len(sizes["pipe_size_mm"]) == len(sizes["pipe_print"]) == len(pipes)
+    for (a, b, h), est, spec, (Vp, Fp) in zip(sizes["pipe_size_mm"], sizes["pipe_print"],
+                                               specs, pipes):
+        assert a == pytest.approx(b, rel=0.05) and a >= spec["diameter"]
+        assert h == pytest.approx(np.ptp(Vp @ np.asarray(spec["axis"])), abs=0.05)
+        assert est == estimate(Vp, Fp, spec["axis"])
     assert res["vents"] + [res["spout"]] and all(
         c["pipe"] == any(sp["channel"] == k for sp in specs)
         for k, c in enumerate([res["spout"]] + res["vents"]))

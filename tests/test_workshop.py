@@ -442,5 +442,12 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     assert "<td>all parts</td><td>-</td><td>11.5</td><td>260</td>" in timed
     assert "3 perimeters and 15% infill" in timed
     assert "Printed solid, the parts take 409 g" in timed     # 124 + 248 + 37.2
+    result["pipes"] = [{"file": "pipe_0.stl", "piece": 1, "channel": 0,
+                        "axis": [1.0, 0.0, 0.0], "diameter_mm": 8.0}]
+    m.update(pipe_size_mm=[[12.0, 12.0, 30.0]], pipe_print=[{"hours": 0.5, "plastic_g": 3.0}])
+    piped = casting_sheet_html(result, str(tmp_path))
+    assert "<td>pipe_0.stl</td><td>12 x 12 x 30</td><td>0.5</td><td>3.0</td>" in piped
+    assert "<td>all parts</td><td>-</td><td>12.0</td><td>263</td>" in piped
+    del result["pipes"]
     assert "preview.png" in page and "exploded.png" not in page    # only pictures there
     assert page.count("<li>") == len(steps) and "bunny.off" in page

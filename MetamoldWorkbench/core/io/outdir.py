@@ -411,6 +411,7 @@ def part_sizes(mold, print_profile=None, density=1.24):
     estimated print time and plastic as printed in that stance (workshop.printtime). The
     casting sheet's print list shows them where no printer bed was given."""
     import numpy as np
+    from ..geometry.directions import orthonormal_frame
     from ..mold.solids import nearest_box_axis
     from ..workshop import printtime
     R = np.asarray(mold["box"]["axes"], np.float64)
@@ -429,6 +430,14 @@ def part_sizes(mold, print_profile=None, density=1.24):
         out["wall_size_mm"].append([round(float(x), 1) for x in np.ptp(q, axis=0)[axes[i]]])
         out["wall_print"].append(printtime.estimate(V, F, R[axes[i][2]], print_profile,
                                                     density))
+    # a printed pipe stands on its end, along its own axis
+    out["pipe_size_mm"], out["pipe_print"] = [], []
+    for (V, F), spec in zip(mold.get("pipes", []), mold.get("pipe_specs", [])):
+        a = np.asarray(spec["axis"], np.float64)
+        frame = orthonormal_frame(a)          # footprint, then the height along the axis
+        out["pipe_size_mm"].append([round(float(x), 1)
+                                    for x in np.ptp(np.asarray(V) @ frame.T, axis=0)])
+        out["pipe_print"].append(printtime.estimate(V, F, a, print_profile, density))
     return out
 
 

@@ -146,6 +146,9 @@ def casting_sheet_html(result, folder=None, title=None):
         walls, west = mats.get("wall_size_mm") or [], mats.get("wall_print") or []
         rows += [(f"wall_{j}.stl", _size(walls, j), west[j] if j < len(west) else None)
                  for j in range(len(walls))]
+        pipes, pest = mats.get("pipe_size_mm") or [], mats.get("pipe_print") or []
+        rows += [(p["file"], _size(pipes, k), pest[k] if k < len(pest) else None)
+                 for k, p in enumerate(result.get("pipes") or [])]
     timed = [r[2] for r in rows if r[2]]
     for name, size, t in rows:
         L.append(f"<tr><td>{e(name)}</td><td>{size}</td><td>{_fmt(t and t['hours'])}</td>"

@@ -90,6 +90,28 @@ def test_render_shows_each_piece_color_and_round_trips(tmp_path):
     assert (back == 255).all(axis=2).sum() > 0.3 * back.shape[0] * back.shape[1]  # background
 
 
+def test_render_of_a_closed_mesh_skips_only_hidden_faces():
+    """Two spheres, one behind the other: drawing only the faces turned to the camera gives
+    the same picture, but for a few pixels on outlines that only a hidden face's samples
+    reached."""
+    A, FA = primitives.icosphere(1.0, 3)
+    V = np.vstack([A, A + [0.0, 0.8, 0.3]])
+    F = np.vstack([FA, FA + len(A)])
+    colors = np.repeat(render.PIECE_COLORS[:2], len(FA), axis=0)
+    kw = dict(view_dir=(1.0, -0.4, 0.3), size=(300, 200))
+    full = render.render_image(V, F, colors, **kw)
+    culled = render.render_image(V, F, colors, closed=True, **kw)
+    differ = (culled != full).any(axis=2)
+    assert differ.sum() < 1e-3 * differ.size
+    # a triangle turned away from the camera is not drawn, turned to it it is
+    T = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
+    away, facing = np.array([[0, 2, 1]]), np.array([[0, 1, 2]])       # normal -x, +x
+    kw = dict(view_dir=(1.0, 0.0, 0.0), size=(300, 200), bounds=[[-1, -1, -1], [1, 1, 1]])
+    assert (render.render_image(T, away, closed=True, **kw) == 255).all()
+    assert (render.render_image(T, away, **kw) != 255).any()
+    assert (render.render_image(T, facing, closed=True, **kw) != 255).any()
+
+
 def test_colormap_endpoints():
     c = render.colormap(np.array([0.0, 0.5, 1.0, np.nan]))
     assert c.shape == (4, 3) and c.dtype == np.uint8

@@ -160,7 +160,8 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
     if abs(up @ D[0]) > 0.9:   # directions along the resin axis: look from the side, z up
         up = np.cross(side, D[0])
         up_note = "THE PIECES COME OFF ALONG THE RESIN POUR DIRECTION"
-    img = render_image(Vall, Fall, np.vstack(colors), view_dir=view, up=up, size=size)
+    img = render_image(Vall, Fall, np.vstack(colors), view_dir=view, up=up, size=size,
+                       closed=True)
     img = with_legend(img, entries + [(None, "EACH PART MOVED ALONG THE DIRECTION OF ITS "
                                              "PIECE"),
                                       (None, up_note)],

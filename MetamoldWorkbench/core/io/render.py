@@ -55,7 +55,7 @@ def _camera(view_dir, up):
 
 def render_image(V, F, face_colors=None, view_dir=(1.0, -1.5, 0.8), up=(0.0, 0.0, 1.0),
                  size=(800, 600), arrows=None, background=(255, 255, 255), bounds=None,
-                 colorbar=None):
+                 colorbar=None, closed=False):
     """Render a shaded orthographic picture of a mesh.
 
     Parameters
@@ -71,6 +71,8 @@ def render_image(V, F, face_colors=None, view_dir=(1.0, -1.5, 0.8), up=(0.0, 0.0
     bounds : (2, 3) float, optional; world box to frame (default: the mesh and arrows).
     colorbar : (vmin, vmax[, title[, low[, high]]]), optional; a vertical colour bar at the
         right edge with its values, its title and what its low and high ends mean.
+    closed : the mesh bounds solids, outward oriented: the faces turned away from the
+        camera are hidden behind the others and are not drawn (half the work).
 
     Returns
     -------
@@ -108,6 +110,9 @@ def render_image(V, F, face_colors=None, view_dir=(1.0, -1.5, 0.8), up=(0.0, 0.0
         n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
         L = np.linalg.norm(n, axis=1)
         n = np.divide(n, L[:, None], out=np.zeros_like(n), where=L[:, None] > 0)
+        if closed:
+            front = n @ w >= 0.0
+            F, n, face_colors = F[front], n[front], face_colors[front]
         light = w + 0.4 * v + 0.2 * u
         light /= np.linalg.norm(light)
         shade = 0.35 + 0.65 * np.abs(n @ light)

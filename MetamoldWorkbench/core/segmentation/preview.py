@@ -41,7 +41,8 @@ def render_segmentation_png(path, V, F, labels, directions, size=(800, 600), vie
         arrows.append({"origin": tuple(o), "direction": tuple(d / np.linalg.norm(d)),
                        "length": 0.6 * diag, "color": tuple(int(x) for x in colors[p % len(colors)])})
     kw = {} if view_dir is None else {"view_dir": view_dir}
-    img = render.render_image(V, F, face_colors=fc, size=size, arrows=arrows, **kw)
+    # the prepared model is closed and outward oriented (prepare.repair)
+    img = render.render_image(V, F, face_colors=fc, size=size, arrows=arrows, closed=True, **kw)
     total = max(float(A.sum()), 1e-300)
     entries = [(tuple(int(x) for x in colors[p % len(colors)]),
                 f"PIECE {p}: {100.0 * A[labels == p].sum() / total:.0f}% OF THE AREA, "

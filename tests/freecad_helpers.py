@@ -6,6 +6,12 @@ def _type(obj):
     return getattr(getattr(obj, "Proxy", None), "Type", None)
 
 
+def base_shape(metamold):
+    """The Metamold's base body with its dams (not saved in mold.FCStd: read back here)."""
+    from MetamoldWorkbench.objects.metamold import base_shape as read
+    return read(metamold)
+
+
 def point_mesh_distance(p, points, triangles):
     """Distance from point ``p`` to the triangle mesh (``points``, ``triangles``), in numpy
     (core.geometry.surface_path.closest_points). distToShape on a base of thousands of
@@ -25,8 +31,8 @@ def shared_parting_point(mm0, mm1, clear_mm=12.0):
     features = [f for mm in (mm0, mm1) for f in mm.Features]
     busy = [f.Position for f in features if hasattr(f, "Position")] + \
         [p for f in features if _type(f) == "SealingDam" for p in f.Path]
-    P0 = np.array([tuple(v.Point) for v in mm0.BaseShape.Vertexes])
-    P1 = np.array([tuple(v.Point) for v in mm1.BaseShape.Vertexes])
+    P0 = np.array([tuple(v.Point) for v in base_shape(mm0).Vertexes])
+    P1 = np.array([tuple(v.Point) for v in base_shape(mm1).Vertexes])
     B = np.array([tuple(q) for q in busy])
     clear = np.min(np.linalg.norm(P0[:, None] - B[None], axis=2), axis=1) >= clear_mm
     near = np.array([np.min(np.linalg.norm(P1 - p, axis=1)) for p in P0[clear]])

@@ -15,6 +15,7 @@ import tempfile
 import unittest
 
 import FreeCAD
+from freecad_helpers import base_shape
 import Part
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -121,7 +122,7 @@ class _ModelDocument:
         r1 = float(vent.Diameter) / 2.0
         r2 = r1 + 0.5
         _, dv = self.edit(vent, "Diameter", 2.0 * r2)
-        outside = vent.Shape.cut(owner.BaseShape)   # the rod's length outside the body
+        outside = vent.Shape.cut(base_shape(owner))   # the rod's length outside the body
         expected = outside.Volume / (math.pi * r2 ** 2) * math.pi * (r2 ** 2 - r1 ** 2)
         self.assertGreater(expected, 0.0)
         self.assertAlmostEqual(dv / expected, 1.0, delta=0.03)
@@ -130,7 +131,7 @@ class _ModelDocument:
         for op in ("Add", "Subtract"):
             key = [k for k in self.objects("RegistrationKey") if k.Operation == op][0]
             owner = self.owner(key)
-            base = owner.BaseShape
+            base = base_shape(owner)
             old = key.Shape.copy()
             _, dv = self.edit(key, "Diameter", float(key.Diameter) + 2.0)
             if op == "Add":     # the peg outside the body grows

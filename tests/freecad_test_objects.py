@@ -12,6 +12,7 @@ import unittest
 
 import FreeCAD
 import Mesh
+from freecad_helpers import base_shape
 import Part
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -201,7 +202,7 @@ class TestMoldDocument(unittest.TestCase):
         # The rod outside the base body grows by pi (r2^2 - r1^2) per unit length; the part
         # that runs from Position back into the body does not count. Measure the outside
         # length from the rod itself.
-        outside = spout.Shape.cut(owner.BaseShape)
+        outside = spout.Shape.cut(base_shape(owner))
         expected = (outside.Volume / (math.pi * r2 ** 2)) * math.pi * (r2 ** 2 - r1 ** 2)
         self.assertTrue(owner.Shape.isValid() and len(owner.Shape.Solids) == 1)
         self.assertAlmostEqual((owner.Shape.Volume - v0) / expected, 1.0, delta=0.03)

@@ -444,8 +444,8 @@ def test_stl_ready_undoes_a_pleat_and_leaves_a_pinch_it_cannot_mend():
 def test_brep_of_a_mesh_shares_each_edge_between_its_two_faces():
     """core.io.brep: an icosphere's B-rep lists each vertex, edge and triangle once (a face
     and its wire each), every edge on two wires, once forward and once reversed; the mesh
-    turned inside out gives the same solid; an open mesh and a zero-area triangle are
-    refused (freecad_test_objects reads the text back as one valid solid)."""
+    turned inside out gives the same solid; an open mesh, a zero-area triangle and a sheet
+    enclosing nothing are refused (freecad_test_objects reads the text back as one valid solid)."""
     import re
     from MetamoldWorkbench.core.io import brep
     V, F = primitives.icosphere(10.0, 2)
@@ -468,6 +468,9 @@ def test_brep_of_a_mesh_shares_each_edge_between_its_two_faces():
     G = np.vstack([F[1:], [[F[0, 0], F[0, 1], len(V)], [len(V), F[0, 1], F[0, 2]]]])
     with pytest.raises(ValueError, match="zero area"):
         brep.faceted_solid(W, G)
+    # a closed sheet of two triangles back to back: no volume, so no solid
+    with pytest.raises(ValueError, match="no volume"):
+        brep.faceted_solid(V[:3], np.array([[0, 1, 2], [0, 2, 1]]))
 
 
 def test_worker_pool_reports_errors_in_one_line_and_stops_at_once():

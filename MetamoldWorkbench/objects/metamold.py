@@ -67,13 +67,16 @@ class Metamold(BaseProxy):
                      "PlainWalls", "Pipes"):
             obj.setEditorMode(name, 2)
         obj.setEditorMode("WallIndices", 1)
+        # not saved: DammedMesh holds the same body, read back as B-rep in a tenth of a
+        # second, where the B-rep text doubled the metamold's share of mold.FCStd
+        obj.setPropertyStatus("BaseShape", "Transient")
 
     def execute(self, obj):
         import Mesh
         self.valid_by_construction = False     # until this recompute has set the Shape
         dams = [f for f in obj.Features if proxy_type(f) == "SealingDam"]
         key = dam_key(dams)
-        if obj.BaseMesh.CountFacets > 0 and (key != obj.BaseShapeKey or obj.BaseShape.isNull()
+        if obj.BaseMesh.CountFacets > 0 and (key != obj.BaseShapeKey
                                              or obj.DammedMesh.CountFacets == 0):
             topology = mesh_with_dams(obj.BaseMesh, dams)
             pts, tris = topology
@@ -81,7 +84,7 @@ class Metamold(BaseProxy):
                                         [tuple(int(i) for i in t) for t in tris]))
             obj.BaseShape = mesh_solid(topology)
             obj.BaseShapeKey = key
-        shape = obj.BaseShape
+        shape = base_shape(obj)
         if shape.isNull():
             raise ValueError(f"{obj.Label}: its base body is empty; rebuild the mold")
         # a feature that did not recompute (its own error is shown) is left out
@@ -104,6 +107,14 @@ class Metamold(BaseProxy):
         obj.Shape = shape
         obj.Pipes = Part.makeCompound(pipes) if pipes else Part.Shape()
         self.valid_by_construction = meshed is not None
+
+
+def base_shape(metamold):
+    """The Metamold's base body with its dams, as a solid: ``BaseShape``, which a document
+    does not save, read back from ``DammedMesh`` where it was opened."""
+    if metamold.BaseShape.isNull() and metamold.DammedMesh.CountFacets > 0:
+        metamold.BaseShape = mesh_solid(metamold.DammedMesh.Topology)
+    return metamold.BaseShape
 
 
 def is_one_valid_solid(metamold):
@@ -323,9 +334,8 @@ def faceted(topology):
         return None
     solid = Part.Shape()
     solid.importBrepFromString(text)
-    if solid.ShapeType == "Solid" and solid.Volume > 0:
-        return solid
-    return None
+    # oriented outward by faceted_solid (OpenCASCADE's Volume took 0.24 s a metamold)
+    return solid if solid.ShapeType == "Solid" else None
 
 
 def mesh_solid(topology, tolerance=0.01):

@@ -15,7 +15,8 @@ TOLERANCE = 1e-7
 
 
 def _rows(prefix, A):
-    return [prefix + " ".join(map(repr, row)) for row in A.tolist()]
+    fmt = prefix + " ".join(["%.17g"] * A.shape[1])     # exact, and faster than repr
+    return [fmt % tuple(row) for row in A.tolist()]
 
 
 def faceted_solid(V, F):
@@ -31,7 +32,10 @@ def faceted_solid(V, F):
     if not len(F):
         raise ValueError("the mesh has no triangles")
     a, b, c = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    if np.einsum("ij,ij->i", a, np.cross(b, c)).sum() < 0:
+    volume6 = np.einsum("ij,ij->i", a, np.cross(b, c)).sum()
+    if not volume6:
+        raise ValueError("the mesh encloses no volume")
+    if volume6 < 0:
         F = np.ascontiguousarray(F[:, ::-1])
         a, c = c, a
     n = np.cross(b - a, c - a)
@@ -64,17 +68,18 @@ def faceted_solid(V, F):
     out += ["Polygon3D 0", "PolygonOnTriangulations 0", f"Surfaces {nf}"]
     out += _rows("1 ", np.hstack([O, N, X, Y]))
     out += ["Triangulations 0", "", f"TShapes {total}"]
+    # one %-template per TShape, filled from plain lists (numpy scalars are slow to index)
     tol = repr(TOLERANCE)
-    for p in V[used].tolist():
-        out += ["Ve", tol, " ".join(map(repr, p)), "0 0", "", "0101101", "*"]
-    for k, ((i, j), length) in enumerate(zip(E.tolist(), L.tolist())):
-        out += ["Ed", f" {tol} 1 1 0", f"1  {k + 1} 0 0 {length!r}", "0", "", "0101000",
-                f"+{v_idx[i]} 0 -{v_idx[j]} 0 *"]
+    vertex = "Ve\n" + tol + "\n%.17g %.17g %.17g\n0 0\n\n0101101\n*"
+    out += [vertex % tuple(p) for p in V[used].tolist()]
+    edge = "Ed\n " + tol + " 1 1 0\n1  %d 0 0 %.17g\n0\n\n0101000\n+%d 0 -%d 0 *"
+    out += [edge % (k, length, i, j) for k, length, i, j in
+            zip(range(1, ne + 1), L.tolist(), v_idx[E[:, 0]].tolist(), v_idx[E[:, 1]].tolist())]
     sign = np.where(F < np.roll(F, -1, axis=1), "+", "-")
-    for f in range(nf):
-        out += ["Wi", "", "0101100",
-                " ".join(f"{sign[f, k]}{e_idx[fe[f, k]]} 0" for k in range(3)) + " *",
-                "Fa", f"0  {tol} {f + 1} 0", "", "0101000", f"+{w_idx[f]} 0 *"]
+    face = ("Wi\n\n0101100\n%s%d 0 %s%d 0 %s%d 0 *\nFa\n0  " + tol +
+            " %d 0\n\n0101000\n+%d 0 *")
+    out += [face % (s0, e0, s1, e1, s2, e2, f, w) for (s0, s1, s2), (e0, e1, e2), f, w in
+            zip(sign.tolist(), e_idx[fe].tolist(), range(1, nf + 1), w_idx.tolist())]
     out += ["Sh", "", "0101100", " ".join(f"+{i} 0" for i in f_idx.tolist()) + " *",
             "So", "", "1100000", "+2 0 *", "", "+1 0", ""]
     return "\n".join(out)

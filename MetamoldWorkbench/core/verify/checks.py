@@ -298,9 +298,12 @@ def _prominent_peaks(h, indptr, indices):
     highest level from which a path along the surface leads to higher ground. The highest
     peak has no col (col = -inf).
     """
-    order = np.argsort(-h, kind="stable")
-    parent = np.full(len(h), -1, np.int64)
-    peak = np.full(len(h), -1, np.int64)
+    # plain lists: this loop indexes them a few times per vertex, four times faster than
+    # numpy scalars
+    order = np.argsort(-h, kind="stable").tolist()
+    h, indptr, indices = h.tolist(), indptr.tolist(), indices.tolist()
+    parent = [-1] * len(h)
+    peak = [-1] * len(h)
 
     def find(a):
         root = a
@@ -319,11 +322,11 @@ def _prominent_peaks(h, indptr, indices):
         best = max(roots, key=lambda c: h[peak[c]])
         for c in roots:
             if c != best:
-                out.append((int(peak[c]), float(h[v])))
+                out.append((peak[c], h[v]))
             parent[c] = best
         parent[v] = best
     top = find(order[0])
-    out.append((int(peak[top]), -np.inf))
+    out.append((peak[top], -np.inf))
     return out
 
 

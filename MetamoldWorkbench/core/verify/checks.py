@@ -99,6 +99,7 @@ def piece_is_ball_when_plugged(piece, vents, spout, resin_dir, model=None, other
     for p, d in _channel_list(vents, spout):
         p0 = p - 0.5 * d * np.asarray(resin_dir, float)
         plugs.append(_cyl(p0, resin_dir, reach, d + margin) ^ hull)
+    plug_volume = 0.0
     if plugs:
         plug = m3.Manifold.batch_boolean(plugs, m3.OpType.Add)
         if region is not None:
@@ -108,10 +109,13 @@ def piece_is_ball_when_plugged(piece, vents, spout, resin_dir, model=None, other
             cut += [_M(o) for o in others]
             if cut:
                 plug = m3.Manifold.batch_boolean([plug] + cut, m3.OpType.Subtract)
+        plug_volume = plug.volume()
         P = P + plug
     own = _M(piece)
-    # stray plug bits that do not touch this piece do not count
-    bodies = [b for b in P.decompose() if (b ^ own).volume() > 1e-9 * own.volume()]
+    # stray plug bits that do not touch this piece do not count; a body larger than all
+    # the plugs together holds some of the piece, without a boolean to say so
+    bodies = [b for b in P.decompose()
+              if b.volume() > 1.001 * plug_volume or (b ^ own).volume() > 1e-9 * own.volume()]
     return len(bodies) == 1 and handles(bodies[0]) == 0
 
 

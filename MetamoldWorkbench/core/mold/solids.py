@@ -42,9 +42,11 @@ def from_manifold(M, clean=True):
     if clean and not M.is_empty():
         # a zero-volume sheet pinched to the body shows up as a separate body on re-import
         # (an STL reader sees the same); keep the real body only
-        parts = largest_first(to_manifold(*out))
-        if len(parts) == 1 and len(to_manifold(*out).decompose()) > 1:
-            out = from_manifold(parts[0], clean=False)
+        every = to_manifold(*out).decompose()
+        if len(every) > 1:
+            parts = _without_sheets(every)
+            if len(parts) == 1:
+                out = from_manifold(parts[0], clean=False)
         # an inverted speck pinched to the body at a vertex is one body to manifold3d and
         # a shell of its own to an STL reader and to OpenCASCADE
         out = without_specks(*out)
@@ -54,11 +56,16 @@ def from_manifold(M, clean=True):
 def largest_first(M, rel=1e-7):
     """Bodies of M, largest first, without the zero-volume sheets that coincident faces
     leave behind in manifold3d's booleans."""
-    parts = sorted(M.decompose(), key=lambda x: -x.volume())
-    if not parts:
-        return parts
-    ref = parts[0].volume()
-    return [p for p in parts if p.volume() > rel * ref]
+    return _without_sheets(M.decompose(), rel)
+
+
+def _without_sheets(parts, rel=1e-7):
+    volumes = [p.volume() for p in parts]
+    order = sorted(range(len(parts)), key=lambda k: -volumes[k])
+    if not order:
+        return []
+    ref = volumes[order[0]]
+    return [parts[k] for k in order if volumes[k] > rel * ref]
 
 
 # ----------------------------------------------------------------------------- primitives

@@ -62,6 +62,34 @@ def test_shrinkage_scales_the_cavity_about_its_centre(sphere_file):
         shrinkage_factor(0.7)
 
 
+def test_a_vent_change_keeps_the_seals_and_gives_the_same_dams_and_keys(sphere_file,
+                                                                        tmp_path):
+    """The seals stage does not read the channels: after a vent diameter change it comes
+    from the cache, the channels and metamolds are made again, and the dams and keys are
+    those of a cold design with the new diameter."""
+    path, _, _ = sphere_file
+    work = str(tmp_path / "work")
+
+    def design(vent, use_cache=True, where=work):
+        d = Design(path, DesignParams(faces=2000, directions=40, grid_cells=50,
+                                      vent_diameter_mm=vent), where, Reporter("quiet"),
+                   use_cache=use_cache)
+        d.run()
+        return d
+    design(3.0)
+    warm = design(4.0)
+    how = {stage: kind for stage, kind, _ in warm.ran}
+    assert how["pieces"] == how["seals"] == "cached"
+    assert how["features"] == how["metamolds"] == "computed"
+    cold = design(4.0, use_cache=False, where=str(tmp_path / "cold"))
+    seals = [[f for f in fs if f["type"] in ("dam", "key")] for fs in warm.mold["features"]]
+    assert seals == [[f for f in fs if f["type"] in ("dam", "key")]
+                     for fs in cold.mold["features"]]
+    assert warm.mold["silicone_volumes_mm3"] == pytest.approx(cold.mold["silicone_volumes_mm3"],
+                                                              rel=1e-9)
+    assert [v["diameter_mm"] for v in warm.mold["vents"]] == [4.0] * len(warm.mold["vents"])
+
+
 def test_whole_mold_is_built_around_the_scaled_cavity(sphere_file, tmp_path):
     path, V0, F0 = sphere_file
     params = DesignParams(faces=2000, directions=40, grid_cells=50, shrinkage=0.02)

@@ -342,8 +342,8 @@ class Design:
         return result_type.from_cache(arrays, meta)
 
     def stage_mold(self):
-        """§5 as four cached stages (``mold.metamold``'s module doc): parting, pieces,
-        features, metamolds. A vent or spout change recomputes the last two only."""
+        """§5 as five cached stages (``mold.metamold``'s module doc): parting, pieces,
+        seals, features, metamolds. A vent or spout change recomputes the last two only."""
         from .mold import features as mf, metamold as mm, parting as mp, pieces as mpc
         from .mold.box import box_mesh_manifold
         from .mold.solids import to_manifold
@@ -390,18 +390,25 @@ class Design:
                     M=M(), progress=progress), mpc.SiliconePieces)
             linked, where = pieces.linked, pieces.linked_box
             if linked is None:
+                sealed = self._typed(
+                    "seals", "metamold", {"clearance": p.clearance_mm}, ["pieces"],
+                    lambda progress: mf.build_seals(
+                        V, F, M(), box_mesh_manifold(parting.box), parting, pieces,
+                        clearance_mm=p.clearance_mm, progress=progress, sheets=sheets),
+                    mf.Sealed)
+
                 def features(progress):
                     res = mf.build_features(V, F, M(), box_mesh_manifold(parting.box),
                                             parting, pieces, clearance_mm=p.clearance_mm,
                                             vent_diameter_mm=p.vent_diameter_mm,
                                             spout_diameter_mm=p.spout_diameter_mm,
                                             pocket_surface=(prep["V"], prep["F"]),
-                                            progress=progress, sheets=sheets)
+                                            progress=progress, sheets=sheets, sealed=sealed)
                     res.linked = mf.linked_when_plugged(res, parting.box["resin"], (V, F))
                     return res
                 feats = self._typed("features", "metamold",
                                     {"vent": p.vent_diameter_mm, "spout": p.spout_diameter_mm},
-                                    ["pieces"], features, mf.Features)
+                                    ["seals"], features, mf.Features)
                 linked, where = feats.linked, None
             if linked is None:
                 break

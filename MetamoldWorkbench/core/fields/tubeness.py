@@ -243,10 +243,20 @@ def farthest_point_samples(V, count, F=None):
     lo = V.min(axis=0)
     X = (V - lo) / max(_mesh.bbox_diagonal(V), 1e-300)
     mind = np.full(n, np.inf)
+    Xt = np.ascontiguousarray(X.T)          # coordinate rows: three contiguous passes
+    d, t = np.empty(n), np.empty(n)
     i = 0
     for s in range(count):
         chosen[s] = i
-        mind = np.minimum(mind, np.round(np.einsum("ij,ij->i", X - X[i], X - X[i]) * 1e9))
+        np.subtract(Xt[0], Xt[0, i], out=t)
+        np.multiply(t, t, out=d)
+        for k in (1, 2):
+            np.subtract(Xt[k], Xt[k, i], out=t)
+            t *= t
+            d += t
+        d *= 1e9
+        np.round(d, out=d)
+        np.minimum(mind, d, out=mind)
         i = int(np.argmax(mind))
     if F is not None:
         ncomp, lab = _mesh.vertex_components(F, n)

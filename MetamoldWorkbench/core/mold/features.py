@@ -1,5 +1,6 @@
-"""The features stage (§5.2, §5.3): channels, dams and keys, and the silicone pieces they
-shape. What it returns is all a vent or spout change recomputes, with the metamolds."""
+"""The seals and features stages (§5.2, §5.3): dams and keys and the pieces they shape
+(:func:`build_seals`), then the channels cut from those pieces (:func:`build_features`).
+A vent or spout change recomputes the features and the metamolds, not the seals."""
 import time
 from dataclasses import dataclass, field
 
@@ -8,7 +9,8 @@ import numpy as np
 from ..errors import MetamoldError
 from . import channels as _channels
 from . import seals as _seals
-from .solids import (feature_solid, from_manifold, largest_first, pack_meshes, unpack_meshes)
+from .solids import (feature_solid, from_manifold, largest_first, pack_meshes, to_manifold,
+                     unpack_meshes)
 
 
 @dataclass
@@ -82,9 +84,74 @@ class Features:
                     pipe=bool(sp.get("pipe")))
 
 
+@dataclass
+class Sealed:
+    """The seals of every parting surface and the silicone pieces they shape, before the
+    channels are cut (§5.2). Nothing here depends on the vents or the spout, so a change
+    of those keeps it (the pipeline caches it as a stage of its own).
+
+    Attributes
+    ----------
+    features : list of P lists of dam and key dicts for the metamolds (``seals.Seals``).
+    featured : list of P (V, F): each piece with its dams and keys.
+    dams, keys : int. skipped : list of {"kind", "reason"}. seconds : float.
+    """
+    features: list
+    featured: list
+    dams: int = 0
+    keys: int = 0
+    skipped: list = field(default_factory=list)
+    seconds: float = 0.0
+
+    def to_cache(self):
+        arrays = {}
+        n = pack_meshes(arrays, "featured", self.featured)
+        return arrays, {"n": n, "features": self.features, "dams": self.dams,
+                        "keys": self.keys, "skipped": self.skipped, "seconds": self.seconds}
+
+    @classmethod
+    def from_cache(cls, arrays, meta):
+        return cls(features=meta["features"],
+                   featured=unpack_meshes(arrays, "featured", meta["n"]),
+                   dams=int(meta["dams"]), keys=int(meta["keys"]),
+                   skipped=list(meta["skipped"]), seconds=float(meta["seconds"]))
+
+
+def build_seals(V, F, M, Box, parting, pieces, clearance_mm=10.0, wall_thickness_mm=3.0,
+                progress=None, sheets=None):
+    """Dams and keys (``seals.place_seals``) and each piece with them: the ridges and pegs
+    added to it are trimmed by the box, the cavity and its membrane blades, then fused;
+    the grooves and holes are cut. Returns Sealed."""
+    import manifold3d as m3
+    t0 = time.perf_counter()
+    if progress:
+        progress(0.7, "sealing dams and registration keys")
+    seals = _seals.place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
+                               sheets=sheets)
+    featured = []
+    for i in range(parting.P):
+        pm = pieces.solids[i]
+        if seals.added[i]:
+            # fused after trimming: cutting the piece itself again by a solid it already
+            # excludes would leave zero-volume sheets and spurious handles on the
+            # coincident faces
+            extra = m3.Manifold.batch_boolean([feature_solid(f) for f in seals.added[i]],
+                                              m3.OpType.Add) ^ Box
+            blade = pieces.blades[i]
+            extra = m3.Manifold.batch_boolean(
+                [extra, M] + ([blade] if blade is not None else []), m3.OpType.Subtract)
+            pm = pm + extra
+        if seals.cut[i]:
+            pm = m3.Manifold.batch_boolean([pm] + [feature_solid(f) for f in seals.cut[i]],
+                                           m3.OpType.Subtract)
+        featured.append(from_manifold(pm))
+    return Sealed(features=seals.features, featured=featured, dams=seals.dams,
+                  keys=seals.keys, skipped=seals.skipped, seconds=time.perf_counter() - t0)
+
+
 def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diameter_mm=3.0,
                    spout_diameter_mm=8.0, wall_thickness_mm=3.0, pocket_surface=None,
-                   progress=None, sheets=None):
+                   progress=None, sheets=None, sealed=None):
     """Channels, dams and keys, and the silicone pieces they shape.
 
     Parameters
@@ -95,6 +162,7 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
     pocket_surface : (Vs, Fs) or None, where pockets are looked for (``channels``).
     sheets : (Vs, Fs, Ls) or None, the membranes' faces: keys across those that two pieces
         share (``seals.place_seals``).
+    sealed : Sealed or None, :func:`build_seals` of the same pieces (made here if None).
 
     Returns
     -------
@@ -115,30 +183,16 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
                                           protrude, step)
     pipes = _channels.split_pipes(features, channels, parting.box["pour"])
     channel_solids = [_channels.channel_solid(ch, r, protrude) for ch in channels]
-    prog(0.7, "sealing dams and registration keys")
-    seals = _seals.place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
-                               sheets=sheets)
+    if sealed is None:
+        sealed = build_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
+                             progress=progress, sheets=sheets)
     for k in range(P):
-        features[k] += seals.features[k]
+        features[k] += sealed.features[k]
     prog(0.8, "booleans")
-    out, featured = [], []
+    out = []
     for i in range(P):
-        pm = pieces.solids[i]
-        if seals.added[i]:
-            # the added ridges and pegs are trimmed first (box, cavity, membrane blades) and
-            # then fused: cutting the piece itself again by a solid it already excludes
-            # would leave zero-volume sheets and spurious handles on the coincident faces
-            extra = m3.Manifold.batch_boolean([feature_solid(f) for f in seals.added[i]],
-                                              m3.OpType.Add) ^ Box
-            blade = pieces.blades[i]
-            extra = m3.Manifold.batch_boolean(
-                [extra, M] + ([blade] if blade is not None else []), m3.OpType.Subtract)
-            pm = pm + extra
-        if seals.cut[i]:
-            pm = m3.Manifold.batch_boolean([pm] + [feature_solid(f) for f in seals.cut[i]],
-                                           m3.OpType.Subtract)
-        featured.append(pm)
-        pm = m3.Manifold.batch_boolean([pm] + channel_solids, m3.OpType.Subtract)
+        pm = m3.Manifold.batch_boolean([to_manifold(*sealed.featured[i])] + channel_solids,
+                                       m3.OpType.Subtract)
         bodies = largest_first(pm)
         if len(bodies) != 1:
             raise MetamoldError(f"silicone piece {i} falls apart when its channels and "
@@ -146,8 +200,8 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
         out.append(bodies[0])
     return Features(features=features, channels=channels,
                     pieces=[from_manifold(p) for p in out],
-                    featured=[from_manifold(f) for f in featured], dams=seals.dams,
-                    keys=seals.keys, skipped=seals.skipped, unvented_pockets=unvented,
+                    featured=list(sealed.featured), dams=sealed.dams,
+                    keys=sealed.keys, skipped=list(sealed.skipped), unvented_pockets=unvented,
                     volumes_mm3=[float(p.volume()) for p in out], pipes=pipes,
                     seconds=time.perf_counter() - t0)
 

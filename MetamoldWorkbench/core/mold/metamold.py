@@ -1,15 +1,17 @@
 """Metamolds (paper §5.2, §5.3, Figs. 12-13): the printed parts the silicone pieces are
 poured onto, and ``build_mold``, all of §5 in one call.
 
-§5 runs as four stages, each a module with a typed result the pipeline caches on its own:
+§5 runs as five stages, each with a typed result the pipeline caches on its own:
 
 1. ``parting.solve_parting`` -> ``Parting``: labels cleaned, the box and pouring
    directions (``box``), the harmonic label fields (§5.1);
 2. ``pieces.build_pieces`` -> ``SiliconePieces``: the regions cut from box and model,
    membrane cuts (§4.5), handle repair;
-3. ``features.build_features`` -> ``Features``: spout and vents (``channels``), sealing
-   dams and keys (``seals``), and the silicone pieces they shape;
-4. :func:`build_metamolds` -> ``Metamolds``: metamold i is the slab of the box footprint
+3. ``features.build_seals`` -> ``Sealed``: sealing dams and keys (``seals``) and the
+   silicone pieces they shape;
+4. ``features.build_features`` -> ``Features``: spout and vents (``channels``) cut from
+   those pieces;
+5. :func:`build_metamolds` -> ``Metamolds``: metamold i is the slab of the box footprint
    between its flat underside and the box face where piece i's silicone surface is free,
    minus the *unclipped* U_i (``pieces``); its features are applied parametrically
    (:func:`apply_features`): vent and spout rods where the channels cross piece i, dam
@@ -17,7 +19,7 @@ poured onto, and ``build_mold``, all of §5 in one call.
    per metamold, flush with its sides (Fig. 13), with a hole where a printed pipe passes;
    the pipes themselves (``channels.pipe_solid``).
 
-A vent change recomputes stages 3 and 4 only.
+A vent change recomputes stages 4 and 5 only.
 """
 import time
 from dataclasses import dataclass, field

@@ -43,7 +43,8 @@ def main():
     rod = rods[0]
     mm = [m for m in objs if _type(m) == "Metamold" and rod in m.Features][0]
     out["metamold"] = mm.Label
-    out["base_faces"] = len(mm.BaseShape.Faces)
+    # BaseShape is not saved (objects.metamold.base_shape): its mesh has the same triangles
+    out["base_faces"] = mm.DammedMesh.CountFacets
     out["features"] = len(mm.Features)
 
     def edit(key, obj, prop, delta):

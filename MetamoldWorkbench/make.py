@@ -140,13 +140,12 @@ def make_metamold(doc, base, index, direction, name=None, base_with_dams=None):
     with the engine's sealing dams applied, so the first recompute need not redo them.
     """
     import Mesh
-    from MetamoldWorkbench.objects.metamold import Metamold, mesh_solid
+    from MetamoldWorkbench.objects.metamold import Metamold
     obj = _feature_python(doc, "Metamold", name or f"Metamold{index}", Metamold)
     if isinstance(base, str):
         obj.BaseMesh = Mesh.Mesh(base)
-        if base_with_dams:
+        if base_with_dams:      # BaseShape is read from it on the first recompute
             obj.DammedMesh = Mesh.Mesh(base_with_dams)
-            obj.BaseShape = mesh_solid(obj.DammedMesh.Topology)
     else:
         obj.BaseShape = base
     obj.PieceIndex = int(index)

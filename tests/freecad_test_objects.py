@@ -641,6 +641,37 @@ class TestMeshSolid(unittest.TestCase):
         inside_out = mesh_solid((pts, [t[::-1] for t in tris]))
         self.assertAlmostEqual(inside_out.Volume, solid.Volume, delta=1e-9 * m.Volume)
 
+    def test_a_saved_metamold_keeps_its_base_body_in_the_file_or_in_its_mesh(self):
+        """A Metamold built from a mesh file saves no BaseShape (its DammedMesh holds the
+        body, read back on demand); one built from a Part shape has nothing else, and
+        saves it. Both recompute to their 40 x 30 x 20 mm box after reopening."""
+        from MetamoldWorkbench import make
+        from MetamoldWorkbench.objects.metamold import base_shape
+        tmp = tempfile.mkdtemp(prefix="metamold-base-")
+        self.addCleanup(shutil.rmtree, tmp, True)
+        box = Part.makeBox(40, 30, 20)
+        stl = os.path.join(tmp, "base.stl")
+        Mesh.Mesh(box.tessellate(0.1)).write(stl)
+        doc = FreeCAD.newDocument("BaseBodies")
+        from_mesh = make.make_metamold(doc, stl, 0, (0, 0, 1)).Name
+        from_shape = make.make_metamold(doc, box, 1, (0, 0, -1)).Name
+        doc.recompute()
+        path = os.path.join(tmp, "bases.FCStd")
+        doc.saveAs(path)
+        FreeCAD.closeDocument(doc.Name)
+        doc = FreeCAD.openDocument(path)
+        self.addCleanup(FreeCAD.closeDocument, doc.Name)
+        meshed, shaped = doc.getObject(from_mesh), doc.getObject(from_shape)
+        self.assertTrue(meshed.BaseShape.isNull())
+        self.assertAlmostEqual(shaped.BaseShape.Volume, 24000.0, delta=1e-6)
+        self.assertAlmostEqual(base_shape(meshed).Volume, 24000.0, delta=0.5)
+        for mm in (meshed, shaped):
+            mm.touch()
+        doc.recompute()
+        for mm in (meshed, shaped):
+            self.assertEqual(len(mm.Shape.Solids), 1, mm.Label)
+            self.assertAlmostEqual(mm.Shape.Volume, 24000.0, delta=0.5)
+
 
 class TestDocumentOfTheVersionBefore(unittest.TestCase):
     """tests/data/mold-0.2.FCStd was saved by version 0.2.0 (before core/ became packages

@@ -67,9 +67,7 @@ class Metamold(BaseProxy):
                      "PlainWalls", "Pipes"):
             obj.setEditorMode(name, 2)
         obj.setEditorMode("WallIndices", 1)
-        # not saved: DammedMesh holds the same body, read back as B-rep in a tenth of a
-        # second, where the B-rep text doubled the metamold's share of mold.FCStd
-        obj.setPropertyStatus("BaseShape", "Transient")
+        _save_base_shape_where_needed(obj)
 
     def execute(self, obj):
         import Mesh
@@ -84,6 +82,7 @@ class Metamold(BaseProxy):
                                         [tuple(int(i) for i in t) for t in tris]))
             obj.BaseShape = mesh_solid(topology)
             obj.BaseShapeKey = key
+        _save_base_shape_where_needed(obj)
         shape = base_shape(obj)
         if shape.isNull():
             raise ValueError(f"{obj.Label}: its base body is empty; rebuild the mold")
@@ -107,6 +106,15 @@ class Metamold(BaseProxy):
         obj.Shape = shape
         obj.Pipes = Part.makeCompound(pipes) if pipes else Part.Shape()
         self.valid_by_construction = meshed is not None
+
+
+def _save_base_shape_where_needed(obj):
+    """A Metamold built from a mesh does not save ``BaseShape``: ``DammedMesh`` holds the
+    same body, read back as B-rep in a tenth of a second (:func:`base_shape`), where the
+    B-rep text doubled the metamold's share of mold.FCStd. One made from a Part shape
+    (``make.make_metamold``) has nothing else and saves it."""
+    obj.setPropertyStatus("BaseShape",
+                          "Transient" if obj.BaseMesh.CountFacets > 0 else "-Transient")
 
 
 def base_shape(metamold):

@@ -338,16 +338,12 @@ def _mend_folds(V, F, radii=FOLD_RADII_MM):
     The largest radius, 0.1 mm, is below a printer's resolution. A fold no radius mends is
     left as it is, and the CONTRACT check reports it.
     """
-    if len(F):      # an edge on more than two faces shows as one key thrice: most meshes
-        n = int(F.max()) + 1
-        S = np.sort(F, axis=1)
-        k = np.sort(np.concatenate([S[:, 0] * n + S[:, 1], S[:, 1] * n + S[:, 2],
-                                    S[:, 0] * n + S[:, 2]]))
-        if not (k[2:] == k[:-2]).any():
-            return F
     E, counts = _mesh.edge_face_counts(F)
+    folds = E[counts > 2].tolist()
+    if not folds:           # most meshes
+        return F
     bad = _mesh.bad_half_edges(F)
-    for a, b in E[counts > 2].tolist():
+    for a, b in folds:
         if (np.isin(F, [a, b]).sum(axis=1) == 2).sum() <= 2:
             continue                                          # mended with an earlier edge
         mid = 0.5 * (V[a] + V[b])

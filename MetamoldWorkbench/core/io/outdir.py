@@ -173,8 +173,7 @@ def write_print(design, folder):
     """OUTDIR/print/: every metamold and wall placed on the bed, turned or split to fit
     (core.workshop.printfit), the dowels, and print.json; returns result.json's ``print``."""
     from ..workshop import printfit, printtime
-    from ..workshop import materials as mat
-    plastic = (getattr(design, "materials", None) or mat.load())["plastic"]
+    profile, density = _printing(design)
     mold = design.mold
     seg_a = design.r["segmentation"][0]
     V_model = design.r["prepare"][0]["V_full"]
@@ -204,9 +203,8 @@ def write_print(design, folder):
             files.append({"file": fname, "size_mm": [round(float(x), 2)
                                                     for x in np.ptp(Vp, axis=0)],
                           "volume_mm3": round(float(_volume(Vp, Fp)), 1),
-                          "print": printtime.estimate(Vp, Fp, (0.0, 0.0, 1.0),
-                                                      plastic.get("print"),
-                                                      float(plastic["density"]))})
+                          "print": printtime.estimate(Vp, Fp, (0.0, 0.0, 1.0), profile,
+                                                      density)})
         n_dowels = sum(len(c["dowels"]) for c in fit["cuts"])
         dowels += n_dowels
         if fit["dowel"] is not None and not os.path.exists(os.path.join(folder, "dowel.stl")):
@@ -369,11 +367,11 @@ def result_dict(design):
 def seams(mold, F_model):
     """result.json's ``seams``: each pair of pieces whose patches meet on the model, with
     the sealing dams (closed loops and open runs) and registration keys between them."""
-    from ..mold.seals import _neighbours
+    from ..mold.seals import neighbouring_pieces
     out = {}
     labels = mold.get("labels")
     if labels is not None and len(labels) == len(F_model):
-        out = {pair: {"dams": 0, "keys": 0} for pair in _neighbours(F_model, labels)}
+        out = {pair: {"dams": 0, "keys": 0} for pair in neighbouring_pieces(F_model, labels)}
     for feats in mold.get("features", []):
         for f in feats:
             if f["type"] in ("dam", "key") and f.get("sign") == -1 and "pieces" in f:
@@ -382,13 +380,27 @@ def seams(mold, F_model):
     return [{"pieces": list(pair), **counts} for pair, counts in sorted(out.items())]
 
 
+def _materials(design):
+    """The design's material presets (``--materials`` on top of the bundled ones)."""
+    from ..workshop import materials as mat
+    return getattr(design, "materials", None) or mat.load()
+
+
+def _printing(design):
+    """The print profile (workshop.printtime's defaults under the plastic preset's
+    ``print``) and the plastic's density in g/cm3."""
+    from ..workshop.printtime import DEFAULT_PROFILE
+    plastic = _materials(design)["plastic"]
+    return {**DEFAULT_PROFILE, **(plastic.get("print") or {})}, float(plastic["density"])
+
+
 def _masses(design, mold):
     """result.json's ``materials``: grams of silicone (A and B), resin and plastic."""
     from ..workshop import materials as mat
     from ..geometry.mesh import signed_volume
     if not mold:
         return None
-    data = getattr(design, "materials", None) or mat.load()
+    data = _materials(design)
     p = design.params
     prep_a = design.r["prepare"][0]
     out = mat.masses(mold.get("silicone_volumes_mm3", []),
@@ -399,9 +411,8 @@ def _masses(design, mold):
                      resin=mat.pick(data, "resins", p.resin),
                      plastic_density=float(data["plastic"]["density"]))
     out["resin_linear_shrinkage"] = p.shrinkage
-    from ..workshop.printtime import DEFAULT_PROFILE
-    out["print_profile"] = {**DEFAULT_PROFILE, **(data["plastic"].get("print") or {})}
-    out.update(part_sizes(mold, out["print_profile"], float(data["plastic"]["density"])))
+    out["print_profile"], density = _printing(design)
+    out.update(part_sizes(mold, out["print_profile"], density))
     return out
 
 
@@ -411,7 +422,6 @@ def part_sizes(mold, print_profile=None, density=1.24):
     height along it; a wall's extents along its metamold's three axes. With each, its
     estimated print time and plastic as printed in that stance (workshop.printtime). The
     casting sheet's print list shows them where no printer bed was given."""
-    import numpy as np
     from ..geometry.directions import orthonormal_frame
     from ..mold.solids import nearest_box_axis
     from ..workshop import printtime

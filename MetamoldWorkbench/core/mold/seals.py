@@ -242,7 +242,7 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
                             f"membrane between pieces {a} and {b} at "
                             f"({kp[0]:.1f}, {kp[1]:.1f}, {kp[2]:.1f}): a {key_d:.0f} mm key "
                             "there would change a piece's topology"})
-    for a_, b_ in _neighbours(F, parting.labels):
+    for a_, b_ in neighbouring_pieces(F, parting.labels):
         if (a_, b_) not in dammed:
             skipped.append({"kind": "dam", "reason": f"no sealing dam between pieces {a_} "
                             f"and {b_}: no loop around the model, nor a run of "
@@ -274,7 +274,7 @@ def membrane_key_spots(V, F, sheets, key_d, rim_mm=1.5):
     return spots
 
 
-def _neighbours(F, labels):
+def neighbouring_pieces(F, labels):
     """Pairs of pieces (a < b) whose patches share a parting line on the model."""
     from ..geometry.mesh import face_adjacency
     pairs, _ = face_adjacency(F)

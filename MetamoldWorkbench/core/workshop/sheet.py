@@ -26,9 +26,9 @@ def pour_order(result):
     pieces = result["pieces"]
     mats = result.get("materials") or {}
     sil = {p["index"]: p for p in mats.get("silicone_g", [])}
-    steps = ["Print every metamold and wall of the print list; each metamold has its piece "
-             "number engraved on its flat underside (metamold_0 a 0), and each wall the "
-             "number of the metamold it stands round."]
+    steps = ["Print every part of the print list (metamolds, walls and any pipes); each "
+             "metamold has its piece number engraved on its flat underside (metamold_0 a "
+             "0), and each wall the number of the metamold it stands round."]
     pipes = result.get("pipes") or []
     for p in pieces:
         i = p["index"]

@@ -97,6 +97,65 @@ def test_an_engraved_2_reads_right_from_outside_on_a_plate():
                              depth) == want
 
 
+def _cut_at(mesh, points):
+    """Which of ``points`` lie outside ``mesh`` (cut away), as a list of bools."""
+    from MetamoldWorkbench.core.mold.solids import inside
+    return [not x for x in inside([mesh], np.asarray(points, np.float64))[0]]
+
+
+def test_each_metamold_shows_the_resin_up_beside_its_number():
+    """The sphere's resin is poured with +z up, along piece 0's pull: metamold 0's
+    underside faces down then, and carries a ring round a cross beside its number;
+    metamold 1's faces up and carries a ring round a dot. Probed 0.3 mm inside, at the
+    mark's centre (cut in both), on its ring, on a diagonal (the cross only) and on the
+    line of the text halfway out (neither)."""
+    V, F, lab, D, res = _built("sphere")
+    R = np.asarray(res["box"]["axes"])
+    assert np.allclose(res["resin_pour_direction"], [0, 0, 1.0], atol=1e-6)
+    h = 12.0
+    r, t = h / 2, h / 8
+    for i, (Vm, Fm) in enumerate(res["metamolds"]):
+        pour = np.asarray(res["pour_directions"][i])
+        ax = int(np.argmax(np.abs(R @ pour)))
+        outward = -np.sign(R[ax] @ pour) * R[ax]
+        u = R[[a for a in range(3) if a != ax][0]]
+        v = np.cross(outward, u)
+        under = float(np.max(Vm @ outward))
+        centre = 0.5 * (np.asarray(res["box"]["min"]) + np.asarray(res["box"]["max"])) @ R
+        centre = centre + (under - centre @ outward) * outward - 0.3 * outward
+        mark = centre + mm.pour_mark_offset(str(i), h) * u
+        diag = (u + v) / np.sqrt(2.0)
+        cut = _cut_at((Vm, Fm), [mark, mark + (r - t / 2) * v, mark + 0.5 * r * diag,
+                                 mark + 0.5 * r * u])
+        facing_up = float(outward @ res["resin_pour_direction"]) > 0
+        assert facing_up == (i == 1)
+        assert cut == [True, True, not facing_up, False], (i, cut)
+
+
+def test_a_resin_direction_along_a_face_is_an_arrow_pointing_up():
+    """pour_mark cut 0.6 mm into a plate's top (normal z, lines along x) for an up of
+    (1, 1, 0.3): an arrow along (1, 1) in the face. Its head is cut a little off its axis
+    near the tip, and not at the same offset near the tail (the shaft is narrower), so it
+    points up, not down; and off the (1, 1) axis it cuts nothing."""
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    plate = m3.Manifold.cube([60.0, 40.0, 5.0], True)
+    size = 12.0
+    mark = mm.pour_mark([0, 0, 1.0], [1.0, 0, 0], [1.0, 1.0, 0.3], size)
+    body = from_manifold(plate - mm._cut_from_face(mark, [0.0, 0.0, 2.5], [0, 0, 1.0],
+                                                   [1.0, 0, 0], 0.6))
+    a = np.array([1.0, 1.0, 0]) / np.sqrt(2.0)
+    b = np.array([-1.0, 1.0, 0]) / np.sqrt(2.0)
+    top = np.array([0, 0, 2.2])
+    r = size / 2
+    near_tip = top + (r - 0.3 * size) * a
+    near_tail = top - (r - 0.3 * size) * a
+    side = 0.12 * size * b
+    assert _cut_at(body, [top, near_tip + side, near_tip - side, near_tail + side,
+                          near_tail - side, near_tail, top + 0.4 * size * b]) == \
+        [True, True, True, False, False, True, False]
+
+
 def test_each_side_wall_says_its_metamold_number_upright_on_its_outer_faces():
     """The four walls round metamold i carry i on the outer face of each of their legs,
     upright with the silicone's pour direction up and reading right from outside: found

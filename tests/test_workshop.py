@@ -443,6 +443,9 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     assert "(0.00, 0.00, -1.00) pointing up" in steps[1]
     assert "4 registration keys and 1 sealing dam locate the pieces" in steps[3]
     assert "Expect a bubble at (1.00, 2.00, 3.00) (2.5 mm deep, under an overhang)" in steps[5]
+    # piece 0's silicone cured with -z up and the resin goes in with +z up: its flat back
+    # faces down; piece 1 has no silicone direction in this result and gets no stance
+    assert "up: piece 0 with its flat back down." in steps[3]
     # a printed pipe on piece 1: slid onto its peg before that pour, pulled after the cure
     result["pipes"] = [{"file": "pipe_0.stl", "piece": 1, "channel": 0,
                         "axis": [1.0, 0.0, 0.0], "diameter_mm": 8.0}]
@@ -479,3 +482,20 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     del result["pipes"]
     assert "preview.png" in page and "exploded.png" not in page    # only pictures there
     assert page.count("<li>") == len(steps) and "bunny.off" in page
+
+
+def test_resin_stances_follow_the_metamold_pour_mark():
+    """A piece whose silicone was poured with the resin's up (within 30 degrees) is closed
+    flat back up, against it flat back down, and across it (here 60 degrees off) on its
+    side as the arrow under its metamold shows."""
+    import math
+    from MetamoldWorkbench.core.workshop.sheet import resin_stances
+    c, s = math.cos(math.radians(60.0)), math.sin(math.radians(60.0))
+    result = {"resin_pour_direction": [0, 0, 1.0], "pieces": [
+        {"index": 0, "silicone_pour_direction": [0, 0.4, 1.0]},     # 21.8 degrees off
+        {"index": 1, "silicone_pour_direction": [0, 0, -1.0]},
+        {"index": 2, "silicone_pour_direction": [s, 0, c]}]}
+    st = resin_stances(result)
+    assert st[0] == "piece 0 with its flat back up"
+    assert st[1] == "piece 1 with its flat back down"
+    assert st[2].startswith("piece 2 on its side, the way the arrow under metamold_2 points")

@@ -140,6 +140,7 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
     R, bmin, bmax = box_frame(box)
     diag = _mesh.bbox_diagonal(V)
     pour = np.asarray(box["pour"])
+    resin = np.asarray(box["resin"], np.float64)
     bases, metamolds, walls, wall_owner, mm_vol = [], [], [], [], []
     for i in range(parting.P):
         ax = nearest_box_axis(R, pour[i])
@@ -157,7 +158,7 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         parts = largest_first(base)
         if parts:  # keep the body (stray slivers of other pieces' space)
             base = parts[0]
-        base = base - engraved_number(box, ax, lo if sgn > 0 else hi, -sgn, i)
+        base = base - engraved_number(box, ax, lo if sgn > 0 else hi, -sgn, i, up=resin)
         base_mesh = from_manifold(base)
         bases.append(base_mesh)
         mmesh = from_manifold(_apply_features(to_manifold(*base_mesh), feats.features[i]))
@@ -348,11 +349,12 @@ def digit_strokes(text, height, stroke):
     return out
 
 
-def engraved_number(box, ax, plane, out_sign, number, depth=ENGRAVE_DEPTH_MM):
+def engraved_number(box, ax, plane, out_sign, number, depth=ENGRAVE_DEPTH_MM, up=None):
     """The piece number as a solid to cut ``depth`` mm into a metamold's flat underside
     (§5.3: the printed parts say which piece they shape), centred on it, at most
-    ENGRAVE_HEIGHT_MM tall and a quarter of the underside's shorter side. The underside
-    lies on no silicone and no wall.
+    ENGRAVE_HEIGHT_MM tall and a quarter of the underside's shorter side; with ``up`` (the
+    resin pour direction), its :func:`pour_mark` beside the number, as tall as it. The
+    underside lies on no silicone and no wall.
 
     box : the mold box; ax : box axis of the underside's normal; plane : its coordinate
     along that axis (box frame); out_sign : +1 or -1, the side of the plane outside the
@@ -364,7 +366,23 @@ def engraved_number(box, ax, plane, out_sign, number, depth=ENGRAVE_DEPTH_MM):
     centre[[o1, o2]] = 0.5 * (bmin[[o1, o2]] + bmax[[o1, o2]])
     centre[ax] = plane
     height = min(ENGRAVE_HEIGHT_MM, 0.25 * float(min(bmax[o1] - bmin[o1], bmax[o2] - bmin[o2])))
-    return engraving(centre @ R, out_sign * R[ax], R[o1], str(int(number)), height, depth)
+    text = str(int(number))
+    outward = out_sign * R[ax]
+    cut = engraving(centre @ R, outward, R[o1], text, height, depth)
+    if up is not None:
+        beside = centre @ R + pour_mark_offset(text, height) * R[o1]
+        cut = cut + _cut_from_face(pour_mark(outward, R[o1], up, height), beside, outward,
+                                   R[o1], depth)
+    return cut
+
+
+def pour_mark_offset(text, height):
+    """How far along the lines the centre of the pour mark lies from the centre of
+    ``text`` engraved ``height`` tall: half the text, a gap of a third of the height, and
+    half the mark."""
+    t = max(0.8, height / 7.0)
+    width = len(text) * (0.5 * height + 1.5 * t) - 1.5 * t
+    return 0.5 * width + height / 3.0 + 0.5 * height
 
 
 def engraving(centre, outward, u, text, height, depth=ENGRAVE_DEPTH_MM):
@@ -373,13 +391,54 @@ def engraving(centre, outward, u, text, height, depth=ENGRAVE_DEPTH_MM):
     ``u`` (unit, in the face), reading right when the face is seen from outside (the second
     in-face axis is outward x u). Returns a manifold3d.Manifold."""
     import manifold3d as m3
+    rects = [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+             for x0, y0, x1, y1 in digit_strokes(text, height, max(0.8, height / 7.0))]
+    return _cut_from_face(m3.CrossSection(rects), centre, outward, u, depth)
+
+
+def _cut_from_face(section, centre, outward, u, depth):
+    """A 2D ``section`` drawn in a face's (u, outward x u) frame at ``centre``, as a solid
+    reaching ``depth`` mm in from the face (and a hair out of it, so the cut is clean)."""
     outward, u = np.asarray(outward, np.float64), np.asarray(u, np.float64)
     v = np.cross(outward, u)
     eps = 0.05
-    cuts = [m3.Manifold.cube([x1 - x0, y1 - y0, depth + eps], False).translate([x0, y0, -depth])
-            for x0, y0, x1, y1 in digit_strokes(text, height, max(0.8, height / 7.0))]
     T = np.hstack([np.stack([u, v, outward], 1), np.asarray(centre, np.float64).reshape(3, 1)])
-    return m3.Manifold.batch_boolean(cuts, m3.OpType.Add).transform(T)
+    return section.extrude(depth + eps).translate([0.0, 0.0, -depth]).transform(T)
+
+
+#: the resin direction is drawn as a symbol, not an arrow, within this angle of a face's
+#: normal: an arrow drawn in the face would then mostly say "tilted"
+FACING_DEG = 30.0
+
+
+def pour_mark(outward, u, up, size):
+    """The 2D mark, in a face's (u, outward x u) frame, that shows the direction ``up``
+    (the resin pour's "up") on a face with normal ``outward``, fitting a ``size`` mm
+    circle centred on the origin (§5.3: the pieces are closed "with the vents up").
+
+    Where ``up`` lies within FACING_DEG of the face's plane tilt it is an arrow pointing
+    along ``up`` projected into the face; where it lies within FACING_DEG of the normal it
+    is the drafting symbol for a direction out of the face (a ring round a dot: this face
+    up) or into it (a ring round a cross: this face down). Returns a
+    manifold3d.CrossSection."""
+    import manifold3d as m3
+    outward, u, up = (np.asarray(x, np.float64) for x in (outward, u, up))
+    v = np.cross(outward, u)
+    up = up / np.linalg.norm(up)
+    r, t = 0.5 * size, max(0.8, size / 8.0)
+    c = float(up @ outward)
+    if abs(c) >= np.cos(np.radians(FACING_DEG)):
+        n = 48
+        ring = m3.CrossSection.circle(r, n) - m3.CrossSection.circle(r - t, n)
+        if c > 0:
+            return ring + m3.CrossSection.circle(1.2 * t, n)
+        bar = m3.CrossSection.square([2.0 * (r - t), t], True)
+        return ring + bar.rotate(45.0) + bar.rotate(-45.0)
+    head, half_head = 0.45 * size, 0.35 * size
+    arrow = np.array([(-r, -t / 2), (r - head, -t / 2), (r - head, -half_head), (r, 0.0),
+                      (r - head, half_head), (r - head, t / 2), (-r, t / 2)])
+    angle = np.degrees(np.arctan2(up @ v, up @ u))
+    return m3.CrossSection(arrow).rotate(float(angle))
 
 
 def _l_walls(box, ax, lo, hi, thick, sgn, margin=2.0, number=None):

@@ -28,7 +28,9 @@ def pour_order(result):
     sil = {p["index"]: p for p in mats.get("silicone_g", [])}
     steps = ["Print every part of the print list (metamolds, walls and any pipes); each "
              "metamold has its piece number engraved on its flat underside (metamold_0 a "
-             "0), and each wall the number of the metamold it stands round."]
+             "0) and beside it which way is up when the resin is poured (an arrow; a ring "
+             "round a dot where the underside faces up, round a cross where it faces "
+             "down), and each wall the number of the metamold it stands round."]
     pipes = result.get("pipes") or []
     for p in pieces:
         i = p["index"]
@@ -56,8 +58,10 @@ def pour_order(result):
     else:
         close = "this mold has no registration keys or sealing dams: line the pieces up by " \
                 "their parting surfaces and seal the seams from outside"
-    steps.append(f"Close the silicone pieces ({close}) and strap them together, "
-                 f"{_vec(result.get('resin_pour_direction'))} up.")
+    stances = resin_stances(result)
+    steps.append(f"Close the silicone pieces ({close}) and strap them together with "
+                 f"{_vec(result.get('resin_pour_direction'))} up"
+                 f"{': ' + '; '.join(stances) if stances else ''}.")
     spout = result.get("spout") or {}
     resin = mats.get("resin_g")
     rvol = mats.get("resin_volume_cm3")
@@ -74,6 +78,35 @@ def pour_order(result):
     steps.append("After the resin has cured, open the pieces along their extraction "
                  "directions and take the cast out.")
     return steps
+
+
+#: as core.mold.metamold.FACING_DEG: within this angle of the resin's up a face is "up"
+FACING_DEG = 30.0
+
+
+def resin_stances(result):
+    """How each silicone piece is held while the resin is poured, in the words of its
+    metamold's pour mark: its flat back (the face that was level while its silicone cured,
+    opposite its metamold's underside) up or down, or on its side as the arrow on its
+    metamold's underside shows."""
+    import math
+    r = result.get("resin_pour_direction")
+    out = []
+    for p in result["pieces"]:
+        s = p.get("silicone_pour_direction")
+        i = p["index"]
+        if not (r and s):
+            continue
+        c = sum(a * b for a, b in zip(r, s)) / math.sqrt(sum(a * a for a in s) *
+                                                            sum(b * b for b in r))
+        if c >= math.cos(math.radians(FACING_DEG)):
+            out.append(f"piece {i} with its flat back up")
+        elif c <= -math.cos(math.radians(FACING_DEG)):
+            out.append(f"piece {i} with its flat back down")
+        else:
+            out.append(f"piece {i} on its side, the way the arrow under metamold_{i} "
+                       "points (mark it on the silicone before you lift it off)")
+    return out
 
 
 def _count(n, what):

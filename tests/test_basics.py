@@ -511,3 +511,29 @@ def test_step_pairs_of_coplanar_triangles_are_merged_as_one_by_one(monkeypatch):
     single, polys = step.planar_faces(*step.clean_for_step(V, F))
     quads = [p for p in polys if len(p[1]) == 1 and len(p[1][0]) == 4]
     assert len(quads) > 100 and len(single) + 2 * len(quads) <= len(F)
+
+
+def test_step_simplification_drops_a_hair_of_the_booleans():
+    """A sphere of radius 20 mm (20,480 triangles) with a needle 2 um thick standing 1.6 mm
+    out of it, as armadillo's cavities have where the parting surface meets the model: the
+    needle is no part of the body a printer or silicone sees, so the body is still
+    simplified within 0.05 mm (it was kept exact, every triangle, before), the needle is
+    gone, and the rest of the sphere is within 0.05 mm. The same needle 0.1 mm thick is
+    measured: the bound then keeps it."""
+    import numpy as np
+    from MetamoldWorkbench.core.geometry import primitives, simplify
+    from MetamoldWorkbench.core.geometry.mesh import signed_volume
+    from MetamoldWorkbench.core.mold.solids import from_manifold, to_manifold
+    import manifold3d as m3
+    Vs, Fs = primitives.icosphere(20.0, 5)
+    for width, kept in ((0.002, False), (0.1, True)):
+        needle = m3.Manifold.cube([width, width, 21.6 - 19.0], False).translate(
+            [-width / 2, -width / 2, 19.0])
+        V, F = from_manifold(to_manifold(Vs, Fs) + needle)
+        assert np.max(V[:, 2]) == pytest.approx(21.6)
+        body = simplify.simplified_within(V, F, 0.05)
+        assert len(body.F) <= 0.6 * len(F) and 0.0 < body.deviation_mm <= 0.05
+        assert (np.max(body.V[:, 2]) > 21.5) == kept
+        rest = body.V[body.V[:, 2] < 19.9]
+        assert np.abs(np.linalg.norm(rest, axis=1) - 20.0).max() <= 0.05 + 1e-9
+        assert signed_volume(body.V, body.F) == pytest.approx(signed_volume(V, F), rel=1e-3)

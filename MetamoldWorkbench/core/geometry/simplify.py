@@ -27,10 +27,12 @@ is measured, not proven. A step that opens the surface, changes the volume by mo
 0.1% or splits the body into more shells (a faceted STEP holds one closed shell) is not kept.
 The exact body the distances are measured to is the mesh without the zero-volume fins and
 specks a boolean can leave (step 1 at :data:`FIN_MM`). A hair of the booleans a few
-micrometres across (armadillo's cavities have them where the parting surface meets the
-model) is removed by step 1 at the tolerance whatever faces are kept round it (manifold3d
-collapses edges shorter than the tolerance regardless of face ids), so such a body keeps
-every triangle.
+micrometres across (armadillo's cavities have needles 2 um thick and 1.6 mm long where the
+parting surface meets the model) is removed by step 1 at the tolerance whatever faces are
+kept round it (manifold3d collapses edges shorter than the tolerance regardless of face
+ids). No printer makes such a hair and no silicone fills it, so an exact vertex that lies
+on faces thinner than :data:`HAIR_MM` only (its every face's smallest altitude) is not
+measured; the vertices where the hair meets the body are, on thicker faces.
 
 A body of more than :data:`MAX_FACES` triangles (a scan at full detail) is kept exact: the
 measurement grows with the samples and with the body (libigl's nearest-point queries took
@@ -51,6 +53,9 @@ SHARES = (0.6, 0.4, 0.25)
 KEEP_RADII_MM = (3.0, 6.0, 12.0)
 #: a sheet thinner than this (mm) is a zero-volume fin of the booleans, not of the body
 FIN_MM = 1e-3
+#: an exact vertex whose faces are all thinner than this (mm) lies on a hair of the
+#: booleans, or on slivers of a flat face, and its distance is not measured
+HAIR_MM = 0.01
 #: bodies with more triangles than this are kept exact (see the module docstring)
 MAX_FACES = 300_000
 
@@ -90,13 +95,25 @@ def _in(P, Q):
                    np.ascontiguousarray(Q, np.float64).view(row).ravel())
 
 
+def on_hairs(V, F, hair_mm=HAIR_MM):
+    """(n,) bool: the vertices of (V, F) whose faces are all thinner than ``hair_mm``
+    (the smallest altitude of a triangle: twice its area over its longest edge)."""
+    from .mesh import face_areas
+    longest = np.linalg.norm(V[F[:, [1, 2, 0]]] - V[F], axis=2).max(axis=1)
+    thick = 2.0 * face_areas(V, F) >= hair_mm * longest
+    out = np.ones(len(V), bool)
+    out[F[thick].ravel()] = False
+    return out
+
+
 def deviation(V0, F0, V1, F1):
     """Both ways between an exact mesh (V0, F0) and a simplified one (V1, F1): d0 (n0,), the
     distance of each exact vertex to (V1, F1), and d1, the distances of the samples of
     (V1, F1) (:func:`_samples`) to (V0, F0). A point that is a vertex of both (an edge
-    collapse keeps the others where they are) is at distance 0 and is not queried."""
+    collapse keeps the others where they are) is at distance 0 and is not queried, nor is
+    an exact vertex :func:`on_hairs` (module docstring)."""
     d0 = np.zeros(len(V0))
-    ask = ~_in(V0, V1)
+    ask = ~_in(V0, V1) & ~on_hairs(V0, F0)
     d0[ask] = _distances(V0[ask], V1, F1)
     S = _samples(V1, F1)
     d1 = np.zeros(len(S))

@@ -430,7 +430,8 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     assert "piece number engraved on its flat underside" in steps[0]
     assert "9.8 g of part A + 1.0 g of part B" in steps[1]      # 10.8 g at 10:1
     assert "19.6 g of part A + 2.0 g of part B" in steps[2]
-    assert "walls 4 to 7 around metamold_1" in steps[2]
+    assert "stand metamold_1 on its engraved underside" in steps[2]
+    assert "walls 4 to 7 around it" in steps[2]
     assert "model" not in steps[1] + steps[2]      # the metamold's face is the model's shape
     assert "no registration keys or sealing dams" in steps[3]   # none in this result
     assert "5.8 g of resin" in steps[4] and "2 vents" in steps[4]   # 5 cm3 x 1.15
@@ -440,7 +441,7 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     result["pieces"][0]["silicone_pour_direction"] = [0, 0, -1]
     steps = pour_order(result)
     assert len(steps) == 2 + 3 + 2
-    assert "(0.00, 0.00, -1.00) pointing up" in steps[1]
+    assert "((0.00, 0.00, -1.00) up in the model's frame)" in steps[1]
     assert "4 registration keys and 1 sealing dam locate the pieces" in steps[3]
     assert "Expect a bubble at (1.00, 2.00, 3.00) (2.5 mm deep, under an overhang)" in steps[5]
     # piece 0's silicone cured with -z up and the resin goes in with +z up: its flat back
@@ -453,7 +454,7 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     assert "pipe_0" not in steps[1]
     slide, pull = steps[2].index("slide pipe_0.stl in along its own axis onto its peg"), \
         steps[2].index("pull pipe_0.stl out of the silicone along its own axis")
-    assert steps[2].index("stand walls") < slide < steps[2].index("pour it") < pull < \
+    assert steps[2].index("walls 4 to 7 around it") < slide < steps[2].index("pour it") < pull < \
         steps[2].index("take the walls off")
     del result["pipes"]
     (tmp_path / "preview.png").write_bytes(b"png")

@@ -38,18 +38,18 @@ def pour_order(result):
         amount = (f"{grams['A_g']:.1f} g of part A + {grams['B_g']:.1f} g of part B"
                   if grams else f"{p['silicone_volume_mm3'] / 1000.0:.1f} cm3 of silicone")
         up = p.get("silicone_pour_direction")
-        level = f" with {_vec(up)} pointing up" if up else ""
+        level = f" ({_vec(up)} up in the model's frame)" if up else ""
         own = [q["file"] for q in pipes if q["piece"] == i]
         slide = (f" slide {', '.join(own)} in along {'its' if len(own) == 1 else 'their'} "
                  f"own axis onto {'its peg' if len(own) == 1 else 'their pegs'} (through "
                  "the wall where one passes it; a little clay seals the gap);" if own else "")
         out = (f" pull {', '.join(own)} out of the silicone along "
                f"{'its' if len(own) == 1 else 'their'} own axis;" if own else "")
-        steps.append(f"Piece {i}: stand walls {4 * i} to {4 * i + 3} around metamold_{i} and "
-                     f"set it level{level};{slide} mix {amount}, degas, pour it onto the "
-                     "metamold up to the top of the walls and let it cure;"
-                     f"{out} then take the walls off and lift the silicone piece "
-                     f"off{level and ' along that direction'}.")
+        steps.append(f"Piece {i}: stand metamold_{i} on its engraved underside on a level "
+                     f"bench{level} and walls {4 * i} to {4 * i + 3} around it;{slide} mix "
+                     f"{amount}, degas, pour it onto the metamold up to the top of the walls "
+                     f"and let it cure;{out} then take the walls off and lift the silicone "
+                     "piece straight up off the metamold.")
     keys, dams = int(result.get("registration_keys", 0)), int(result.get("dams", 0))
     if keys or dams:
         locate = " and ".join(x for x in (_count(keys, "registration key"),

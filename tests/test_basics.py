@@ -537,3 +537,25 @@ def test_step_simplification_drops_a_hair_of_the_booleans():
         rest = body.V[body.V[:, 2] < 19.9]
         assert np.abs(np.linalg.norm(rest, axis=1) - 20.0).max() <= 0.05 + 1e-9
         assert signed_volume(body.V, body.F) == pytest.approx(signed_volume(V, F), rel=1e-3)
+
+
+def test_step_deviation_skips_only_samples_that_lie_on_the_exact_body():
+    """deviation() leaves out the samples of the simplified body that lie on the exact one
+    by construction (shared vertices, edges and triangles). On a box with a sphere on it,
+    collapsed within 0.05 mm with the sphere's cap kept as it is (as step 1 keeps the
+    faces round a thin feature), many samples are left out, and the distances are the
+    same as measuring every sample."""
+    import numpy as np
+    from MetamoldWorkbench.core.geometry import primitives, simplify
+    V, F = primitives.union(primitives.box((40, 30, 20), n=40),
+                            primitives.icosphere(8.0, 5, center=(0, 0, 10)))
+    cap = V[F].mean(axis=1)[:, 2] > 12.0
+    V1, F1 = simplify.bounded_collapse(V, F, 0.05, kept=cap)
+    assert len(F1) < 0.5 * len(F)
+    S, E = simplify._samples(V1, F1, edges=True)
+    skipped = simplify._on_exact(V, F, V1, F1, E)
+    assert 0.3 * len(S) < skipped.sum() < len(S)
+    every = simplify._distances(S, V, F)
+    assert every[skipped].max() < 1e-9                  # they do lie on the exact body
+    d0, d1 = simplify.deviation(V, F, V1, F1)
+    assert np.allclose(d1, every, atol=1e-9) and d1.max() > 1e-4

@@ -80,19 +80,39 @@ def _distances(P, V, F):
     return np.sqrt(np.maximum(d2, 0.0))
 
 
-def _samples(V, F):
-    """Vertices, edge midpoints (each edge once) and face centroids of (V, F)."""
+def _edge_keys(F, n):
+    """The edges of F, each once, as sorted keys i * n + j (i < j)."""
     E = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
-    E = np.unique(E[:, 0] * len(V) + E[:, 1])
+    return np.unique(E[:, 0] * n + E[:, 1])
+
+
+def _samples(V, F, edges=False):
+    """Vertices, edge midpoints (each edge once) and face centroids of (V, F); with
+    ``edges``, also the (e, 2) edges whose midpoints they are."""
+    E = _edge_keys(F, len(V))
     E = np.stack([E // len(V), E % len(V)], axis=1)
-    return np.vstack([V, 0.5 * (V[E[:, 0]] + V[E[:, 1]]), V[F].mean(axis=1)])
+    S = np.vstack([V, 0.5 * (V[E[:, 0]] + V[E[:, 1]]), V[F].mean(axis=1)])
+    return (S, E) if edges else S
+
+
+def _row_keys(P):
+    return np.ascontiguousarray(P, np.float64).view(np.dtype((np.void, 24))).ravel()
 
 
 def _in(P, Q):
     """(len(P),) bool: the rows of P that are rows of Q, bit for bit."""
-    row = np.dtype((np.void, 24))
-    return np.isin(np.ascontiguousarray(P, np.float64).view(row).ravel(),
-                   np.ascontiguousarray(Q, np.float64).view(row).ravel())
+    return np.isin(_row_keys(P), _row_keys(Q))
+
+
+def _index_in(P, Q):
+    """(len(P),) int64: for each row of P the index of the same row (bit for bit) in Q, or
+    -1 where Q has none."""
+    q = _row_keys(Q)
+    order = np.argsort(q, kind="stable")
+    qs = q[order]
+    p = _row_keys(P)
+    at = np.minimum(np.searchsorted(qs, p), len(qs) - 1)
+    return np.where(qs[at] == p, order[at], -1)
 
 
 def on_hairs(V, F, hair_mm=HAIR_MM):
@@ -109,18 +129,39 @@ def on_hairs(V, F, hair_mm=HAIR_MM):
 def deviation(V0, F0, V1, F1):
     """Both ways between an exact mesh (V0, F0) and a simplified one (V1, F1): d0 (n0,), the
     distance of each exact vertex to (V1, F1), and d1, the distances of the samples of
-    (V1, F1) (:func:`_samples`) to (V0, F0). A point that is a vertex of both (an edge
-    collapse keeps the others where they are) is at distance 0 and is not queried, nor is
-    an exact vertex :func:`on_hairs` (module docstring)."""
+    (V1, F1) (:func:`_samples`) to (V0, F0). A point that lies on both by construction (a
+    vertex of both, as an edge collapse keeps the others where they are; the midpoint or
+    centroid of an edge or triangle of both, :func:`_on_exact`) is at distance 0 and is
+    not queried, nor is an exact vertex :func:`on_hairs` (module docstring)."""
     d0 = np.zeros(len(V0))
     ask = ~_in(V0, V1) & ~on_hairs(V0, F0)
     d0[ask] = _distances(V0[ask], V1, F1)
-    S = _samples(V1, F1)
-    d1 = np.zeros(len(S))
-    ask = np.ones(len(S), bool)
-    ask[:len(V1)] = ~_in(V1, V0)
-    d1[ask] = _distances(S[ask], V0, F0)
+    d1 = np.zeros(0)
+    if len(F1):
+        S, E = _samples(V1, F1, edges=True)
+        d1 = np.zeros(len(S))
+        ask = ~_on_exact(V0, F0, V1, F1, E)
+        d1[ask] = _distances(S[ask], V0, F0)
     return d0, d1
+
+
+def _on_exact(V0, F0, V1, F1, E1):
+    """Which samples of (V1, F1) (:func:`_samples`, edges ``E1``) lie on (V0, F0) by
+    construction: its vertices that are exact vertices, the midpoints of its edges that are
+    exact edges and the centroids of its triangles that are exact triangles (a bounded
+    collapse leaves sharp detail as it was)."""
+    n0 = len(V0)
+    at = _index_in(V1, V0)
+    a, b = at[E1[:, 0]], at[E1[:, 1]]
+    edge = (a >= 0) & (b >= 0)
+    edge[edge] = np.isin(np.minimum(a, b)[edge] * n0 + np.maximum(a, b)[edge],
+                         _edge_keys(F0, n0))
+    G = np.sort(at[F1], axis=1)
+    face = G[:, 0] >= 0
+    S0 = np.sort(F0, axis=1)
+    face[face] = np.isin((G[face, 0] * n0 + G[face, 1]) * n0 + G[face, 2],
+                         (S0[:, 0] * n0 + S0[:, 1]) * n0 + S0[:, 2])
+    return np.concatenate([at >= 0, edge, face])
 
 
 def _largest(d0, d1):

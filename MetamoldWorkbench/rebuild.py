@@ -182,21 +182,64 @@ def export(doc, folder, fmt, progress=None):
         for k, solid in enumerate(sp.Shape.Solids):
             todo.append((f"{name}_part{k}", solid))
     todo = [(label, shape, f) for f in fmts for label, shape in todo]
-    written = []
+    written, steps = [], []
     for k, (label, shape, fmt) in enumerate(todo):
         if progress is not None and progress(k, len(todo), label) is False:
             break
         path = os.path.join(folder, f"{label}.{fmt}")
         tmp = os.path.join(folder, f".{label}.part.{fmt}")
-        if fmt == "step":
-            shape.exportStep(tmp)
-        else:   # stl, 3mf: FreeCAD's Mesh writer picks the format by extension
-            mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=0.01,
-                                          AngularDeflection=0.2618, Relative=False)
+        mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=0.01,
+                                      AngularDeflection=0.2618, Relative=False)
+        if fmt == "step":   # the STL's body, written by the engine below
+            tmp = os.path.join(folder, f".{label}.step-body.stl")
             Mesh.Mesh(mesh).write(tmp)
+            steps.append((tmp, path, shape))
+            continue
+        Mesh.Mesh(mesh).write(tmp)  # stl, 3mf: FreeCAD's Mesh writer picks the format
         os.replace(tmp, path)
         written.append(path)
+    if steps:
+        written += _engine_steps(doc, steps)
     return written
+
+
+def _engine_steps(doc, steps):
+    """Each (STL of a solid, STEP path, its shape) of ``steps`` written as the command line
+    writes metamold_<i>.step (core.io.step: one faceted solid, coplanar facets merged,
+    simplified within the project's StepTolerance), by the engine in one process; where the
+    engine is not there or fails, OpenCASCADE writes the shape, with a warning. The STLs
+    are removed. Returns the STEP paths."""
+    import subprocess
+    from MetamoldWorkbench import paths
+    try:
+        tolerance = float(project_of(doc).StepTolerance.Value)
+    except (ValueError, AttributeError):
+        tolerance = 0.05
+    py = paths.engine_python()
+    why = "the engine is not installed"
+    try:
+        if os.access(py, os.X_OK):
+            args = [py, "-m", "MetamoldWorkbench.core.io.step", repr(tolerance)]
+            for stl, path, _ in steps:
+                args += [stl, path]
+            r = subprocess.run(args, env=dict(os.environ, PYTHONPATH=paths.ROOT),
+                               capture_output=True, text=True, timeout=1800)
+            if r.returncode == 0:
+                return [path for _, path, _ in steps]
+            why = (r.stderr.strip().splitlines() or ["it failed"])[-1]
+        FreeCAD.Console.PrintWarning(f"Metamold: STEP written by OpenCASCADE, every facet a "
+                                     f"face ({why})\n")
+        out = []
+        for _, path, shape in steps:
+            tmp = path + ".part.step"
+            shape.exportStep(tmp)
+            os.replace(tmp, path)
+            out.append(path)
+        return out
+    finally:
+        for stl, _, _ in steps:
+            if os.path.exists(stl):
+                os.remove(stl)
 
 
 def _replace(doc, spec, folder):

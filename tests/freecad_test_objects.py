@@ -392,13 +392,17 @@ class TestMoldDocument(unittest.TestCase):
         self.assertEqual(sorted(os.listdir(folder)),
                          sorted(f"{k}.{fmt}" for k in vols for fmt in ("step", "stl", "3mf")))
         self.assertEqual(r.stderr.count("  wrote "), 3 * len(vols))
+        got_of = {}
         for fmt in ("step", "stl", "3mf"):
             for label, v in vols.items():
                 path = os.path.join(folder, f"{label}.{fmt}")
-                if fmt == "step":
+                if fmt == "step":     # the command line's kind: the engine's faceted solid
+                    with open(path) as fh:
+                        self.assertIn("=FACETED_BREP(", fh.read())
                     s = Part.Shape()
                     s.read(path)
                     self.assertEqual(len(s.Solids), 1)
+                    self.assertTrue(s.Solids[0].isValid())
                     got = s.Solids[0].Volume
                 elif fmt == "stl":
                     got = Mesh.Mesh(path).Volume
@@ -414,6 +418,10 @@ class TestMoldDocument(unittest.TestCase):
                         got += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] -
                                 b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])) / 6.0
                 self.assertAlmostEqual(got / v, 1.0, delta=0.01, msg=f"{label}.{fmt}")
+                got_of[label, fmt] = got
+        for label in vols:      # STL and STEP of the same body (CONTRACT), 0.1%
+            self.assertAlmostEqual(got_of[label, "step"] / got_of[label, "stl"], 1.0,
+                                   delta=0.001, msg=label)
 
 
     def test_export_reports_each_file_and_stops_when_asked(self):

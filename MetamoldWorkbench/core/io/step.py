@@ -294,3 +294,38 @@ def write_step(path, V, F, name=None, tolerance_mm=0.0):
     os.replace(tmp, path)
     return {"faces": int(counted["faces"]), "deviation_mm": round(body.deviation_mm, 4),
             "tolerance_mm": float(tolerance_mm or 0.0)}
+
+
+def main(argv):
+    """`python -m MetamoldWorkbench.core.io.step TOLERANCE_MM IN.stl OUT.step [IN OUT]...`:
+    each closed STL (welded, turned outward) written as :func:`write_step` writes it, one
+    JSON line per file on stdout with its faces and measured deviation. The FreeCAD layer
+    calls it for Export, since pymeshlab cannot load inside FreeCAD, so the GUI's STEP is
+    the command line's kind of file. Exit 0; 3 with one line on stderr otherwise."""
+    import json
+    from . import meshio
+    from ..geometry.mesh import is_closed_manifold, signed_volume
+    from ..prepare.model import weld
+    tolerance = float(argv[0])
+    pairs = argv[1:]
+    if not pairs or len(pairs) % 2:
+        raise ValueError("give TOLERANCE_MM then pairs of IN.stl OUT.step")
+    for src, dst in zip(pairs[0::2], pairs[1::2]):
+        V, F = weld(*meshio.read_mesh(src)[:2])[:2]
+        V, F = clean_for_step(np.asarray(V, np.float64), np.asarray(F, np.int64))
+        if not is_closed_manifold(F):
+            raise ValueError(f"{os.path.basename(src)} is not one closed surface")
+        if signed_volume(V, F) < 0:
+            F = F[:, ::-1].copy()
+        info = write_step(dst, V, F, tolerance_mm=tolerance)
+        print(json.dumps({"file": os.path.basename(dst), **info}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+    try:
+        sys.exit(main(sys.argv[1:]))
+    except Exception as exc:
+        sys.stderr.write(f"metamold: error: STEP not written: {exc}\n")
+        sys.exit(3)

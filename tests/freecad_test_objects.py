@@ -424,6 +424,29 @@ class TestMoldDocument(unittest.TestCase):
                                    delta=0.001, msg=label)
 
 
+    def test_export_step_without_the_engine_falls_back_to_opencascade(self):
+        """Without the engine's Python, Export's STEP is OpenCASCADE's of the shape (not the
+        engine's faceted kind), still one valid solid of the metamold's volume."""
+        from MetamoldWorkbench import paths, rebuild
+        from MetamoldWorkbench.objects.base import find
+        first = find(self.doc, "Metamold")[0]
+        folder = os.path.join(self.tmp, "export-no-engine")
+        saved = paths.engine_python
+        paths.engine_python = lambda: os.path.join(self.tmp, "no-such-python")
+        try:
+            written = rebuild.export(self.doc, folder, "step",
+                                     progress=lambda done, total, label: done < 1)
+        finally:
+            paths.engine_python = saved
+        self.assertEqual([os.path.basename(p) for p in written], [f"{first.Label}.step"])
+        self.assertEqual(os.listdir(folder), [f"{first.Label}.step"])   # no STL left over
+        with open(written[0]) as fh:
+            self.assertNotIn("=FACETED_BREP(", fh.read())
+        s = Part.Shape()
+        s.read(written[0])
+        self.assertTrue(s.Solids[0].isValid())
+        self.assertAlmostEqual(s.Solids[0].Volume / first.Shape.Volume, 1.0, delta=1e-6)
+
     def test_export_reports_each_file_and_stops_when_asked(self):
         """The GUI's Export shows a step per file: ``progress`` sees (done, total, label)
         before each, in order; returning False after two files leaves exactly those two,

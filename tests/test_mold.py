@@ -484,3 +484,27 @@ def test_document_bodies_coarsened_in_worker_processes_are_the_same(monkeypatch)
         raise AssertionError("a worker process was started")
     monkeypatch.setattr(parallel.subprocess, "Popen", no_worker)
     assert all(np.array_equal(a[1], b[1]) for a, b in zip(md.coarsened_all(bodies), here))
+
+
+def test_far_field_distance_test_is_the_nearest_neighbour_query():
+    """parting._beyond (a distance transform, exact queries only near the reach) says of
+    every point of a turned 30 x 25 x 20 grid, 1.3 mm cells, the same as querying each
+    point's nearest neighbour among 500 points on a sphere: is it at least its reach away,
+    for reaches from 1 to 14 mm (a seed of 3 cells' reach sits right at the band)."""
+    from scipy.spatial import cKDTree
+    from scipy.spatial.transform import Rotation
+    from MetamoldWorkbench.core.mold import parting
+    rng = np.random.default_rng(7)
+    shape, h = (30, 25, 20), 1.3
+    R = Rotation.from_euler("xyz", [20, -35, 50], degrees=True).as_matrix()
+    ijk = np.stack(np.meshgrid(*[np.arange(s) for s in shape], indexing="ij"), -1)
+    X = (ijk.reshape(-1, 3) * h) @ R + [5.0, -3.0, 2.0]
+    centre = X.mean(axis=0)
+    d = rng.normal(size=(500, 3))
+    P = centre + 9.0 * d / np.linalg.norm(d, axis=1, keepdims=True)
+    reach = rng.uniform(1.0, 14.0, len(X))
+    reach[::7] = 3 * h
+    want = cKDTree(P).query(X)[0] >= reach
+    got = parting._beyond(X, shape, h, P, reach)
+    assert 0.2 * len(X) < want.sum() < 0.9 * len(X)
+    assert np.array_equal(got, want)

@@ -295,7 +295,7 @@ def _far_nodes(X, shape, h, Vx, shell_points, dist, fixed, far_plane):
     c, n, seam, pulls = (np.asarray(a, np.float64) for a in far_plane)
     dev = np.abs((seam - c) @ n)
     reach = np.maximum(FAR_CELLS * h, FAR_SLOPE * dev[cKDTree(seam).query(X, workers=-1)[1]])
-    dv = cKDTree(Vx).query(X, distance_upper_bound=float(reach.max()), workers=-1)[0]
+    beyond = _beyond(X, shape, h, Vx, reach)
     # the plane's positive side is where the shell is piece 0's
     if np.sum((dist[1] - dist[0]) * ((shell_points - c) @ n)) < 0:
         n = -n
@@ -303,11 +303,33 @@ def _far_nodes(X, shape, h, Vx, shell_points, dist, fixed, far_plane):
     # one piece's silicone round under the other's
     if not (pulls[0] @ n >= FAR_PULL_COS and pulls[1] @ n <= -FAR_PULL_COS):
         return np.zeros(0, np.int64), c, n, None
-    cand = (dv >= reach) & ~fixed
+    cand = beyond & ~fixed
     side = (X - c) @ n > 0
     far = np.union1d(_outer_part(cand & side, shape), _outer_part(cand & ~side, shape))
     span = (float(reach[far].min()), float(reach[far].max())) if len(far) else None
     return far, c, n, span
+
+
+def _beyond(X, shape, h, P, reach):
+    """(N,) bool: the grid points X (flat, of a grid ``shape`` with spacing ``h``) whose
+    distance to the nearest of the points P is at least ``reach`` (N,).
+
+    The same answer as a nearest-neighbour query of every grid point, in a tenth of the
+    time: each point of P marks its nearest grid node, and the Euclidean distance transform
+    of the marks is within d = h sqrt(3) / 2 of the true distance everywhere, so only the
+    grid points whose transform lies within d of their reach are queried."""
+    from scipy import ndimage
+    e = np.stack([X[shape[1] * shape[2]] - X[0], X[shape[2]] - X[0], X[1] - X[0]]) / h
+    ijk = np.clip(np.rint((P - X[0]) @ e.T / h).astype(np.int64), 0, np.asarray(shape) - 1)
+    marks = np.ones(tuple(shape), bool)
+    marks[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = False
+    approx = ndimage.distance_transform_edt(marks, sampling=h).ravel()
+    slack = h * np.sqrt(3.0) / 2.0 * (1.0 + 1e-9)
+    out = approx - slack >= reach
+    band = np.flatnonzero(~out & (approx + slack >= reach))
+    if len(band):
+        out[band] = cKDTree(P).query(X[band], workers=-1)[0] >= reach[band]
+    return out
 
 
 # ----------------------------------------------------------------------------- the label field

@@ -110,8 +110,8 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
             return fld.lift(i, pts, n, reach)
 
         def sides_ok(pts, dist):
-            up = inside(bp_meshes, pts + dist * n)
-            dn = inside(bp_meshes, pts - dist * n)
+            both = inside(bp_meshes, np.vstack([pts + dist * n, pts - dist * n]))
+            up, dn = both[:, :len(pts)], both[:, len(pts):]   # one winding-number tree each
             j = np.argmax(dn, axis=0)
             ok = up[i].all() and dn.any(axis=0).all() and np.all(j == j[0]) and j[0] != i
             return ok, int(j[0])

@@ -374,12 +374,12 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
             kept_loops.add(int(mb.get("index", len(kept_loops))))
     blades = [m3.Manifold.batch_boolean(b, m3.OpType.Add) if b else None for b in piece_blades]
     repaired = _repair_small_handles(base_pieces, unclipped, fld.h, M)
-    base_pieces = [(largest_first(b) or [b])[0] if len(largest_first(b)) == 1 else b
-                   for b in base_pieces]
     for i, bp in enumerate(base_pieces):
-        if bp.is_empty() or len(bp.decompose()) != 1:
+        bodies = largest_first(bp)     # zero-volume sheets of the booleans left out
+        if len(bodies) != 1:
             raise MetamoldError(f"silicone piece {i} is not one closed body; try a different "
                                 f"segmentation", 3)
+        base_pieces[i] = bp = bodies[0]
         if handles(bp) != 0:
             # channels, keys and dams do not remove a handle: stop before the metamolds
             return SiliconePieces([], [], [], [], linked=i,

@@ -416,9 +416,9 @@ def pour_mark(outward, u, up, size):
     (the resin pour's "up") on a face with normal ``outward``, fitting a ``size`` mm
     circle centred on the origin (§5.3: the pieces are closed "with the vents up").
 
-    Where ``up`` lies within FACING_DEG of the face's plane tilt it is an arrow pointing
-    along ``up`` projected into the face; where it lies within FACING_DEG of the normal it
-    is the drafting symbol for a direction out of the face (a ring round a dot: this face
+    Where ``up`` lies more than FACING_DEG from the face's normal it is an arrow pointing
+    along ``up`` projected into the face; within FACING_DEG of the normal it is the
+    drafting symbol for a direction out of the face (a ring round a dot: this face
     up) or into it (a ring round a cross: this face down). Returns a
     manifold3d.CrossSection."""
     import manifold3d as m3

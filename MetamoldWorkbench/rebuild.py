@@ -149,8 +149,6 @@ def export(doc, folder, fmt, progress=None):
 
     ``progress(done, total, label)`` is called before each file; when it returns False the
     export stops there (the files already written are whole)."""
-    import Mesh
-    import MeshPart
     from MetamoldWorkbench.core import params
     from MetamoldWorkbench.objects.metamold import is_one_valid_solid, wall_solids
     fmts = [fmt] if isinstance(fmt, str) else list(fmt)
@@ -188,19 +186,31 @@ def export(doc, folder, fmt, progress=None):
             break
         path = os.path.join(folder, f"{label}.{fmt}")
         tmp = os.path.join(folder, f".{label}.part.{fmt}")
-        mesh = MeshPart.meshFromShape(Shape=shape, LinearDeflection=0.01,
-                                      AngularDeflection=0.2618, Relative=False)
         if fmt == "step":   # the STL's body, written by the engine below
             tmp = os.path.join(folder, f".{label}.step-body.stl")
-            Mesh.Mesh(mesh).write(tmp)
             steps.append((tmp, path, shape))
-            continue
-        Mesh.Mesh(mesh).write(tmp)  # stl, 3mf: FreeCAD's Mesh writer picks the format
-        os.replace(tmp, path)
-        written.append(path)
+        _mesh_of(shape).write(tmp)  # stl, 3mf: FreeCAD's Mesh writer picks the format
+        if fmt != "step":
+            os.replace(tmp, path)
+            written.append(path)
     if steps:
         written += _engine_steps(doc, steps)
     return written
+
+
+def _mesh_of(shape):
+    """The shape meshed as Export writes its STL (0.01 mm, 15 degrees)."""
+    import Mesh
+    import MeshPart
+    return Mesh.Mesh(MeshPart.meshFromShape(Shape=shape, LinearDeflection=0.01,
+                                            AngularDeflection=0.2618, Relative=False))
+
+
+def write_step(doc, shape, path):
+    """One solid of ``doc`` as Export writes its STEP (:func:`_engine_steps`)."""
+    stl = os.path.join(os.path.dirname(path) or ".", f".{os.path.basename(path)}.body.stl")
+    _mesh_of(shape).write(stl)
+    return _engine_steps(doc, [(stl, path, shape)])[0]
 
 
 def _engine_steps(doc, steps):

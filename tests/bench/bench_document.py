@@ -59,11 +59,14 @@ def main():
     keys = [f for f in mm.Features if _type(f) == "RegistrationKey"]
     if keys:
         edit("edit_key_diameter_s", keys[0], "Diameter", 1.0)
-    def step(key):
+    def step(key):      # as Export writes it (rebuild.write_step), and read back
+        import Part
+        from MetamoldWorkbench import rebuild
         with tempfile.TemporaryDirectory() as tmp:
             path = os.path.join(tmp, "one.step")
-            out[key + "_s"] = timed(lambda: mm.Shape.exportStep(path))
+            out[key + "_s"] = timed(lambda: rebuild.write_step(doc, mm.Shape, path))
             out[key + "_mb"] = round(os.path.getsize(path) / 1e6, 1)
+            out[key + "_read_s"] = timed(lambda: Part.read(path))
     step("step_write")
     dams = [f for f in mm.Features if _type(f) == "SealingDam"]
     if dams:

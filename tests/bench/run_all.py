@@ -218,12 +218,14 @@ def markdown(info, rows, stage_figures=(), document=None):
             ("edit_key_diameter_s", "RegistrationKey Diameter edit (s)", "-"),
             ("edit_dam_width_s", "SealingDam Width edit (s; mesh boolean + new B-rep)", "-"),
             ("edit_vent_after_dam_s", "Vent edit after the dam edit (s)", "≤ 5"),
-            ("step_write_s", "STEP of one metamold as built (s)", "≤ 60"),
+            ("step_write_s", "STEP of one metamold as built, as Export writes it (s)", "≤ 60"),
             ("step_write_mb", "its STEP size (MB)", "≤ 30"),
+            ("step_write_read_s", "that STEP read by FreeCAD (s)", "≤ 10"),
             ("faces_after_dam_edit", "base faces after the dam edit (not decimated again)",
              "-"),
             ("step_after_dam_edit_s", "STEP after the dam edit (s)", "≤ 60"),
             ("step_after_dam_edit_mb", "its size (MB)", "≤ 30"),
+            ("step_after_dam_edit_read_s", "read by FreeCAD (s)", "≤ 10"),
             ("base_faces", "faces of the document's base body", "-"),
             ("open_s", "opening the document (s)", "-")]:
         L.append(f"| {label} | {target} | {document.get(key, document.get('error', '-'))} |")

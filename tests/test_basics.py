@@ -288,7 +288,22 @@ def test_handles_count_a_torus_handle_that_a_pinched_speck_hides_from_genus():
     Vb, Fb = primitives.box((40, 30, 20), n=4)
     assert handles(Vb, Fb) == 0
     Vi = np.vstack([Vb, 0.5 * Vb])                           # a box with a box-shaped void
-    assert handles(Vi, np.vstack([Fb, Fb[:, ::-1] + len(Vb)])) == 0
+    Fi = np.vstack([Fb, Fb[:, ::-1] + len(Vb)])
+    assert handles(Vi, Fi) == 0
+    # booleans.handles counts manifold3d's shells the same way, on each of these
+    assert booleans.handles(booleans.to_manifold(*two)) == 2
+    assert booleans.handles(booleans.to_manifold(Vi, Fi)) == 0
+    assert booleans.handles(booleans.to_manifold(Vt, Ft)) == 1
+    assert booleans.handles(booleans.to_manifold(Vb, Fb)) == 0
+    # thin rings 50 mm apart cross twice, apart: one body whose core is a graph of cycle
+    # rank 3; thick ones (10 mm tubes) meet in one lens: two handles
+    Vr, Fr = primitives.torus(30.0, 3.0, nu=96, nv=16)
+    thin = booleans.to_manifold(Vr, Fr) + booleans.to_manifold(Vr + [50.0, 0, 0], Fr)
+    assert booleans.handles(thin) == 3
+    crossed = booleans.to_manifold(Vt, Ft) + booleans.to_manifold(Vt + [50.0, 0, 0], Ft)
+    mesh = crossed.to_mesh64()
+    assert booleans.handles(crossed) == 2 == handles(
+        np.asarray(mesh.vert_properties)[:, :3], np.asarray(mesh.tri_verts, np.int64))
 
 
 def test_dam_path_picked_on_a_curved_face_follows_it_not_the_far_side():

@@ -55,10 +55,27 @@ def tolerance(M):
 
 def handles(M):
     """M's handles counted shell by shell, specks left out (core.geometry.mesh.handles):
-    what ``M.genus()`` means to say, which a speck pinched to the body hides."""
-    from .mesh import handles as _handles
+    what ``M.genus()`` means to say, which a speck pinched to the body hides.
+
+    manifold3d's meshes are closed 2-manifolds whose shells share no vertex (a pinch is
+    kept apart), so each shell is a connected set of vertices with chi = V - F / 2: no
+    edge list is built (five times faster than the general mesh count on a piece).
+    ``decompose()`` cannot be used: it keeps a void with the body round it."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+    from .mesh import SPECK_SHARE, face_volumes
     if M.is_empty():
         return 0
     mesh = M.to_mesh64()
-    return _handles(np.asarray(mesh.vert_properties, np.float64)[:, :3],
-                    np.asarray(mesh.tri_verts, np.int64))
+    V = np.asarray(mesh.vert_properties, np.float64)[:, :3]
+    F = np.asarray(mesh.tri_verts, np.int64)
+    n = len(V)
+    links = sp.coo_matrix((np.ones(2 * len(F), np.int8),
+                           (np.concatenate([F[:, 0], F[:, 1]]),
+                            np.concatenate([F[:, 1], F[:, 2]]))), shape=(n, n))
+    k, shell_of = connected_components(links, directed=False)
+    face_shell = shell_of[F[:, 0]]
+    vol = np.bincount(face_shell, weights=face_volumes(V, F), minlength=k)
+    real = np.abs(vol) >= SPECK_SHARE * abs(vol.sum())
+    chi = np.bincount(shell_of, minlength=k) - np.bincount(face_shell, minlength=k) // 2
+    return int(((2 - chi[real]) // 2).sum())

@@ -59,6 +59,20 @@ def _cut_segments(mesh, centre, u, v, inward, depth, height=12.0):
     return "".join(sg for sg, inner in zip(middles, solid) if not inner)
 
 
+def _underside(res, i):
+    """Metamold i's flat underside: the box's centre moved onto it, the first box axis u
+    across it, v = outward x u, and its outward normal (against the silicone's pour)."""
+    R = np.asarray(res["box"]["axes"])
+    Vm = res["metamolds"][i][0]
+    pour = np.asarray(res["pour_directions"][i])
+    ax = int(np.argmax(np.abs(R @ pour)))
+    outward = -np.sign(R[ax] @ pour) * R[ax]
+    u = R[[a for a in range(3) if a != ax][0]]
+    under = float(np.max(Vm @ outward))             # the underside, along outward
+    centre = 0.5 * (np.asarray(res["box"]["min"]) + np.asarray(res["box"]["max"])) @ R
+    return centre + (under - centre @ outward) * outward, u, np.cross(outward, u), outward
+
+
 def test_each_metamold_says_its_piece_number_on_its_underside():
     """Metamold i carries i engraved 0.6 mm into its flat underside (§5.3: the printed
     parts say where they go), 12 mm tall (a 80 mm box), centred, reading right seen from
@@ -66,18 +80,9 @@ def test_each_metamold_says_its_piece_number_on_its_underside():
     by probing the seven segments' middles 0.3 mm inside: "0" lights all but the middle,
     "1" the two right-hand ones; 0.8 mm inside the underside is solid."""
     V, F, lab, D, res = _built("sphere")
-    R = np.asarray(res["box"]["axes"])
     lit = {0: "abcdef", 1: "bc"}
     for i, (Vm, Fm) in enumerate(res["metamolds"]):
-        pour = np.asarray(res["pour_directions"][i])
-        ax = int(np.argmax(np.abs(R @ pour)))
-        outward = -np.sign(R[ax] @ pour) * R[ax]
-        u = R[[a for a in range(3) if a != ax][0]]
-        v = np.cross(outward, u)
-        under = float(np.max(Vm @ outward))             # the underside, along outward
-        c = np.asarray(res["box"]["min"]) + np.asarray(res["box"]["max"])
-        centre = 0.5 * c @ R
-        centre = centre + (under - centre @ outward) * outward
+        centre, u, v, outward = _underside(res, i)
         cut = _cut_segments((Vm, Fm), centre, u, v, -outward, 0.3)
         assert cut == lit[i], (i, cut)
         assert _cut_segments((Vm, Fm), centre, u, v, -outward, 0.8) == ""
@@ -110,19 +115,12 @@ def test_each_metamold_shows_the_resin_up_beside_its_number():
     mark's centre (cut in both), on its ring, on a diagonal (the cross only) and on the
     line of the text halfway out (neither)."""
     V, F, lab, D, res = _built("sphere")
-    R = np.asarray(res["box"]["axes"])
     assert np.allclose(res["resin_pour_direction"], [0, 0, 1.0], atol=1e-6)
     h = 12.0
     r, t = h / 2, h / 8
     for i, (Vm, Fm) in enumerate(res["metamolds"]):
-        pour = np.asarray(res["pour_directions"][i])
-        ax = int(np.argmax(np.abs(R @ pour)))
-        outward = -np.sign(R[ax] @ pour) * R[ax]
-        u = R[[a for a in range(3) if a != ax][0]]
-        v = np.cross(outward, u)
-        under = float(np.max(Vm @ outward))
-        centre = 0.5 * (np.asarray(res["box"]["min"]) + np.asarray(res["box"]["max"])) @ R
-        centre = centre + (under - centre @ outward) * outward - 0.3 * outward
+        centre, u, v, outward = _underside(res, i)
+        centre = centre - 0.3 * outward
         mark = centre + mm.pour_mark_offset(str(i), h) * u
         diag = (u + v) / np.sqrt(2.0)
         cut = _cut_at((Vm, Fm), [mark, mark + (r - t / 2) * v, mark + 0.5 * r * diag,

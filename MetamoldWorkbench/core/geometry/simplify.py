@@ -99,11 +99,6 @@ def _row_keys(P):
     return np.ascontiguousarray(P, np.float64).view(np.dtype((np.void, 24))).ravel()
 
 
-def _in(P, Q):
-    """(len(P),) bool: the rows of P that are rows of Q, bit for bit."""
-    return np.isin(_row_keys(P), _row_keys(Q))
-
-
 def _index_in(P, Q):
     """(len(P),) int64: for each row of P the index of the same row (bit for bit) in Q, or
     -1 where Q has none."""
@@ -134,7 +129,7 @@ def deviation(V0, F0, V1, F1):
     centroid of an edge or triangle of both, :func:`_on_exact`) is at distance 0 and is
     not queried, nor is an exact vertex :func:`on_hairs` (module docstring)."""
     d0 = np.zeros(len(V0))
-    ask = ~_in(V0, V1) & ~on_hairs(V0, F0)
+    ask = (_index_in(V0, V1) < 0) & ~on_hairs(V0, F0)
     d0[ask] = _distances(V0[ask], V1, F1)
     d1 = np.zeros(0)
     if len(F1):

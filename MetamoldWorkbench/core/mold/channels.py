@@ -139,11 +139,13 @@ def channel_features(channels, r, piece_meshes, wall_thickness_mm, protrude, ste
     """
     P = len(piece_meshes)
     features = [[] for _ in range(P)]
+    if not channels:
+        return features
     samples = [np.arange(step / 2, ch["length"], step) for ch in channels]
     # every channel's samples in one query: a winding-number tree per piece, not per channel
-    Q = np.vstack([np.asarray(ch["position"], np.float64)[None, :] + ts[:, None] * r[None, :]
-                   for ch, ts in zip(channels, samples)] or [np.zeros((0, 3))])
-    ins_all = inside(piece_meshes, Q) if len(Q) else np.zeros((P, 0), bool)
+    ins_all = inside(piece_meshes, np.vstack([
+        np.asarray(ch["position"], np.float64)[None, :] + ts[:, None] * r[None, :]
+        for ch, ts in zip(channels, samples)]))
     starts = np.cumsum([0] + [len(ts) for ts in samples])
     for ci, ch in enumerate(channels):
         p = np.asarray(ch["position"], np.float64)

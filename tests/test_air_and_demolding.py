@@ -101,6 +101,26 @@ def test_a_pocket_under_an_overhang_is_listed_and_never_vented_through_the_model
                                               c["length"], c["diameter"])
 
 
+def test_a_spout_on_a_thin_plate_stops_inside_it_and_cuts_no_silicone_below():
+    """A spout rod reaches max(d, 2) = 8 mm back into the model to open the cavity; on a
+    plate 3 mm thick that would come out below and cut a hole the metamolds never make
+    into the piece under the plate (fertility at 8,000 faces: that piece came out linked
+    and the parting was rebuilt twice)."""
+    from MetamoldWorkbench.core.mold.solids import to_manifold
+    plate = pr.box((40.0, 30.0, 3.0), 16, center=(0.0, 0.0, 1.5))
+    block = pr.box((40.0, 30.0, 20.0), 16, center=(0.0, 0.0, -10.0 + 3.0))
+    for (V, F), thick in ((plate, True), (block, False)):
+        top = int(np.argmin(np.linalg.norm(V - [0.0, 0.0, 3.0], axis=1)))
+        ch = dict(type="spout", diameter=8.0, position=V[top], length=10.0)
+        channels.limit_embeds((V, F), [ch], UP)
+        outside = channels.channel_solid(ch, UP, 2.0) - to_manifold(V, F)
+        bodies = outside.decompose()
+        lowest = min(float(np.asarray(b.bounding_box())[2]) for b in bodies)
+        assert len(bodies) == 1 and lowest > 2.99       # nothing cut under the plate
+        embed = channels.embed_depth(ch)
+        assert (2.0 <= embed <= 2.8) if thick else embed == 8.0   # 3 mm less 2 steps
+
+
 def _bottle():
     """A closed bottle: a 40 x 60 mm cylinder hollow inside (a 32 mm cavity) that opens
     through a 10 mm neck at the top; one closed genus-0 surface."""

@@ -118,8 +118,53 @@ def vent_pockets(V, F, box, channels, vent_diameter_mm, surface=None):
 
 
 def embed_depth(ch):
-    """How far a channel's rod reaches back into the model (mm): it opens the cavity."""
-    return max(ch["diameter"], 2.0)
+    """How far a channel's rod reaches back into the model (mm): it opens the cavity.
+    ``ch["embed"]`` where :func:`limit_embeds` set it, else ``max(diameter, 2)``."""
+    return float(ch.get("embed", max(ch["diameter"], 2.0)))
+
+
+def limit_embeds(model, channels, r, step=0.2):
+    """Set each channel's ``embed`` so its rod stops inside the model (mm, changed in place).
+
+    The rod reaches back ``max(diameter, 2)`` mm below its start so that it opens the cavity
+    where the surface curves away under its footprint. Where the model is thinner than that
+    (a spout on a thin arm), the rod would come out of the model's far side: it would cut a
+    hole the printed metamolds never make into the silicone below (a handle in that piece),
+    and its own metamold's rod would cast a resin spike there. So the rod stops at least a
+    ``step`` short of where its axis, or one of eight lines at 0.45 of its diameter, first
+    leaves the model again (fast winding number, every ``step`` mm)."""
+    import igl
+    from ..geometry.directions import orthonormal_frame
+    if not channels:
+        return channels
+    V, F = model
+    e1, e2, _ = orthonormal_frame(r)
+    lines, depths = [], []
+    for ch in channels:
+        d, E = ch["diameter"], max(ch["diameter"], 2.0)
+        ts = np.arange(step, E + step, step)
+        angles = np.arange(8) * np.pi / 4
+        offs = np.vstack([np.zeros(3), 0.45 * d * (np.cos(angles)[:, None] * e1
+                                                   + np.sin(angles)[:, None] * e2)])
+        p = np.asarray(ch["position"], np.float64)
+        lines.append((p[None, None, :] + offs[:, None, :]
+                      - ts[None, :, None] * r[None, None, :]).reshape(-1, 3))
+        depths.append((len(offs), ts, E))
+    w = np.asarray(igl.fast_winding_number(np.ascontiguousarray(V, np.float64),
+                                           np.ascontiguousarray(F, np.int64),
+                                           np.vstack(lines))) > 0.5
+    at = 0
+    for ch, (n, ts, E) in zip(channels, depths):
+        ins = w[at:at + n * len(ts)].reshape(n, len(ts))
+        at += n * len(ts)
+        embed = E
+        for row in ins:
+            entered = np.cumsum(row) > 0
+            out = np.flatnonzero(entered & ~row)
+            if len(out):
+                embed = min(embed, ts[out[0]] - 2.0 * step)
+        ch["embed"] = float(max(embed, 0.0))
+    return channels
 
 
 def channel_solid(ch, r, protrude):

@@ -177,6 +177,7 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
     channels = _channels.place_channels(V, parting.box, spout_diameter_mm, vent_diameter_mm)
     channels, unvented = _channels.vent_pockets(V, F, parting.box, channels, vent_diameter_mm,
                                                 surface=pocket_surface)
+    _channels.limit_embeds((V, F), channels, r)
     protrude = max(2.0, wall_thickness_mm)
     step = max(0.2, 0.05 * vent_diameter_mm)
     features = _channels.channel_features(channels, r, pieces.meshes, wall_thickness_mm,

@@ -295,8 +295,8 @@ def scale_to_mm(V, size=None, name="model"):
     return V, 1.0
 
 
-PRE_DECIMATE = 4          # remesh a model finer than this many times the target from a copy
-PRE_DECIMATE_MIN = 400000  # ... with at least this many faces
+#: isotropic remeshing iterations from the model itself, and from its decimated copy
+ITERATIONS, ITERATIONS_DECIMATED = 6, 4
 
 
 def remesh_to_faces(V, F, faces, tries=4, log=None):
@@ -304,31 +304,36 @@ def remesh_to_faces(V, F, faces, tries=4, log=None):
 
     The edge length for n equilateral triangles covering area A is sqrt(4 A / (sqrt(3) n));
     the count is then corrected by the measured ratio and the remeshing repeated from the
-    original, so every try starts from the same surface.
+    same mesh, so every try starts from the same surface.
 
-    A model much finer than the target (a 2M-face scan) is first decimated by quadric edge
-    collapse to ``PRE_DECIMATE`` times the target, topology kept: isotropic remeshing of
-    2M faces took over ten minutes here, of the decimated copy seconds. The copy deviates
-    from the scan by far less than the target edge length; the full-resolution model (the
-    cavity) is not touched.
+    A model finer than the target (armadillo's 86K faces, a 2M-face scan) is first decimated
+    by quadric edge collapse to the target count, topology kept, and that copy is remeshed
+    with ``ITERATIONS_DECIMATED`` iterations instead of ``ITERATIONS``: the count is already
+    right, the remeshing only evens the triangles out. On armadillo that is 5.4 s instead of
+    7.0 s, the same triangle quality (5th percentile of the radius ratio 0.80, against 0.82)
+    and closer to the model (0.41 mm at most, against 0.63 mm: the quadric collapse keeps
+    the tips that the remeshing's own collapses flatten); remeshing 2M faces took over ten
+    minutes here, the decimated copy seconds. The full-resolution model (the cavity) is not
+    touched.
     """
     from . import meshlab
     area = M.face_areas(V, F).sum()
     g0 = M.genus(V, F)
-    if len(F) > PRE_DECIMATE * faces and len(F) > PRE_DECIMATE_MIN:
+    iterations = ITERATIONS
+    if len(F) > faces:
         try:
-            Vd, Fd = meshlab.decimate(V, F, PRE_DECIMATE * faces)
+            Vd, Fd = meshlab.decimate(V, F, faces)
         except Exception:       # pymeshlab's own errors: remesh the original instead
             Vd = None
         if (Vd is not None and M.is_closed_manifold(Fd) and M.genus(Vd, Fd) == g0
                 and M.face_components(Fd)[0] == 1):
             if log:
                 log(f"decimated {len(F)} faces to {len(Fd)} before remeshing")
-            V, F = Vd, Fd
+            V, F, iterations = Vd, Fd, ITERATIONS_DECIMATED
     L = np.sqrt(4.0 * area / (np.sqrt(3.0) * faces))
     best = None
     for _ in range(tries):
-        V2, F2 = meshlab.isotropic_remesh(V, F, L)
+        V2, F2 = meshlab.isotropic_remesh(V, F, L, iterations=iterations)
         ok = (M.is_closed_manifold(F2) and M.genus(V2, F2) == g0
               and M.face_components(F2)[0] == 1)
         err = abs(len(F2) - faces) / faces

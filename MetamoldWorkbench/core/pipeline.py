@@ -449,7 +449,8 @@ class Design:
             h = hashlib.sha256(np.ascontiguousarray(V, np.float64).tobytes())
             h.update(np.ascontiguousarray(F, np.int64).tobytes())
             return self.cache.key("coarsened", {"mesh": h.hexdigest(),
-                                                "tol": md.TOLERANCE_MM, "faces": md.MAX_FACES})
+                                                "tol": md.TOLERANCE_MM, "faces": md.MAX_FACES,
+                                                "coarse": md.COARSE_TOLERANCE_MM})
 
         def coarsened_all(bodies):
             keys = [key(V, F) for V, F in bodies]
@@ -462,6 +463,7 @@ class Design:
             return out
         bodies = self._typed("document", "export", {"tol": md.TOLERANCE_MM,
                                                     "faces": md.MAX_FACES,
+                                                    "coarse": md.COARSE_TOLERANCE_MM,
                                                     "dams_on": "the coarse base"},
                              ["metamolds"],
                              lambda progress: md.document_bodies(self.mold, coarsened_all),

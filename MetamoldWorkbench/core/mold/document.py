@@ -8,7 +8,9 @@ The document is the editable design; metamold_<i>.stl and .step keep every trian
 exact body.
 
 Approximation (README): the document's bodies are within ``TOLERANCE_MM`` of the exact
-ones, then decimated (quadric edge collapse, topology kept) to at most ``MAX_FACES``.
+ones, then decimated (quadric edge collapse, topology kept) to at most ``MAX_FACES``; a
+body of over ``COARSE_SHARE`` times that many triangles is collapsed within
+``COARSE_TOLERANCE_MM`` instead (:func:`coarsened`).
 """
 import time
 from dataclasses import dataclass
@@ -18,18 +20,27 @@ from .solids import from_manifold, pack_meshes, to_manifold, unpack_meshes
 
 TOLERANCE_MM = 0.05
 MAX_FACES = 8000
+COARSE_SHARE, COARSE_TOLERANCE_MM = 10, 0.2
 
 
 def coarsened(V, F):
     """A closed body simplified within TOLERANCE_MM (core.geometry.simplify's bounded
     collapse, which takes flat and gently curved regions down to few triangles), then
     decimated to MAX_FACES: the quadric collapse then starts from a third of the triangles
-    and takes a third of the time."""
+    and takes a third of the time.
+
+    A body of over COARSE_SHARE times MAX_FACES triangles is decimated more than tenfold
+    whatever the collapse leaves, and the decimation sets its distance to the exact body;
+    its collapse is within COARSE_TOLERANCE_MM. Measured on armadillo's bases and pieces
+    (133K-143K triangles), after the decimation: the same distance (largest 1.54-1.66 mm
+    against 1.44-1.62, 99th percentile 0.35-0.39 mm against 0.37-0.41), in 1.1-1.2 s
+    instead of 1.8-2.3 s."""
     from ..geometry.mesh import edge_connected_count
     from ..geometry.simplify import bounded_collapse
-    body = bounded_collapse(V, F, TOLERANCE_MM)
+    tol = COARSE_TOLERANCE_MM if len(F) > COARSE_SHARE * MAX_FACES else TOLERANCE_MM
+    body = bounded_collapse(V, F, tol)
     if body is None or edge_connected_count(body[1]) > edge_connected_count(F):
-        body = from_manifold(to_manifold(V, F).simplify(TOLERANCE_MM))
+        body = from_manifold(to_manifold(V, F).simplify(tol))
     Vb, Fb = body
     if len(Fb) > MAX_FACES:
         Vb, Fb = _decimated_whole(Vb, Fb, MAX_FACES)

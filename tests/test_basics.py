@@ -237,6 +237,26 @@ def test_step_simplified_within_its_tolerance(monkeypatch):
     assert np.abs(np.linalg.norm(pts, axis=1) - 20.0).max() <= 0.05 + 1e-6
 
 
+def test_step_quadric_collapse_is_not_tried_where_the_bounded_one_used_the_tolerance(
+        monkeypatch):
+    """Step 2 (quadric collapse) runs only where step 1 measured within QUADRIC_MARGIN of
+    the tolerance: the sphere's step 1 measures 55% of 0.05 mm, so with a margin of a half
+    the body is step 1's and pymeshlab is never called."""
+    from MetamoldWorkbench.core.geometry import primitives, simplify
+    from MetamoldWorkbench.core.prepare import meshlab
+    V, F = primitives.icosphere(20.0, 5)
+    calls = []
+    real = meshlab.decimate
+    monkeypatch.setattr(meshlab, "decimate", lambda *a, **k: calls.append(1) or real(*a, **k))
+    tried = simplify.simplified_within(V, F, 0.05)
+    assert calls and tried.deviation_mm <= 0.05
+    monkeypatch.setattr(simplify, "QUADRIC_MARGIN", 0.5)
+    calls.clear()
+    step1 = simplify.simplified_within(V, F, 0.05)
+    assert not calls and 0.5 * 0.05 < step1.deviation_mm <= 0.05
+    assert len(tried.F) < len(step1.F) < len(F)
+
+
 def test_step_simplification_collapses_flat_faces_and_keeps_curved_detail():
     """A box 40 x 30 x 20 mm in 19,200 triangles with a sphere of radius 8 mm on its top
     (29,400 triangles): the bounded collapse leaves the flat sides a few triangles each, so

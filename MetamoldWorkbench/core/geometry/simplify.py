@@ -18,7 +18,11 @@ Method, in two steps, each measured before it is kept:
    within the tolerance is kept (the first that does not ends the search). Quadric collapse
    does not bound its error and spreads it over the body, hence the ladder. Where step 1
    kept nothing the exact mesh is written: quadric collapse of it then failed too on every
-   body tried (after 5 s on armadillo).
+   body tried (after 5 s on armadillo). Step 2 is tried only where step 1 measured within
+   :data:`QUADRIC_MARGIN` of the tolerance: a sphere and a box with a dome (step 1 at 55%
+   of the tolerance) go on to 60% and 25% of step 1's faces, but on spot's and armadillo's
+   metamolds and pieces (step 1 at 72-97%) the first share already measured beyond the
+   tolerance, after a second's work per armadillo metamold.
 
 The distance measured is two-sided: every vertex of the exact mesh to the simplified
 surface, and every vertex, edge midpoint and face centroid of the simplified mesh to the exact
@@ -48,6 +52,8 @@ from .mesh import edge_connected_count, is_closed_manifold, signed_volume, witho
 
 #: the shares of the faces the quadric step tries, finest first
 SHARES = (0.6, 0.4, 0.25)
+#: ... where step 1's measured distance is within this share of the tolerance
+QUADRIC_MARGIN = 2.0 / 3.0
 #: step 1 keeps the exact faces within these distances of where a try went beyond the
 #: tolerance, one radius per try (a thin feature is about as long as the first)
 KEEP_RADII_MM = (3.0, 6.0, 12.0)
@@ -255,6 +261,8 @@ def simplified_within(V, F, tolerance_mm, shares=SHARES):
     if collapsed is None:   # what step 1 could not keep within the tolerance, nor can step 2
         return best
     best = collapsed
+    if collapsed.deviation_mm > QUADRIC_MARGIN * tolerance_mm:
+        return best
     for share in shares:
         try:
             V1, F1 = meshlab.decimate(best.V, best.F, int(share * len(best.F)))

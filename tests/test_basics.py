@@ -594,3 +594,19 @@ def test_step_deviation_skips_only_samples_that_lie_on_the_exact_body():
     assert every[skipped].max() < 1e-9                  # they do lie on the exact body
     d0, d1 = simplify.deviation(V, F, V1, F1)
     assert np.allclose(d1, every, atol=1e-9) and d1.max() > 1e-4
+
+
+def test_unique_rows_is_numpys_row_unique():
+    """mesh.unique_rows gives np.unique(axis=0)'s rows, first indices, inverse and counts:
+    on float rows (lexsort), on integer rows packed into one key, and on integer rows too
+    wide to pack (lexsort again)."""
+    import numpy as np
+    from MetamoldWorkbench.core.geometry.mesh import unique_rows
+    rng = np.random.default_rng(3)
+    for A in (np.round(rng.random((3000, 3)) * 10, 1), rng.integers(-50, 50, (5000, 2)),
+              np.sort(rng.integers(0, 2 ** 40, (500, 3)), axis=1)):
+        A = np.vstack([A, A[::3]])
+        ref = np.unique(A, axis=0, return_index=True, return_inverse=True, return_counts=True)
+        got = unique_rows(A, return_index=True, return_inverse=True, return_counts=True)
+        assert np.array_equal(ref[0], got[0]) and np.array_equal(ref[1], got[1])
+        assert np.array_equal(ref[2].reshape(-1), got[2]) and np.array_equal(ref[3], got[3])

@@ -382,7 +382,7 @@ def _tubeness_of_surface(V, F, surface, progress, samples, max_radius, unit):
     if not len(Fs):
         return t
     used = np.unique(Fs)
-    _, first, inv = np.unique(V[used], axis=0, return_index=True, return_inverse=True)
+    _, first, inv = _mesh.unique_rows(V[used], return_index=True, return_inverse=True)
     # keep the vertices' order (first copy of each position), so that without membranes the
     # welded mesh is the mesh itself and gives the same samples and the same t
     order = np.argsort(first)

@@ -74,6 +74,49 @@ def bbox_diagonal(V):
     return float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
 
 
+def unique_rows(A, return_index=False, return_inverse=False, return_counts=False):
+    """``np.unique(A, axis=0, ...)`` for a 2-D array, the same rows in the same order.
+
+    numpy sorts the rows as records, field by field: on a scan's 1.4M faces that was 17 s of
+    its repair. Here the rows are sorted by ``np.lexsort``, or for integer rows whose ranges
+    fit in 62 bits by one int64 key per row (first column most significant): the same
+    lexicographic order, 2-5 times faster. ``return_index`` gives each row's first
+    occurrence, as numpy does."""
+    A = np.asarray(A)
+    if A.ndim != 2 or not len(A):
+        return np.unique(A, axis=0, return_index=return_index,
+                         return_inverse=return_inverse, return_counts=return_counts)
+    order = None
+    if A.dtype.kind in "iub":
+        lo = A.min(axis=0).astype(np.int64)
+        span = A.max(axis=0).astype(np.int64) - lo + 1
+        if float(np.prod(span.astype(np.float64))) < 2.0 ** 62:
+            key = np.zeros(len(A), np.int64)
+            for c in range(A.shape[1]):
+                key = key * span[c] + (A[:, c].astype(np.int64) - lo[c])
+            order = np.argsort(key, kind="stable")
+            sk = key[order]
+            new = np.empty(len(A), bool)
+            new[0] = True
+            new[1:] = sk[1:] != sk[:-1]
+    if order is None:
+        order = np.lexsort(A.T[::-1])
+        S = A[order]
+        new = np.empty(len(A), bool)
+        new[0] = True
+        new[1:] = np.any(S[1:] != S[:-1], axis=1)
+    out = [A[order[new]]]
+    if return_index:
+        out.append(order[new])
+    if return_inverse:
+        inv = np.empty(len(A), np.int64)
+        inv[order] = np.cumsum(new) - 1
+        out.append(inv)
+    if return_counts:
+        out.append(np.diff(np.append(np.flatnonzero(new), len(A))))
+    return out[0] if len(out) == 1 else tuple(out)
+
+
 def edges(F):
     """Unique undirected edges, (e, 2) int64 sorted per row, and face->edge map (m, 3).
 

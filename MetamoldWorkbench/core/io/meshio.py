@@ -306,7 +306,7 @@ def stl_ready(V, F, rel_area=1e-12, rounds=6):
     """
     V = np.asarray(V, np.float64).astype(np.float32).astype(np.float64)
     F = np.asarray(F, np.int64)
-    V, inv = np.unique(V, axis=0, return_inverse=True)
+    V, inv = _mesh.unique_rows(V, return_inverse=True)
     F = inv.reshape(-1)[F]
     # a triangle whose corners float32 made one: its two remaining edges twin each other
     F = F[(F[:, 0] != F[:, 1]) & (F[:, 1] != F[:, 2]) & (F[:, 2] != F[:, 0])]
@@ -353,12 +353,18 @@ def _mend_folds(V, F, radii=FOLD_RADII_MM):
             if dist[a] > r:
                 continue                                      # the edge itself is longer
             keep = near[np.argmin(dist[near])]
-            G = np.where(np.isin(F, near), keep, F)
-            G = G[(G[:, 0] != G[:, 1]) & (G[:, 1] != G[:, 2]) & (G[:, 2] != G[:, 0])]
-            _, inv, many = np.unique(np.sort(G, axis=1), axis=0, return_inverse=True,
-                                     return_counts=True)
-            G = G[many[inv.reshape(-1)] == 1]
-            if _mesh.bad_half_edges(G, at=keep) == 0 and _one_fan(G, keep):
+            # only the faces at a merged vertex change, and each then holds ``keep``: the
+            # collapsed faces and the pairs on the same corners are among them
+            at = np.flatnonzero(np.isin(F, near).any(axis=1))
+            H = np.where(np.isin(F[at], near), keep, F[at])
+            gone = (H[:, 0] == H[:, 1]) | (H[:, 1] == H[:, 2]) | (H[:, 2] == H[:, 0])
+            _, inv, many = _mesh.unique_rows(np.sort(H, axis=1), return_inverse=True,
+                                             return_counts=True)
+            gone |= many[inv] > 1
+            if _mesh.bad_half_edges(H[~gone], at=keep) == 0 and _one_fan(H[~gone], keep):
+                G = F.copy()
+                G[at] = H
+                G = np.delete(G, at[gone], axis=0)
                 fewer = _mesh.bad_half_edges(G)
                 if fewer < bad:
                     F, bad = G, fewer

@@ -62,7 +62,7 @@ def weld(V, F, rel_tol=1e-7):
     """
     diag = max(M.bbox_diagonal(V), 1e-300)
     q = np.round((V - V.min(axis=0)) / (diag * rel_tol)).astype(np.int64)
-    _, first, inv = np.unique(q, axis=0, return_index=True, return_inverse=True)
+    _, first, inv = M.unique_rows(q, return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
     return V[first], inv[F], len(V) - len(first)
 
@@ -75,7 +75,7 @@ def remove_bad_faces(V, F):
     collapsed = (F[:, 0] == F[:, 1]) | (F[:, 1] == F[:, 2]) | (F[:, 2] == F[:, 0])
     F = F[~collapsed]
     key = np.sort(F, axis=1)
-    _, first = np.unique(key, axis=0, return_index=True)
+    _, first = M.unique_rows(key, return_index=True)
     first = np.sort(first)
     return F[first], int(collapsed.sum()), len(F) - len(first)
 
@@ -236,7 +236,7 @@ def _split_nonmanifold_vertices(V, F, note):
                       shape=(3 * m, 3 * m))
     nc, lab = connected_components(A, directed=False)
     vert_of = F.ravel()
-    fans = np.unique(np.stack([vert_of, lab], 1), axis=0)
+    fans = M.unique_rows(np.stack([vert_of, lab], 1))
     if len(fans) == len(np.unique(vert_of)):
         return V, F
     extra = len(fans) - len(np.unique(vert_of))

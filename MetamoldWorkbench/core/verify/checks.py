@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 
 from ..geometry.booleans import handles
 from ..geometry.directions import orthonormal_frame
-from ..geometry.mesh import vertex_normals
+from ..geometry.mesh import unique_rows, vertex_normals
 
 
 def _M(mesh):
@@ -42,7 +42,7 @@ def genus(mesh):
     """Genus of a closed connected surface from the Euler characteristic chi = 2 - 2g."""
     V, F = mesh
     F = np.asarray(F, np.int64)
-    E = np.unique(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), 1), axis=0)
+    E = unique_rows(np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), 1))
     chi = len(np.unique(F)) - len(E) + len(F)
     return (2 - chi) // 2
 
@@ -426,7 +426,7 @@ def stl_defects(triangles, rel_area=1e-12):
     """
     T = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
     P = T.reshape(-1, 3)
-    _, inv = np.unique(P, axis=0, return_inverse=True)
+    _, inv = unique_rows(P, return_inverse=True)
     F = inv.reshape(-1, 3).astype(np.int64)
     diag2 = float(np.sum((P.max(0) - P.min(0)) ** 2)) if len(P) else 0.0
     area = 0.5 * np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1)

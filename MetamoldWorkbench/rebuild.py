@@ -199,11 +199,23 @@ def export(doc, folder, fmt, progress=None):
 
 
 def _mesh_of(shape):
-    """The shape meshed as Export writes its STL (0.01 mm, 15 degrees)."""
+    """The shape meshed as Export writes its STL (0.01 mm, 15 degrees), closed where the
+    mesher gave a sliver face of a boolean no triangle (core.geometry.mesh's
+    fill_sliver_holes)."""
     import Mesh
     import MeshPart
-    return Mesh.Mesh(MeshPart.meshFromShape(Shape=shape, LinearDeflection=0.01,
+    import numpy as np
+    from MetamoldWorkbench.core.geometry.mesh import fill_sliver_holes
+    mesh = Mesh.Mesh(MeshPart.meshFromShape(Shape=shape, LinearDeflection=0.01,
                                             AngularDeflection=0.2618, Relative=False))
+    if mesh.isSolid() or not mesh.CountFacets:
+        return mesh
+    points, facets = mesh.Topology
+    F = np.asarray(facets, np.int64)
+    G = fill_sliver_holes(np.array([(p.x, p.y, p.z) for p in points]), F)
+    if len(G) == len(F):
+        return mesh
+    return Mesh.Mesh((points, [tuple(f) for f in G.tolist()]))
 
 
 def write_step(doc, shape, path):

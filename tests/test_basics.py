@@ -610,3 +610,31 @@ def test_unique_rows_is_numpys_row_unique():
         got = unique_rows(A, return_index=True, return_inverse=True, return_counts=True)
         assert np.array_equal(ref[0], got[0]) and np.array_equal(ref[1], got[1])
         assert np.array_equal(ref[2].reshape(-1), got[2]) and np.array_equal(ref[3], got[3])
+
+
+def test_a_sliver_hole_of_a_b_rep_mesh_is_closed_by_splitting_its_neighbour():
+    """A cube whose face across an edge was split at the edge's midpoint on one side only
+    (what BRepMesh leaves where it gave a sliver face no triangle): the triangle on the
+    other side is split there, so the mesh is closed, of the cube's volume, and holds no
+    triangle of zero area. A missing ordinary triangle is put back."""
+    import numpy as np
+    from MetamoldWorkbench.core.geometry import mesh as M, primitives
+    V, F = primitives.box((10.0, 10.0, 10.0), 1)
+    E, fe = M.edges(F)
+    a, b = (int(v) for v in E[0])
+    faces = [f for f in range(len(F)) if {a, b} <= set(F[f].tolist())]
+    f = faces[1]
+    w = [v for v in F[f] if v not in (a, b)][0]
+    i = list(F[f]).index(w)
+    x, y = F[f][(i + 1) % 3], F[f][(i + 2) % 3]          # face f is (w, x, y): x -> y
+    V2 = np.vstack([V, 0.5 * (V[a] + V[b])])
+    c = len(V)
+    F2 = np.vstack([np.delete(F, f, axis=0), [[w, x, c], [w, c, y]]])
+    assert M.bad_half_edges(F2) == 3
+    G = M.fill_sliver_holes(V2, F2)
+    assert M.bad_half_edges(G) == 0 and M.is_closed_manifold(G) and len(G) == len(F2) + 1
+    assert M.signed_volume(V2, G) == pytest.approx(1000.0)
+    assert M.face_areas(V2, G).min() > 1.0
+    H = M.fill_sliver_holes(V, np.delete(F, 3, axis=0))
+    assert M.is_closed_manifold(H) and M.signed_volume(V, H) == pytest.approx(1000.0)
+    assert M.fill_sliver_holes(V, F) is not None and len(M.fill_sliver_holes(V, F)) == len(F)

@@ -105,10 +105,13 @@ def test_sphere_parts_along_two_opposite_directions(sphere_run):
     areas = M.face_areas(V, F)
     share = areas[labels == 0].sum() / areas.sum()
     assert 0.4 < share < 0.6
-    # Each piece's faces lie on the side its direction points to (hemispheres).
+    # Hemispheres: the parting line stays within 8 degrees of the plane across d_0, and
+    # every face beyond that band is in the piece whose direction points to its side.
     C = M.face_centroids(V, F)
-    for i, p in enumerate(res["pieces"]):
-        assert np.mean(C[labels == i] @ np.array(p["direction"]) > 0) > 0.97
+    s = (C / np.linalg.norm(C, axis=1)[:, None]) @ d0
+    far = np.abs(s) > np.sin(np.radians(8.0))
+    assert far.mean() > 0.8
+    assert np.array_equal(labels[far], np.where(s[far] > 0, 0, 1))
 
 
 def test_pieces_are_balls_disjoint_and_fill_the_box(sphere_run):

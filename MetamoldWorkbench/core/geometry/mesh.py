@@ -319,6 +319,54 @@ def bad_half_edges(F, at=None):
     return int((twice | missing).sum())
 
 
+def fill_sliver_holes(V, F, rel=1e-6):
+    """F with the three-edge holes a B-rep mesher leaves at faces of no area closed.
+
+    OpenCASCADE's BRepMesh gives no triangle to a face whose corner lies on its opposite
+    edge (a sliver a boolean left, 1e-10 mm² on a valid solid), so the mesh FreeCAD writes
+    of that solid has a hole there. Where a hole of three edges is such a sliver (its corner
+    within ``rel`` of its longest side's length from that side), the triangle across the
+    long side is split at the corner: the same surface, and no triangle of zero area. Any
+    other hole of three edges gets the missing triangle; longer holes are left as they are.
+
+    Returns F (m', 3) int64.
+    """
+    F = np.asarray(F, np.int64)
+    if not len(F):
+        return F
+    V = np.asarray(V, np.float64)
+    n = int(F.max()) + 1
+    tail, head = F.ravel(), np.roll(F, -1, axis=1).ravel()
+    open_ = ~np.isin(tail * n + head, head * n + tail)
+    if not open_.any():
+        return F
+    after = {int(a): (int(b), int(k)) for a, b, k in
+             zip(tail[open_], head[open_], np.flatnonzero(open_))}
+    split, add, seen = {}, [], set()
+    for a in list(after):
+        b, ka = after[a]
+        c, kb = after.get(b, (None, None))
+        if a in seen or c is None or c not in after or after[c][0] != a:
+            continue
+        seen.update((a, b, c))
+        loop = [(a, b, ka), (b, c, kb), (c, a, after[c][1])]
+        x, y, k = max(loop, key=lambda e: np.linalg.norm(V[e[1]] - V[e[0]]))
+        z = ({a, b, c} - {x, y}).pop()
+        d = V[y] - V[x]
+        off = np.linalg.norm(np.cross(d, V[z] - V[x])) / max(np.linalg.norm(d), 1e-300)
+        if off <= rel * np.linalg.norm(d) and (k // 3) not in split:
+            split[k // 3] = (x, y, z)
+        else:
+            add.append([a, c, b])
+    out = [F[np.setdiff1d(np.arange(len(F)), list(split))]]
+    for f, (x, y, z) in split.items():
+        w = [v for v in F[f] if v not in (x, y)][0]
+        out.append(np.array([[x, z, w], [z, y, w]], np.int64))
+    if add:
+        out.append(np.asarray(add, np.int64))
+    return np.vstack(out)
+
+
 def compact(V, F):
     """Drop unreferenced vertices; returns (V2, F2, old_index_of_new (n2,))."""
     used = np.unique(F)

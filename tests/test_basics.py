@@ -528,6 +528,34 @@ def test_worker_pool_reports_errors_in_one_line_and_stops_at_once():
     assert all(p.poll() is not None for p in pool.procs)
 
 
+def test_a_pool_takes_the_workers_started_ahead_for_its_function(monkeypatch):
+    """parallel.prestart starts a function's workers now; the next Pool of that function
+    uses those very processes (and its results are right), a Pool of another function
+    starts its own, and spares no Pool takes are ended, not left running."""
+    import os
+    from MetamoldWorkbench.core import parallel
+    monkeypatch.setattr(parallel, "workers_for", lambda tasks, minimum: 2)
+    parallel.prestart("os.path:join", ("json",))
+    spare = list(parallel._SPARE["os.path:join"])
+    assert len(spare) == 2 and all(p.poll() is None for p in spare)
+    with parallel.Pool(2, "os.path:join", ("a",)) as pool:
+        assert pool.procs == spare
+        assert sorted(pool.map([("b",), ("c",), ("d",)])) == [
+            (0, os.path.join("a", "b")), (1, os.path.join("a", "c")),
+            (2, os.path.join("a", "d"))]
+    assert "os.path:join" not in parallel._SPARE
+    assert all(p.poll() is not None for p in spare)        # ended with the pool
+    parallel.prestart("os.path:basename")
+    left = list(parallel._SPARE["os.path:basename"])
+    with parallel.Pool(0, "os.path:basename", ()) as pool:  # runs here: spares ended
+        assert list(pool.map([("/x/y",)])) == [(0, "y")]
+    assert all(p.wait(timeout=5) is not None for p in left)
+    parallel.prestart("os.path:dirname")
+    left = list(parallel._SPARE["os.path:dirname"])
+    parallel._end_spares()                                  # at exit
+    assert all(p.poll() is not None for p in left) and not parallel._SPARE
+
+
 def test_step_pairs_of_coplanar_triangles_are_merged_as_one_by_one(monkeypatch):
     """planar_faces merges the regions of two coplanar triangles (what a split edge leaves)
     all at once; the file is the one the region-by-region path writes, and each pair is one

@@ -451,9 +451,9 @@ def cmd_design(args):
     t0 = time.perf_counter()
     design = Design(args.model, _params(args), work, reporter, use_cache=not args.no_cache)
     design.materials = _materials(args)[3]
-    design.run()
     design.document_spec_only = args.document_spec or args.document_only
     design.document_only = args.document_only
+    design.run()
     with _staged(out) as staging:
         reporter.stage("export")
         t_export = time.perf_counter()

@@ -6,7 +6,12 @@ runs the caller's main script again in every worker, and its fork would copy the
 the OpenCL threads the engine has by then. A worker gets the stage's shared data once, then
 tasks; each result comes back as soon as it is done. The tasks are independent, so the
 result does not depend on the number of workers.
+
+A worker takes a third to half a second to start (Python, numpy, its function's module).
+:func:`prestart` starts a stage's workers ahead, while an earlier stage leaves a CPU idle
+(prepare's remeshing is single-threaded): the next Pool of that function takes them.
 """
+import atexit
 import os
 import pickle
 import queue
@@ -33,6 +38,48 @@ def workers_for(tasks, minimum):
     return min(cpus, MAX_WORKERS) if cpus > 1 else 0
 
 
+#: function name -> processes started by :func:`prestart`, not yet taken by a Pool
+_SPARE = {}
+
+
+def _start(function, warm=()):
+    """A worker process for ``function``: it imports it (and the modules ``warm``) now,
+    then waits for its shared data."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    code = "from MetamoldWorkbench.core.parallel import _worker_main; _worker_main()"
+    p = subprocess.Popen([sys.executable, "-c", code], env=env, stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE)
+    Pool._send(p, (function, tuple(warm)))
+    return p
+
+
+def prestart(function, warm=()):
+    """Start the workers the next Pool of ``function`` will want (:func:`workers_for`), so
+    that their start overlaps the work before it; none where no Pool would start any.
+    Workers no Pool takes are ended when this process exits."""
+    want = workers_for(1, 0)
+    if want < 2:
+        return
+    procs = _SPARE.setdefault(function, [])
+    procs[:] = [p for p in procs if p.poll() is None]
+    try:
+        while len(procs) < want:
+            procs.append(_start(function, warm))
+    except (OSError, MetamoldError):     # a worker will be started when it is wanted
+        pass
+
+
+def _end_spares():
+    for procs in _SPARE.values():
+        for p in procs:
+            p.kill()
+            p.wait()
+    _SPARE.clear()
+
+
+atexit.register(_end_spares)
+
+
 class Pool:
     """``workers`` processes that call ``function`` ("module:name") as
     ``function(*shared, *task)``; use as a context manager. Fewer than two workers: the
@@ -42,18 +89,21 @@ class Pool:
         self.procs = []
         self._pending = 0
         self._local = None
+        spare = [p for p in _SPARE.pop(function, []) if p.poll() is None]
+        keep = int(workers) if int(workers) >= 2 else 0
+        for p in spare[keep:]:      # more than this pool wants
+            p.kill()
+            p.wait()
+        spare = spare[:keep]
         if int(workers) < 2:
             self._local = (_function(function), tuple(shared))
             return
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
-        code = "from MetamoldWorkbench.core.parallel import _worker_main; _worker_main()"
         try:
-            for _ in range(int(workers)):
-                self.procs.append(subprocess.Popen([sys.executable, "-c", code], env=env,
-                                                   stdin=subprocess.PIPE,
-                                                   stdout=subprocess.PIPE))
+            self.procs = spare
+            while len(self.procs) < int(workers):
+                self.procs.append(_start(function))
             for p in self.procs:
-                self._send(p, (function, tuple(shared)))
+                self._send(p, tuple(shared))
         except BaseException:
             self.close()
             raise
@@ -148,8 +198,17 @@ def _worker_main():
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
     inp = sys.stdin.buffer
-    name, shared = pickle.load(inp)
-    function = _function(name)
+    try:
+        name, warm = pickle.load(inp)
+        function = _function(name)
+        for module in warm:
+            try:
+                __import__(module)
+            except ImportError:     # the function imports it when it needs it
+                pass
+        shared = pickle.load(inp)
+    except EOFError:        # a spare worker no Pool took
+        return
     while True:
         try:
             tasks = pickle.load(inp)

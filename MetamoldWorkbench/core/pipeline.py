@@ -19,12 +19,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import parallel
 from .errors import LinkedPiece, MetamoldError
 from .params import BY_NAME
 
 #: the model's longest side is at least this many pour-spout diameters: a smaller model is
 #: dwarfed by its own channels and keys (and usually is a file in metres or unit-less)
 SPOUTS_PER_SIDE = 2.0
+#: what the export's workers (document bodies, STEP) import while they wait
+EXPORT_WARM = ("manifold3d", "pymeshlab", "scipy.spatial",
+               "MetamoldWorkbench.core.geometry.simplify", "MetamoldWorkbench.core.prepare.meshlab")
 
 STAGES = ("prepare", "visibility", "tubeness", "moldability", "segmentation", "topology",
           "parting", "metamold", "export")
@@ -202,6 +206,9 @@ class Design:
 
         def compute(progress):
             from .prepare.model import prepare_model
+            # the fields' workers start beside the remeshing, which leaves a CPU idle
+            parallel.prestart("MetamoldWorkbench.core.fields.tubeness:_sweep")
+            parallel.prestart("MetamoldWorkbench.core.fields.moldability:_block")
             P = prepare_model(self.path, size=p.size, faces=p.faces, largest=p.largest,
                               log=self.report.info, shrinkage=p.shrinkage)
             return ({"V_full": P.V_full, "F_full": P.F_full, "V": P.V, "F": P.F},
@@ -398,6 +405,12 @@ class Design:
                     mf.Sealed)
 
                 def features(progress):
+                    # the export's workers start beside the single-threaded booleans
+                    parallel.prestart("MetamoldWorkbench.core.mold.document:coarsened",
+                                      EXPORT_WARM)
+                    if not getattr(self, "document_only", False):
+                        parallel.prestart("MetamoldWorkbench.core.io.step:write_step",
+                                          EXPORT_WARM + ("igl",))
                     res = mf.build_features(V, F, M(), box_mesh_manifold(parting.box),
                                             parting, pieces, clearance_mm=p.clearance_mm,
                                             vent_diameter_mm=p.vent_diameter_mm,

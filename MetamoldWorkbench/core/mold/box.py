@@ -117,6 +117,14 @@ class MaximaFinder:
         # maxima within a fraction of the model size, not only within the neighbourhood
         self.match = max(2.0 * self.radius, 0.08 * _mesh.bbox_diagonal(V))
 
+    def masked(self, mask):
+        """The same finder with only the vertices ``mask`` (n,) bool taking part: the
+        neighbourhoods do not depend on the mask, so they are not built again."""
+        import copy
+        out = copy.copy(self)
+        out.mask = mask
+        return out
+
     def maxima(self, up):
         """Indices (k,) int64 of vertices highest along ``up`` within the neighbourhood."""
         up = np.asarray(up, np.float64)
@@ -248,9 +256,10 @@ def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_con
     cand = []
     traps = []
     vmask = [np.zeros(len(V), bool) for _ in range(P)]
+    finder_all = MaximaFinder(V, F, radius)
     for i in range(P):
         vmask[i][np.unique(F[labels == i])] = True
-        finder = MaximaFinder(V, F, radius, vmask[i])
+        finder = finder_all.masked(vmask[i])
         C = cone_directions(piece_normals[i], cone_deg, n_cone)
         cnt = np.array([len(_down_maxima(finder, c)) for c in C])
         keep = cnt <= cnt.min()
@@ -293,7 +302,6 @@ def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_con
         scored.append((int(round(max(hs) / q)), int(round(float(np.prod(ext)) / q ** 3 / 50)),
                        axes, tup, dev))
     scored.sort(key=lambda s: (s[0], s[1], s[4]))
-    finder_all = MaximaFinder(V, F, radius)
     best = None
     for height, vol, axes, tup, dev in scored[:4]:
         for k in range(3):

@@ -100,7 +100,18 @@ class _ModelDocument:
         self.assertEqual(len(mms), len(self.result["pieces"]))
         for mm in mms:
             self.assertValidSolid(mm)
-        self.assertEqual(len(self.objects("Vent")), len(self.result["vents"]))
+        # one Vent per stretch of a vent inside a piece: a vent that runs along a parting
+        # surface is a groove in both pieces, so each vent's line holds one Vent or more
+        axis = FreeCAD.Vector(*self.result["resin_pour_direction"])
+        axis.normalize()
+
+        def on_line(p, q):
+            d = p - q
+            return (d - axis * d.dot(axis)).Length < 1e-3
+        starts = [FreeCAD.Vector(*v["position"]) for v in self.result["vents"]]
+        vents = [v.Position for v in self.objects("Vent")]
+        self.assertTrue(all(any(on_line(p, q) for q in starts) for p in vents))
+        self.assertTrue(all(any(on_line(p, q) for p in vents) for q in starts))
         self.assertEqual(len(self.objects("SealingDam")), 2 * self.result["dams"])
         for v in self.objects("Vent") + self.objects("PourSpout"):
             self.assertEqual(v.getTypeIdOfProperty("Diameter"), "App::PropertyLength")

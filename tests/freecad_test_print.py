@@ -15,8 +15,9 @@ from freecad_test_objects import ROOT, _type, _write_sphere_stl
 
 
 class TestPrintSplit(unittest.TestCase):
-    """A 300 mm sphere designed for a 220 x 400 x 400 bed (one cut; the 220 x 220 x 250 case
-    is tests/test_workshop.py's): a PrintSplit in mold.FCStd whose cut can be moved."""
+    """A 300 mm sphere designed for a 160 x 400 x 400 bed (a cut: each metamold holds half
+    the sphere or more, so it is over 160 mm every way; the 220 x 220 x 250 case is
+    tests/test_workshop.py's): a PrintSplit in mold.FCStd whose cut can be moved."""
 
     @classmethod
     def setUpClass(cls):
@@ -26,7 +27,7 @@ class TestPrintSplit(unittest.TestCase):
         cls.out = os.path.join(cls.tmp, "out")
         r = subprocess.run([os.path.join(ROOT, "metamold"), "design", model, "-o", cls.out,
                             "--faces", "2000", "--directions", "40", "--grid-cells", "50",
-                            "--bed", "220,400,400", "--work", os.path.join(cls.tmp, "work"),
+                            "--bed", "160,400,400", "--work", os.path.join(cls.tmp, "work"),
                             "--progress", "quiet"], capture_output=True, text=True, timeout=900)
         if r.returncode != 0:
             raise RuntimeError("engine failed: " + r.stderr[-2000:])
@@ -39,7 +40,7 @@ class TestPrintSplit(unittest.TestCase):
         doc = FreeCAD.openDocument(os.path.join(self.out, "mold.FCStd"))
         try:
             splits = [o for o in doc.Objects if _type(o) == "PrintSplit" and o.Wall < 0]
-            self.assertTrue(splits, "a 320 mm metamold needs a split on a 220 mm bed")
+            self.assertTrue(splits, "a metamold over 160 mm every way needs a split on a 160 mm bed")
             walls = [o for o in doc.Objects if _type(o) == "PrintSplit" and o.Wall >= 0]
             import json
             plan = json.load(open(os.path.join(self.out, "print", "print.json")))
@@ -55,7 +56,7 @@ class TestPrintSplit(unittest.TestCase):
                 for s in w.Shape.Solids:
                     dims = sorted(max(v.Point.dot(a) for v in s.Vertexes) -
                                   min(v.Point.dot(a) for v in s.Vertexes) for a in w.Frame)
-                    self.assertTrue(all(a <= b for a, b in zip(dims, [220, 400, 400])), dims)
+                    self.assertTrue(all(a <= b for a, b in zip(dims, [160, 400, 400])), dims)
             sp = splits[0]
             solids = sp.Shape.Solids
             self.assertGreaterEqual(len(solids), 2)
@@ -65,7 +66,7 @@ class TestPrintSplit(unittest.TestCase):
             for s in solids:     # extents in the box frame, the parts' frame on the bed
                 dims = sorted(max(v.Point.dot(a) for v in s.Vertexes) -
                               min(v.Point.dot(a) for v in s.Vertexes) for a in sp.Frame)
-                self.assertTrue(all(a <= b for a, b in zip(dims, [220, 400, 400])), dims)
+                self.assertTrue(all(a <= b for a, b in zip(dims, [160, 400, 400])), dims)
             # move the first cut by 5 mm: the parts change, the total stays
             before = sorted(s.Volume for s in solids)
             offs = list(sp.CutOffsets)

@@ -139,13 +139,13 @@ def limit_embeds(model, channels, r, step=0.2):
         return channels
     V, F = model
     e1, e2, _ = orthonormal_frame(r)
+    angles = np.arange(8) * np.pi / 4
+    ring = np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2
     lines, depths = [], []
     for ch in channels:
         d, E = ch["diameter"], max(ch["diameter"], 2.0)
         ts = np.arange(step, E + step, step)
-        angles = np.arange(8) * np.pi / 4
-        offs = np.vstack([np.zeros(3), 0.45 * d * (np.cos(angles)[:, None] * e1
-                                                   + np.sin(angles)[:, None] * e2)])
+        offs = np.vstack([np.zeros(3), 0.45 * d * ring])
         p = np.asarray(ch["position"], np.float64)
         lines.append((p[None, None, :] + offs[:, None, :]
                       - ts[None, :, None] * r[None, None, :]).reshape(-1, 3))

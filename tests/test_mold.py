@@ -506,3 +506,30 @@ def test_far_field_distance_test_is_the_nearest_neighbour_query():
     got = parting._beyond(X, shape, h, P, reach)
     assert 0.2 * len(X) < want.sum() < 0.9 * len(X)
     assert np.array_equal(got, want)
+
+
+def test_a_plug_fills_the_whole_rod_of_a_channel_beside_a_thin_tip():
+    """A vent at the tip of a knight's ear, thinner than the vent: its rod reaches back
+    max(d, 2) mm (channels.embed_depth) and beside the ear that is the other piece's
+    silicone, so that piece holds the rod's stretch as a dent. Plugged, the piece must be
+    one ball again. A plug that began half a diameter back left the rest of the dent under
+    it, closed into a ring: the piece counted as linked and the parting surfaces were built
+    three times over (206 s). The data: that piece and its region within 4 mm of the vent
+    (tests/data/knight_ear_vent.npz, the vent at the origin)."""
+    z = np.load(os.path.join(os.path.dirname(__file__), "data", "knight_ear_vent.npz"))
+    piece = (z["piece_V"].astype(np.float64), z["piece_F"].astype(np.int64))
+    region = (z["region_V"].astype(np.float64), z["region_F"].astype(np.int64))
+    vent = [{"position": [0.0, 0.0, 0.0], "diameter_mm": float(z["diameter"])}]
+    M = ck._M(piece)
+    assert M.genus() == 0 and len(M.decompose()) == 1
+    assert ck.piece_is_ball_when_plugged(piece, vent, None, z["resin"], region=region)
+    # a hole that is not the channel's still fails it: a tunnel across, away from the vent
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    lo, hi = np.split(np.asarray(M.bounding_box()), 2)
+    c = 0.5 * (lo + hi)
+    tunnel = m3.Manifold.cylinder(30.0, 0.6, 0.6, 24, True).translate(c.tolist())
+    holed = M - tunnel
+    assert holed.genus() == 1
+    assert not ck.piece_is_ball_when_plugged(from_manifold(holed), vent, None, z["resin"],
+                                             region=region)

@@ -533,3 +533,52 @@ def test_a_plug_fills_the_whole_rod_of_a_channel_beside_a_thin_tip():
     assert holed.genus() == 1
     assert not ck.piece_is_ball_when_plugged(from_manifold(holed), vent, None, z["resin"],
                                              region=region)
+
+
+def test_a_parting_line_that_touches_itself_at_a_vertex_still_has_its_plane():
+    """Two patches of one piece that meet at a single corner (a checkerboard on a CAD part's
+    face): the parting line passes twice through that vertex, so it is no set of simple
+    loops, but its points and its best-fit plane (§5.1, S_C) are still defined."""
+    from MetamoldWorkbench.core.errors import MetamoldError
+    from MetamoldWorkbench.core.mold import parting as mp
+    V, F = pr.box((40.0, 40.0, 20.0), n=8)
+    C = mh.face_centroids(V, F)
+    top = C[:, 2] > 10.0 - 1e-6
+    lab = (top & (C[:, 0] * C[:, 1] > 0)).astype(np.int64)   # quadrants ++ and --
+    with pytest.raises(MetamoldError):
+        mp.boundary_loops(F, lab == 1)
+    line = mp.parting_line_points(F, lab == 1)
+    centre = np.flatnonzero(np.all(np.abs(V - [0.0, 0.0, 10.0]) < 1e-9, axis=1))
+    assert len(centre) == 1 and np.count_nonzero(line == centre[0]) == 2
+    # each quadrant's boundary is its square's four sides, one edge per cell side
+    edges = np.linalg.norm(V[F[lab == 1][:, [1, 2, 0]]] - V[F[lab == 1]], axis=2)
+    cell = edges.min()
+    assert len(line) == 2 * 4 * round(20.0 / cell)
+    assert np.allclose(V[line][:, 2], 10.0)
+    centers, normals = mp.piece_planes(V, F, lab, np.array([[0, 0, -1.0], [0, 0, 1.0]]))
+    assert abs(centers[1][2] - 10.0) < 1e-9 and abs(abs(normals[1][2]) - 1.0) < 1e-9
+    # the line of piece 0 is the same points, in the other direction
+    assert sorted(mp.parting_line_points(F, lab == 0).tolist()) == sorted(line.tolist())
+
+
+
+def test_a_membrane_that_touches_itself_at_a_point_still_makes_a_blade():
+    """A membrane of two patches that meet at one vertex (where it touches the model at a
+    point, as on a CAD part with holes): its boundary passes twice through that vertex.
+    Split there (mesh.split_pinched_vertices), each patch has a simple boundary loop and
+    the blade is one solid of about the patches' area times its thickness."""
+    from MetamoldWorkbench.core.mold import parting as mp, pieces as mpc
+    V, F = pr.box((40.0, 40.0, 20.0), n=8)
+    C = mh.face_centroids(V, F)
+    Fm = F[(C[:, 2] > 10.0 - 1e-6) & (C[:, 0] * C[:, 1] > 0)]   # quadrants ++ and --
+    V2, F2, source = mh.split_pinched_vertices(V, Fm)
+    assert len(V2) == len(np.unique(Fm)) + 1                     # the corner, twice
+    assert np.array_equal(V2[F2], V[Fm])                          # the same surface
+    assert sorted(len(q) for q in mp.boundary_loops(F2, np.ones(len(F2), bool))) == [16, 16]
+    # a closed surface has no pinch: nothing changes
+    V3, F3, _ = mh.split_pinched_vertices(V, F)
+    assert len(V3) == len(V) and np.array_equal(V3[F3], V[F])
+    blade = mpc.membrane_blade(V, Fm, 0.6, extend=1.0, edge=0.2)
+    area = 2 * 20.0 * 20.0
+    assert len(blade.decompose()) <= 2 and blade.genus() <= 0
+    assert 0.2 * area < blade.volume() < 0.6 * (area + 4 * 2 * 22.0)

@@ -373,3 +373,41 @@ def compact(V, F):
     remap = -np.ones(len(V), dtype=np.int64)
     remap[used] = np.arange(len(used))
     return V[used], remap[F], used
+
+
+def split_pinched_vertices(V, F):
+    """One vertex per fan of faces round it: where a surface touches itself at a vertex
+    (two patches of a membrane meeting at a point of the model), that vertex becomes one
+    copy per patch, so each boundary is a simple loop. The surface and its faces' order are
+    unchanged.
+
+    Returns
+    -------
+    V2 (n2, 3) float64, F2 (m, 3) int64, source (n2,) int64: the vertex each came from.
+    """
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+    F = np.asarray(F, np.int64)
+    m = len(F)
+    corner = np.arange(3 * m).reshape(m, 3)
+    # half-edge (a -> b) of face f at corners (k, k+1); its twin (b -> a) in face g
+    a, b = F.ravel(), F[:, [1, 2, 0]].ravel()
+    ca, cb = corner.ravel(), corner[:, [1, 2, 0]].ravel()
+    key = a * (F.max() + 1) + b
+    twin = b * (F.max() + 1) + a
+    order = np.argsort(key)
+    at = np.searchsorted(key[order], twin)
+    at = np.minimum(at, len(key) - 1)
+    hit = key[order][at] == twin
+    h, t = np.flatnonzero(hit), order[at[hit]]
+    # across an edge a -> b / b -> a the corners at a are one vertex, and those at b
+    rows = np.concatenate([ca[h], cb[h]])
+    cols = np.concatenate([cb[t], ca[t]])
+    G = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(3 * m, 3 * m))
+    _, comp = connected_components(G, directed=False)
+    new, first = np.unique(comp, return_index=True)
+    remap = np.empty(comp.max() + 1, np.int64)
+    remap[new] = np.arange(len(new))
+    source = F.ravel()[first]
+    return (np.asarray(V, np.float64)[source], remap[comp].reshape(m, 3), source)
+

@@ -86,6 +86,23 @@ def boundary_loops(F, face_mask):
     return loops
 
 
+def parting_line_points(F, face_mask):
+    """The vertex indices where the boundary half-edges of a face set start: each point of
+    its parting line once per boundary edge leaving it, so the points of every loop of
+    :func:`boundary_loops`, and defined also where the line touches itself at a vertex
+    (two patches of one piece meeting at a corner, common on CAD parts).
+
+    Returns
+    -------
+    (b,) int64, b the number of boundary edges.
+    """
+    FA = F[face_mask]
+    he = np.stack([FA, np.roll(FA, -1, axis=1)], axis=2).reshape(-1, 2)
+    key = he[:, 0] * (F.max() + 1) + he[:, 1]
+    rkey = he[:, 1] * (F.max() + 1) + he[:, 0]
+    return he[~np.isin(key, rkey), 0].astype(np.int64)
+
+
 def best_fit_plane(P):
     """Least-squares plane of points P (k, 3): (centroid (3,), unit normal (3,))."""
     c = P.mean(axis=0)
@@ -103,10 +120,10 @@ def piece_planes(V, F, labels, directions=None):
     P = int(labels.max()) + 1
     C, N = [], []
     for i in range(P):
-        loops = boundary_loops(F, labels == i)
-        if not loops:
+        line = parting_line_points(F, labels == i)
+        if not len(line):
             raise MetamoldError(f"piece {i} has no parting line", 2)
-        c, n = best_fit_plane(V[np.concatenate(loops)])
+        c, n = best_fit_plane(V[line])
         cA = V[np.unique(F[labels == i])].mean(axis=0)
         if (cA - c) @ n < 0:
             n = -n
@@ -648,7 +665,7 @@ def solve_parting(V, F, labels, directions, label_surface=None, sheets=None,
                                 "islands; try fewer pieces (--max-pieces)", 3)
     far = None
     if P == 2 and far_field:
-        seam = V[np.concatenate(boundary_loops(F, labels == 0))]
+        seam = V[parting_line_points(F, labels == 0)]
         far = (centers[0], pn[0], seam, directions)
     field = PartingField(Vl, Fl, Ll, box, cells=grid_cells, sheets=sheets, far_plane=far)
     return Parting(labels=np.asarray(labels, np.int64), relabelled_faces=int(flipped),

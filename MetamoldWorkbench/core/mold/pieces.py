@@ -56,6 +56,8 @@ def membrane_blade(Vm, Fm, thickness, extend, edge=BLADE_EDGE_MM):
     from scipy.spatial import cKDTree
     Vm, Fm = _mesh.as_mesh(Vm, Fm)
     Vm, Fm, _ = _mesh.compact(Vm, Fm)
+    # a membrane that touches the model at a point has a boundary through it twice
+    Vm, Fm, _ = _mesh.split_pinched_vertices(Vm, Fm)
     loops = _parting.boundary_loops(Fm, np.ones(len(Fm), bool))
     Nv = _mesh.vertex_normals(Vm, Fm)
     E, _ = _mesh.edges(Fm)
@@ -365,9 +367,10 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
         B = membrane_blade(Vm, Fm, blade_mm, extend=max(2.0 * fld.h, 1.5))
         trial = largest_first(base_pieces[i] - B)
         if len(trial) == 1 and handles(trial[0]) < handles(base_pieces[i]):
-            lp = _parting.boundary_loops(Fm, np.ones(len(Fm), bool))
+            Vs, Fs, _ = _mesh.split_pinched_vertices(Vm, Fm)
+            lp = _parting.boundary_loops(Fs, np.ones(len(Fs), bool))
             slit_area += min(blade_mm, BLADE_EDGE_MM) * sum(float(np.linalg.norm(
-                Vm[np.roll(q, -1)] - Vm[q], axis=1).sum()) for q in lp)
+                Vs[np.roll(q, -1)] - Vs[q], axis=1).sum()) for q in lp)
             base_pieces[i] = trial[0]
             unclipped[i] = unclipped[i] - B
             piece_blades[i].append(B)

@@ -172,6 +172,14 @@ def _handle_place(Pm, cell):
     return a, b
 
 
+def _sweeps(P, pieces, count):
+    """The pieces' indices, once, then once more when a move was made and a handle is
+    left (a move for one piece can mend an earlier one's)."""
+    yield from range(P)
+    if count() and any(handles(p) > 0 for p in pieces):
+        yield from range(P)
+
+
 def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
     """Remove handles smaller than the label grid by moving a few cells of silicone (§5).
 
@@ -179,8 +187,10 @@ def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
     of the grid (or where a coarse membrane has mixed labels): the piece gets a handle a
     few cells across. For each such handle (``_handle_boxes``) the silicone of one piece
     inside a small cube goes to the neighbouring piece, or the neighbour's comes over,
-    whichever leaves both single bodies, lowers this piece's genus and does not raise the
-    other's. The parting surface moves there by at most the cube (about six cells).
+    whichever leaves both single bodies and lowers the genus of the two together without
+    raising either's (two pieces linked through each other along a sharp rim both hold a
+    handle there, and the move found for one may mend the other's). The parting surface
+    moves there by at most the cube (about six cells).
 
     Parameters
     ----------
@@ -194,7 +204,7 @@ def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
     """
     P = len(pieces)
     fixed_count = 0
-    for i in range(P):
+    for i in _sweeps(P, pieces, lambda: fixed_count):
         for _ in range(rounds):
             g = handles(pieces[i])
             if g <= 0:
@@ -207,12 +217,18 @@ def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
                     Y = pieces[j] ^ C if j != i else None
                     if Y is None or Y.is_empty():
                         continue
+                    gj = handles(pieces[j])
                     for give in (True, False):
                         ni, nj = (pieces[i] - C, pieces[j] + X) if give else \
                             (pieces[i] + Y, pieces[j] - C)
                         bi, bj = largest_first(ni), largest_first(nj)
-                        if len(bi) != 1 or len(bj) != 1 or handles(bi[0]) >= g or \
-                                handles(bj[0]) > handles(pieces[j]):
+                        if len(bi) != 1 or len(bj) != 1:
+                            continue
+                        # two pieces linked through each other at a sharp rim each hold a
+                        # handle there, and one move may mend the other's first: accept
+                        # any move that raises neither and lowers the two together
+                        hi, hj = handles(bi[0]), handles(bj[0])
+                        if hi > g or hj > gj or hi + hj >= g + gj:
                             continue
                         moved = X if give else Y
                         src, dst = (i, j) if give else (j, i)

@@ -145,9 +145,14 @@ class ModelNode:
         hints = coin.SoShapeHints()
         hints.vertexOrdering = coin.SoShapeHints.COUNTERCLOCKWISE
         hints.creaseAngle = 0.6
+        # the metamolds' cavity faces lie on the model: drawn a little nearer, the model
+        # hides them evenly instead of showing through them in specks (z-fighting)
+        nearer = coin.SoPolygonOffset()
+        nearer.factor.setValue(-1.0)
+        nearer.units.setValue(-2.0)
         self.coords = coin.SoCoordinate3()
         self.faces = coin.SoIndexedFaceSet()
-        for node in (self.material, hints, self.coords, self.faces):
+        for node in (self.material, hints, nearer, self.coords, self.faces):
             self.root.addChild(node)
         self.count = 0
 

@@ -330,3 +330,61 @@ def test_a_channel_across_the_pull_is_a_printed_pipe_on_a_peg(monkeypatch):
         assert len(pegs) == 1 and pegs[0]["pipe_spec"] is spec
     assert all("pipe_spec" not in f for i in range(len(res["features"]))
                for f in document_features(res, i) if not f.get("pipe"))
+
+
+def _goblet():
+    """A goblet, 100 mm tall (revolved about z): a foot 60 mm across, a thin stem and a bowl
+    open at the top. A piece pulled sideways cannot leave the bowl's inside, and the foot
+    hides the underside of the bowl from below and the bowl the foot's top from above."""
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    profile = [(0, 0), (30, 0), (30, 3), (6, 8), (4, 40), (5, 45), (28, 60), (32, 95),
+               (29, 95), (25, 63), (0, 50)]
+    return from_manifold(m3.Manifold.revolve(m3.CrossSection([profile]), 96))
+
+
+def test_a_goblet_is_segmented_again_until_no_piece_is_held_by_the_cast(tmp_path, monkeypatch,
+                                                                          capsys):
+    """The first segmentation of a goblet (two pieces) leaves a third of one piece hidden from
+    its direction in one region. The engine segments again with those faces priced as
+    unreachable wherever they are hidden: three pieces, one of them the bowl's core pulled
+    up, and the design goes on. Without that second solve it is refused."""
+    import json
+    from MetamoldWorkbench.core import cli, pipeline
+    from MetamoldWorkbench.core.io import meshio
+    path = str(tmp_path / "goblet.stl")
+    meshio.write_stl(path, *_goblet())
+    common = ["--size", "100", "--faces", "8000", "--directions", "120",
+              "--work", str(tmp_path / "w"), "--progress", "quiet"]
+    monkeypatch.setattr(pipeline, "OCCLUSION_RESOLVES", 0)
+    assert cli.main(["segment", path, "-o", str(tmp_path / "once")] + common) == 2
+    assert "could not be pulled off" in capsys.readouterr().err
+    assert not (tmp_path / "once").exists()
+    monkeypatch.setattr(pipeline, "OCCLUSION_RESOLVES", 2)
+    assert cli.main(["segment", path, "-o", str(tmp_path / "seg")] + common) == 0
+    d = np.array(json.load(open(tmp_path / "seg" / "segmentation.json"))["directions"])
+    assert len(d) == 3
+    assert max(d[:, 2]) > np.cos(np.radians(20.0))      # the core, out of the bowl upward
+
+
+def test_held_regions_are_priced_unreachable_only_where_they_are_hidden():
+    from MetamoldWorkbench.core.geometry import mesh as M
+    from MetamoldWorkbench.core.segmentation import occlusion
+    V, F = pr.box((10.0, 10.0, 10.0), 4)          # 6 sides x 32 triangles, 100 mm2 each
+    C = M.face_centroids(V, F)
+    labels = (C[:, 2] < 4.999).astype(np.int64)   # piece 1: all but the top side
+    visible = np.ones((len(F), 3), bool)
+    bottom = np.flatnonzero(C[:, 2] < -4.999)
+    visible[bottom, 1] = False                    # hidden from piece 1's direction ...
+    visible[bottom[:5], 2] = False                # ... and a few from another one
+    # the bottom is 20% of piece 1: held only under a bound below that
+    assert occlusion.held_regions(V, F, labels, visible, np.array([0, 1]),
+                                  max_region=0.25) == []
+    (held,) = occlusion.held_regions(V, F, labels, visible, np.array([0, 1]), max_region=0.15)
+    assert sorted(held.tolist()) == sorted(bottom.tolist())
+    m = np.full((len(F), 3), 0.5, np.float32)
+    m2 = occlusion.forbid_hidden(m, visible, [held], 1e8)
+    assert np.all(m2[bottom, 1] == 1e8) and np.all(m2[bottom[:5], 2] == 1e8)
+    assert np.all(m2[bottom[5:], 2] == 0.5) and np.all(m2[bottom, 0] == 0.5)
+    others = np.setdiff1d(np.arange(len(F)), bottom)
+    assert np.all(m2[others] == 0.5) and np.all(m == 0.5)      # the input is kept

@@ -26,6 +26,9 @@ from .params import BY_NAME
 #: the model's longest side is at least this many pour-spout diameters: a smaller model is
 #: dwarfed by its own channels and keys (and usually is a file in metres or unit-less)
 SPOUTS_PER_SIDE = 2.0
+#: segmentations solved again at most, each time a piece is held by a region hidden from
+#: its direction (``segmentation.occlusion``), before the design is refused
+OCCLUSION_RESOLVES = 2
 #: what the export's workers (document bodies, STEP) import while they wait
 EXPORT_WARM = ("manifold3d", "pymeshlab", "scipy.spatial",
                "MetamoldWorkbench.core.geometry.simplify", "MetamoldWorkbench.core.prepare.meshlab")
@@ -310,15 +313,35 @@ class Design:
         prep = self.r["prepare"][0]
 
         def compute(progress):
+            from .segmentation import occlusion
+            from .fields.moldability import DIST_CAP
             painted = painted_faces(prep["V"], prep["F"], p.painted)
-            res = seg.segment(arrays["V"], arrays["F"], m, self.D, max_pieces=p.max_pieces,
-                              lam=p.lam, fixed_directions=p.fixed_directions or None,
-                              forbidden_cones=p.forbidden_cones or None,
-                              max_occluded_area=p.max_occluded_area, visible=self.visible,
-                              time_limit=p.time_limit_s, progress=progress,
-                              painted=painted or None)
-            labels = np.asarray(res["labels"], np.int64)
             nmodel = len(prep["F"])
+
+            def solve(costs):
+                return seg.segment(arrays["V"], arrays["F"], costs, self.D,
+                                   max_pieces=p.max_pieces, lam=p.lam,
+                                   fixed_directions=p.fixed_directions or None,
+                                   forbidden_cones=p.forbidden_cones or None,
+                                   max_occluded_area=p.max_occluded_area,
+                                   visible=self.visible, time_limit=p.time_limit_s,
+                                   progress=progress, painted=painted or None)
+            res, costs = solve(m), m
+            # a piece gripped by a large region hidden from its direction cannot come off:
+            # solve again with those faces priced as unreachable wherever they are hidden
+            for _ in range(OCCLUSION_RESOLVES):
+                held = occlusion.held_regions(arrays["V"], arrays["F"][:nmodel],
+                                              np.asarray(res["labels"])[:nmodel],
+                                              self.visible[:nmodel], res["direction_index"])
+                if not held:
+                    break
+                self.report.info(f"{len(held)} piece(s) would be held by the cast; "
+                                 "segmenting again with those faces given to pieces that "
+                                 "see them")
+                costs = occlusion.forbid_hidden(costs, self.visible, held,
+                                                np.expm1(DIST_CAP))
+                res = solve(costs)
+            labels = np.asarray(res["labels"], np.int64)
             labels_full = seg.transfer_labels(prep["V"], prep["F"], labels[:nmodel],
                                               prep["V_full"], prep["F_full"])
             meta = {"ilp": _jsonable(res["ilp"]), "removed_labels": int(res.get("removed_labels", 0))}
@@ -329,7 +352,8 @@ class Design:
         self._run("segmentation", "segmentation",
                   {"T": p.max_pieces, "lam": p.lam, "fixed": p.fixed_directions,
                    "forbidden": p.forbidden_cones, "occl": p.max_occluded_area,
-                   "tl": p.time_limit_s, "painted": p.painted or []}, ["moldability"],
+                   "tl": p.time_limit_s, "painted": p.painted or [],
+                   "resolves": OCCLUSION_RESOLVES}, ["moldability"],
                   compute)
         # before any mold is built: a piece that cannot come off its cast is refused
         from .segmentation.occlusion import refuse_what_cannot_be_pulled

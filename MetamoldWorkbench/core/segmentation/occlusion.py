@@ -4,8 +4,11 @@ Lipschitz depth included, so shallow undercuts near visible regions count as vis
 held by the cast. Scattered small hidden patches (crevices, which silicone's flexibility
 takes) are common: 7-22% of a piece's area on the shared models, in connected regions of at
 most 9%. One large connected hidden region is not: a closed bottle's inside, seen from
-nowhere but its neck, is 35-40% of each piece in one region. The engine refuses a design
-with such a region before any mold is built (the paper: such shapes cannot be molded)."""
+nowhere but its neck, is 35-40% of each piece in one region. Such a region may also be
+the segmentation's choice, not the shape's: a cup's inside is close to its rim, so cheap
+for a side piece by §4.2.2. The pipeline solves the segmentation again with the region's
+faces priced as unreachable where they are hidden (:func:`forbid_hidden`), and refuses a
+design still held before any mold is built (the paper: such shapes cannot be molded)."""
 import numpy as np
 
 from ..errors import MetamoldError
@@ -13,6 +16,24 @@ from ..geometry import mesh as _mesh
 
 #: the largest share of a piece's area one connected region hidden from its direction may be
 MAX_HIDDEN_REGION = 0.2
+
+
+def _largest_hidden(V, F, labels, visible, direction_index):
+    """Per piece: (fraction of its area hidden from its direction, its largest connected
+    hidden region as face indices, that region's fraction of the piece's area)."""
+    A = _mesh.face_areas(V, F)
+    out = []
+    for i, k in enumerate(direction_index):
+        sel = labels == i
+        hid = sel & ~np.asarray(visible[:, int(k)], bool)
+        total = max(A[sel].sum(), 1e-300)
+        region = np.zeros(0, np.int64)
+        if hid.any():
+            faces = np.flatnonzero(hid)
+            _, comp = _mesh.face_components(F[faces])
+            region = faces[comp == np.argmax(np.bincount(comp, weights=A[faces]))]
+        out.append((float(A[hid].sum() / total), region, float(A[region].sum() / total)))
+    return out
 
 
 def occluded(V, F, labels, visible, direction_index):
@@ -27,21 +48,28 @@ def occluded(V, F, labels, visible, direction_index):
     A = _mesh.face_areas(V, F)
     C = _mesh.face_centroids(V, F)
     out = []
-    for i, k in enumerate(direction_index):
-        sel = labels == i
-        hid = sel & ~np.asarray(visible[:, int(k)], bool)
-        total = max(A[sel].sum(), 1e-300)
-        frac = float(A[hid].sum() / total)
-        where, largest = None, 0.0
-        if hid.any():
-            faces = np.flatnonzero(hid)
-            _, comp = _mesh.face_components(F[faces])
-            big = np.argmax(np.bincount(comp, weights=A[faces]))
-            f = faces[comp == big]
-            where = (A[f, None] * C[f]).sum(0) / A[f].sum()
-            largest = float(A[f].sum() / total)
+    for frac, f, largest in _largest_hidden(V, F, labels, visible, direction_index):
+        where = (A[f, None] * C[f]).sum(0) / A[f].sum() if len(f) else None
         out.append((frac, largest, where))
     return out
+
+
+def held_regions(V, F, labels, visible, direction_index, max_region=MAX_HIDDEN_REGION):
+    """The faces of each connected region hidden from its piece's direction that is larger
+    than ``max_region`` of the piece (what :func:`refuse_what_cannot_be_pulled` refuses),
+    one (r,) int64 array per such piece."""
+    return [f for _, f, largest in _largest_hidden(V, F, labels, visible, direction_index)
+            if largest > max_region]
+
+
+def forbid_hidden(m, visible, regions, cost):
+    """The moldability ``m`` (faces x k) with every face of ``regions`` priced at ``cost``
+    under each direction it is hidden from: the segmentation must give those faces to a
+    piece that sees them (a cup's inside, which a side piece would grip). A copy."""
+    m = np.array(m, copy=True)
+    for f in regions:
+        m[f] = np.where(np.asarray(visible[f], bool), m[f], cost)
+    return m
 
 
 def refuse_what_cannot_be_pulled(V, F, labels, visible, direction_index,

@@ -178,6 +178,9 @@ def attach(obj, kind):
         return
     (SegmentationViewProvider if kind == "Segmentation" else ViewProvider)(vobj, kind)
     style(obj)
+    # the tree keeps the icon it drew before the Proxy was set until told
+    if hasattr(vobj, "signalChangeIcon"):
+        vobj.signalChangeIcon()
 
 
 def _refresh_tree(doc):

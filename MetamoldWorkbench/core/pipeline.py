@@ -29,6 +29,9 @@ SPOUTS_PER_SIDE = 2.0
 #: segmentations solved again at most, each time a piece is held by a region hidden from
 #: its direction (``segmentation.occlusion``), before the design is refused
 OCCLUSION_RESOLVES = 2
+#: HiGHS seconds for such a solve: on a goblet stage 1's MIP has its solution within 0.5%
+#: early and spends the rest of a 60 s budget on the bound (10 s: the same pieces)
+RESOLVE_TIME_LIMIT_S = 10.0
 #: what the export's workers (document bodies, STEP) import while they wait
 EXPORT_WARM = ("manifold3d", "pymeshlab", "scipy.spatial",
                "MetamoldWorkbench.core.geometry.simplify", "MetamoldWorkbench.core.prepare.meshlab")
@@ -307,40 +310,38 @@ class Design:
 
     def stage_segmentation(self):
         from . import segmentation as seg
+        from .segmentation import occlusion as occl
         p = self.params
         arrays, _ = self.r["topology"]
         m = self.r["moldability"][0]["m"]
         prep = self.r["prepare"][0]
 
         def compute(progress):
-            from .segmentation import occlusion
-            from .fields.moldability import DIST_CAP
             painted = painted_faces(prep["V"], prep["F"], p.painted)
             nmodel = len(prep["F"])
 
-            def solve(costs):
+            def solve(costs, time_limit):
                 return seg.segment(arrays["V"], arrays["F"], costs, self.D,
                                    max_pieces=p.max_pieces, lam=p.lam,
                                    fixed_directions=p.fixed_directions or None,
                                    forbidden_cones=p.forbidden_cones or None,
                                    max_occluded_area=p.max_occluded_area,
-                                   visible=self.visible, time_limit=p.time_limit_s,
+                                   visible=self.visible, time_limit=time_limit,
                                    progress=progress, painted=painted or None)
-            res, costs = solve(m), m
+            res, costs = solve(m, p.time_limit_s), m
             # a piece gripped by a large region hidden from its direction cannot come off:
             # solve again with those faces priced as unreachable wherever they are hidden
             for _ in range(OCCLUSION_RESOLVES):
-                held = occlusion.held_regions(arrays["V"], arrays["F"][:nmodel],
-                                              np.asarray(res["labels"])[:nmodel],
-                                              self.visible[:nmodel], res["direction_index"])
+                held = occl.held_regions(arrays["V"], arrays["F"][:nmodel],
+                                         np.asarray(res["labels"])[:nmodel],
+                                         self.visible[:nmodel], res["direction_index"])
                 if not held:
                     break
                 self.report.info(f"{len(held)} piece(s) would be held by the cast; "
                                  "segmenting again with those faces given to pieces that "
                                  "see them")
-                costs = occlusion.forbid_hidden(costs, self.visible, held,
-                                                np.expm1(DIST_CAP))
-                res = solve(costs)
+                costs = occl.forbid_hidden(costs, self.visible, held, occl.HELD_PRICE)
+                res = solve(costs, min(p.time_limit_s, RESOLVE_TIME_LIMIT_S))
             labels = np.asarray(res["labels"], np.int64)
             labels_full = seg.transfer_labels(prep["V"], prep["F"], labels[:nmodel],
                                               prep["V_full"], prep["F_full"])
@@ -353,15 +354,15 @@ class Design:
                   {"T": p.max_pieces, "lam": p.lam, "fixed": p.fixed_directions,
                    "forbidden": p.forbidden_cones, "occl": p.max_occluded_area,
                    "tl": p.time_limit_s, "painted": p.painted or [],
-                   "resolves": OCCLUSION_RESOLVES}, ["moldability"],
+                   "resolves": [OCCLUSION_RESOLVES, RESOLVE_TIME_LIMIT_S, occl.HELD_PRICE]},
+                  ["moldability"],
                   compute)
         # before any mold is built: a piece that cannot come off its cast is refused
-        from .segmentation.occlusion import refuse_what_cannot_be_pulled
         seg_a = self.r["segmentation"][0]
         nmodel = len(prep["F"])
-        refuse_what_cannot_be_pulled(arrays["V"], arrays["F"][:nmodel],
-                                     seg_a["labels"][:nmodel], self.visible[:nmodel],
-                                     seg_a["direction_index"])
+        occl.refuse_what_cannot_be_pulled(arrays["V"], arrays["F"][:nmodel],
+                                          seg_a["labels"][:nmodel], self.visible[:nmodel],
+                                          seg_a["direction_index"])
 
     def _typed(self, stage, timing, params, parents, compute, result_type):
         """:meth:`_run` for a stage whose result is a dataclass with ``to_cache`` /

@@ -16,6 +16,9 @@ from ..geometry import mesh as _mesh
 
 #: the largest share of a piece's area one connected region hidden from its direction may be
 MAX_HIDDEN_REGION = 0.2
+#: the moldability a held region's face gets under a direction it is hidden from: that of a
+#: vertex no visible face reaches (fields.moldability.DIST_CAP, exp(20) - 1)
+HELD_PRICE = float(np.expm1(20.0))
 
 
 def _largest_hidden(V, F, labels, visible, direction_index):

@@ -185,3 +185,57 @@ def test_standing_torus_pulled_across_its_hole_needs_its_membrane():
                         grid_cells=70)
     assert res["membranes"] == 1
     assert_mold_contract(V, F, res, regions=res["base_pieces"])
+
+
+def _knight():
+    """A chess knight, 1,076 triangles, genus 0: a flat round base, a body, a bent neck, a
+    head and two thin ears (manifold3d)."""
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    base = m3.Manifold.cylinder(8, 22, 22, 96)
+    body = m3.Manifold.cylinder(30, 16, 11, 96).translate((0, 0, 8))
+    neck = m3.Manifold.cube((18, 14, 34), True).rotate((0, -25, 0)).translate((6, 0, 48))
+    head = m3.Manifold.cube((30, 13, 14), True).rotate((0, 20, 0)).translate((-2, 0, 68))
+    ears = [m3.Manifold.cylinder(10, 3, 0.5, 32).translate((10, y, 72)) for y in (4, -4)]
+    return from_manifold(base + body + neck + head + ears[0] + ears[1])
+
+
+def _cad_part():
+    """A plate with four holes, a bored boss, a slot through it and a rib: genus 6, with
+    parting lines that touch themselves at a vertex."""
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    part = m3.Manifold.cube((80, 50, 8)) + m3.Manifold.cylinder(20, 10, 10, 64).translate(
+        (40, 25, 0)) + m3.Manifold.cube((4, 30, 14)).translate((62, 10, 0))
+    for x, y in ((10, 10), (70, 10), (10, 40), (70, 40)):
+        part = part - m3.Manifold.cylinder(20, 4, 4, 48).translate((x, y, -5))
+    part = part - m3.Manifold.cylinder(40, 5, 5, 48).translate((40, 25, -5))
+    return from_manifold(part - m3.Manifold.cube((30, 6, 20)).translate((25, 3, -5)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("shape", ["knight", "cad_part"])
+def test_new_shapes_at_the_defaults_are_designed(shape, tmp_path):
+    """#18's "parting that gives up", on shapes the project had not seen, at the defaults
+    (--size 100): the knight was parted four times (its ear's vent failed the plug check,
+    then its base's rim linked both pieces) and is now parted once; the CAD part was
+    refused (a parting line through one vertex twice) and is now designed. Both meet the
+    CONTRACT. The CAD part was parted once when run alone and needed two rebuilds of the
+    parting field beside a `make test` (not yet understood): only the knight's single
+    build is asserted."""
+    V, F = {"knight": _knight, "cad_part": _cad_part}[shape]()
+    assert M.genus(V, F) == {"knight": 0, "cad_part": 6}[shape]
+    path = str(tmp_path / f"{shape}.stl")
+    meshio.write_stl(path, V, F)
+    lines = []
+
+    class Listen(Reporter):
+        def info(self, message):
+            lines.append(message)
+    d = Design(path, DesignParams(size=100.0), str(tmp_path / "work"), Listen("quiet"),
+               use_cache=False)
+    d.run()
+    if shape == "knight":
+        assert not [ln for ln in lines if "rebuilding the parting" in ln], lines
+        assert [s for s, _, _ in d.ran].count("parting") == 1
+    check(d)

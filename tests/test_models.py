@@ -215,14 +215,14 @@ def _cad_part():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("shape", ["knight", "cad_part"])
-def test_new_shapes_at_the_defaults_are_designed(shape, tmp_path):
+def test_new_shapes_at_the_defaults_are_parted_once(shape, tmp_path):
     """#18's "parting that gives up", on shapes the project had not seen, at the defaults
     (--size 100): the knight was parted four times (its ear's vent failed the plug check,
     then its base's rim linked both pieces) and is now parted once; the CAD part was
-    refused (a parting line through one vertex twice) and is now designed. Both meet the
-    CONTRACT. The CAD part was parted once when run alone and needed two rebuilds of the
-    parting field beside a `make test` (not yet understood): only the knight's single
-    build is asserted."""
+    refused (a parting line through one vertex twice), then, written from this test,
+    rebuilt twice: its piece's handle at a hole's rim is closed by the model, and the
+    search of ``piece U model`` found only the model's own tunnels. Each is parted once
+    and meets the CONTRACT."""
     V, F = {"knight": _knight, "cad_part": _cad_part}[shape]()
     assert M.genus(V, F) == {"knight": 0, "cad_part": 6}[shape]
     path = str(tmp_path / f"{shape}.stl")
@@ -235,7 +235,6 @@ def test_new_shapes_at_the_defaults_are_designed(shape, tmp_path):
     d = Design(path, DesignParams(size=100.0), str(tmp_path / "work"), Listen("quiet"),
                use_cache=False)
     d.run()
-    if shape == "knight":
-        assert not [ln for ln in lines if "rebuilding the parting" in ln], lines
-        assert [s for s, _, _ in d.ran].count("parting") == 1
+    assert not [ln for ln in lines if "rebuilding the parting" in ln], lines
+    assert [s for s, _, _ in d.ran].count("parting") == 1
     check(d)

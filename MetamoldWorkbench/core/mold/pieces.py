@@ -141,14 +141,13 @@ def _handle_boxes(Pm, cell, fill=None, max_boxes=24):
 
 
 def _handle_boxes_closed_first(Pm, cell, model):
-    """:func:`_handle_boxes` on ``Pm U model`` (no ring round a finger), and only where that
-    finds none, on Pm alone."""
-    found = False
-    for box in _handle_boxes(Pm, cell, fill=model):
-        found = True
-        yield box
-    if not found:
-        yield from _handle_boxes(Pm, cell)
+    """:func:`_handle_boxes` on ``Pm U model`` (no ring round a finger), then on Pm alone,
+    then the box :func:`_handle_place` follows down to: the caller stops at the first box
+    where a move works. A model of genus > 0 gives ``Pm U model`` its own tunnels, so the
+    first search may find only those (a CAD part's holes) and not the piece's handle."""
+    yield from _handle_boxes(Pm, cell, fill=model)
+    yield from _handle_boxes(Pm, cell)
+    yield _handle_place(Pm, cell)
 
 
 def _handle_place(Pm, cell):

@@ -388,3 +388,9 @@ def test_held_regions_are_priced_unreachable_only_where_they_are_hidden():
     assert np.all(m2[bottom[5:], 2] == 0.5) and np.all(m2[bottom, 0] == 0.5)
     others = np.setdiff1d(np.arange(len(F)), bottom)
     assert np.all(m2[others] == 0.5) and np.all(m == 0.5)      # the input is kept
+    # worth solving again while some direction sees half of it (column 0 sees it all) ...
+    assert occlusion.seen_somewhere(V, F, [held], visible)
+    # ... not when it is hidden from every direction but for a few faces (a bottle's inside)
+    visible[bottom, 0] = False
+    visible[bottom[:5], 0] = True
+    assert not occlusion.seen_somewhere(V, F, [held], visible)

@@ -566,7 +566,8 @@ def test_a_membrane_that_touches_itself_at_a_point_still_makes_a_blade():
     """A membrane of two patches that meet at one vertex (where it touches the model at a
     point, as on a CAD part with holes): its boundary passes twice through that vertex.
     Split there (mesh.split_pinched_vertices), each patch has a simple boundary loop and
-    the blade is one solid of about the patches' area times its thickness."""
+    the blade is a solid of one body per patch or one for both (they touch at a point),
+    each a ball, of about the patches' area times its thickness."""
     from MetamoldWorkbench.core.mold import parting as mp, pieces as mpc
     V, F = pr.box((40.0, 40.0, 20.0), n=8)
     C = mh.face_centroids(V, F)
@@ -580,5 +581,6 @@ def test_a_membrane_that_touches_itself_at_a_point_still_makes_a_blade():
     assert len(V3) == len(V) and np.array_equal(V3[F3], V[F])
     blade = mpc.membrane_blade(V, Fm, 0.6, extend=1.0, edge=0.2)
     area = 2 * 20.0 * 20.0
-    assert len(blade.decompose()) <= 2 and blade.genus() <= 0
+    bodies = blade.decompose()
+    assert len(bodies) in (1, 2) and all(b.genus() == 0 for b in bodies)
     assert 0.2 * area < blade.volume() < 0.6 * (area + 4 * 2 * 22.0)

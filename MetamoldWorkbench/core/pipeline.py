@@ -320,28 +320,32 @@ class Design:
             painted = painted_faces(prep["V"], prep["F"], p.painted)
             nmodel = len(prep["F"])
 
-            def solve(costs, time_limit):
+            def solve(costs, time_limit, **kw):
                 return seg.segment(arrays["V"], arrays["F"], costs, self.D,
                                    max_pieces=p.max_pieces, lam=p.lam,
                                    fixed_directions=p.fixed_directions or None,
                                    forbidden_cones=p.forbidden_cones or None,
                                    max_occluded_area=p.max_occluded_area,
                                    visible=self.visible, time_limit=time_limit,
-                                   progress=progress, painted=painted or None)
+                                   progress=progress, painted=painted or None, **kw)
             res, costs = solve(m, p.time_limit_s), m
+            mu = res["mu"]
             # a piece gripped by a large region hidden from its direction cannot come off:
             # solve again with those faces priced as unreachable wherever they are hidden
+            # (the label weight and the smoothing from the moldability itself)
             for _ in range(OCCLUSION_RESOLVES):
                 held = occl.held_regions(arrays["V"], arrays["F"][:nmodel],
                                          np.asarray(res["labels"])[:nmodel],
                                          self.visible[:nmodel], res["direction_index"])
-                if not held:
-                    break
+                if not held or not occl.seen_somewhere(arrays["V"], arrays["F"], held,
+                                                       self.visible):
+                    break       # a closed bottle's inside: no piece could take it
                 self.report.info(f"{len(held)} piece(s) would be held by the cast; "
                                  "segmenting again with those faces given to pieces that "
                                  "see them")
                 costs = occl.forbid_hidden(costs, self.visible, held, occl.HELD_PRICE)
-                res = solve(costs, min(p.time_limit_s, RESOLVE_TIME_LIMIT_S))
+                res = solve(costs, min(p.time_limit_s, RESOLVE_TIME_LIMIT_S), mu=mu,
+                            smoothing_m=m)
             labels = np.asarray(res["labels"], np.int64)
             labels_full = seg.transfer_labels(prep["V"], prep["F"], labels[:nmodel],
                                               prep["V_full"], prep["F_full"])
@@ -354,7 +358,8 @@ class Design:
                   {"T": p.max_pieces, "lam": p.lam, "fixed": p.fixed_directions,
                    "forbidden": p.forbidden_cones, "occl": p.max_occluded_area,
                    "tl": p.time_limit_s, "painted": p.painted or [],
-                   "resolves": [OCCLUSION_RESOLVES, RESOLVE_TIME_LIMIT_S, occl.HELD_PRICE]},
+                   "resolves": [OCCLUSION_RESOLVES, RESOLVE_TIME_LIMIT_S, occl.HELD_PRICE,
+                                occl.SEEN_SHARE, occl.MAX_HIDDEN_REGION]},
                   ["moldability"],
                   compute)
         # before any mold is built: a piece that cannot come off its cast is refused

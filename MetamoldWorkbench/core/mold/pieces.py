@@ -199,13 +199,14 @@ def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
 
     Returns
     -------
-    int, handles removed.
+    int, moves made (each removes a handle of one piece or the other).
     """
     P = len(pieces)
     fixed_count = 0
     for i in _sweeps(P, pieces, lambda: fixed_count):
         for _ in range(rounds):
-            g = handles(pieces[i])
+            genus = [handles(p) for p in pieces]    # no piece changes until a move is made
+            g = genus[i]
             if g <= 0:
                 break
             done = False
@@ -216,7 +217,7 @@ def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
                     Y = pieces[j] ^ C if j != i else None
                     if Y is None or Y.is_empty():
                         continue
-                    gj = handles(pieces[j])
+                    gj = genus[j]
                     for give in (True, False):
                         ni, nj = (pieces[i] - C, pieces[j] + X) if give else \
                             (pieces[i] + Y, pieces[j] - C)

@@ -65,6 +65,22 @@ def held_regions(V, F, labels, visible, direction_index, max_region=MAX_HIDDEN_R
             if largest > max_region]
 
 
+#: a held region is worth solving again for when this share of its area is visible from
+#: some direction (a cup's inside from above: all of it; a closed bottle's: its neck's view)
+SEEN_SHARE = 0.5
+
+
+def seen_somewhere(V, F, regions, visible, share=SEEN_SHARE):
+    """Whether every held region has ``share`` of its area visible from at least one
+    candidate direction: else no segmentation can give it to a piece that sees it."""
+    A = _mesh.face_areas(V, F)
+    for f in regions:
+        seen = np.asarray(visible[f], bool).any(axis=1)
+        if A[f][seen].sum() < share * A[f].sum():
+            return False
+    return True
+
+
 def forbid_hidden(m, visible, regions, cost):
     """The moldability ``m`` (faces x k) with every face of ``regions`` priced at ``cost``
     under each direction it is hidden from: the segmentation must give those faces to a

@@ -25,7 +25,7 @@ def _snap(D, u, allowed):
 def segment(V, F, m, D, max_pieces=3, lam=0.1, clusters=1000, fixed_directions=None,
             forbidden_cones=None, max_occluded_area=None, visible=None, time_limit=60.0,
             mip_gap=0.01, seed=0, progress=None, mu=None, method="two_stage",
-            cluster_labels=None, painted=None):
+            cluster_labels=None, painted=None, smoothing_m=None):
     """Segment the surface into mold pieces, one extraction direction each (§4.1, §4.3, §4.4).
 
     Parameters
@@ -66,6 +66,9 @@ def segment(V, F, m, D, max_pieces=3, lam=0.1, clusters=1000, fixed_directions=N
         (small k only; raises MetamoldError beyond 20000 sets).
     cluster_labels : (n_faces,) int64, optional
         Precomputed stage-1 clusters (else ``clustering.cluster_faces(V, F, clusters)``).
+    smoothing_m : (n_faces, k) float, optional
+        The moldability the smoothing term's N^j_uv (equation 2) is computed from, when
+        ``m`` is a repriced copy (pipeline: a piece held by the cast); default ``m``.
     painted : list of (direction (3,), faces (m,) int), optional
         Faces a user assigned to a piece ("repainting" before a re-solve; not in the paper).
         Each direction is fixed (snapped like ``fixed_directions``) and its faces are hard
@@ -184,7 +187,8 @@ def segment(V, F, m, D, max_pieces=3, lam=0.1, clusters=1000, fixed_directions=N
     # ---- stage 2: faces, data + smoothing over H
     report(0.6, f"segmentation: stage 2 ({n} faces x {len(H)} directions)")
     unary = wface[:, None] * m[:, H].astype(np.float64)
-    W = lam * scale * _pair_areas_and_moldability(V, F, m, pairs, H)
+    W = lam * scale * _pair_areas_and_moldability(
+        V, F, m if smoothing_m is None else smoothing_m, pairs, H)
     need = [int(np.flatnonzero(H == f)[0]) for f in fixed]
     init = cl_lab[cl].copy()
     pins = {}

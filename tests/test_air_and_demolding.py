@@ -391,6 +391,6 @@ def test_held_regions_are_priced_unreachable_only_where_they_are_hidden():
     # worth solving again while some direction sees half of it (column 0 sees it all) ...
     assert occlusion.seen_somewhere(V, F, [held], visible)
     # ... not when it is hidden from every direction but for a few faces (a bottle's inside)
-    visible[bottom, 0] = False
+    visible[bottom] = False
     visible[bottom[:5], 0] = True
     assert not occlusion.seen_somewhere(V, F, [held], visible)

@@ -389,20 +389,13 @@ def split_pinched_vertices(V, F):
     from scipy.sparse.csgraph import connected_components
     F = np.asarray(F, np.int64)
     m = len(F)
-    corner = np.arange(3 * m).reshape(m, 3)
-    # half-edge (a -> b) of face f at corners (k, k+1); its twin (b -> a) in face g
-    a, b = F.ravel(), F[:, [1, 2, 0]].ravel()
-    ca, cb = corner.ravel(), corner[:, [1, 2, 0]].ravel()
-    key = a * (F.max() + 1) + b
-    twin = b * (F.max() + 1) + a
-    order = np.argsort(key)
-    at = np.searchsorted(key[order], twin)
-    at = np.minimum(at, len(key) - 1)
-    hit = key[order][at] == twin
-    h, t = np.flatnonzero(hit), order[at[hit]]
-    # across an edge a -> b / b -> a the corners at a are one vertex, and those at b
-    rows = np.concatenate([ca[h], cb[h]])
-    cols = np.concatenate([cb[t], ca[t]])
+    pairs, E = face_adjacency(F)
+
+    def corner(f, v):       # the corner of face f at vertex v, as 3 f + its position
+        return 3 * f + np.argmax(F[f] == v[:, None], axis=1)
+    # across a shared edge (a, b) the two faces' corners at a are one vertex, and at b
+    rows = np.concatenate([corner(pairs[:, 0], E[:, 0]), corner(pairs[:, 0], E[:, 1])])
+    cols = np.concatenate([corner(pairs[:, 1], E[:, 0]), corner(pairs[:, 1], E[:, 1])])
     G = sp.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(3 * m, 3 * m))
     _, comp = connected_components(G, directed=False)
     new, first = np.unique(comp, return_index=True)
@@ -410,4 +403,3 @@ def split_pinched_vertices(V, F):
     remap[new] = np.arange(len(new))
     source = F.ravel()[first]
     return (np.asarray(V, np.float64)[source], remap[comp].reshape(m, 3), source)
-

@@ -60,7 +60,7 @@ def boundary_loops(F, face_mask):
         Vertex loops, each oriented like A's half-edges (A on the left seen from outside);
         the first vertex is not repeated.
     """
-    bnd = _boundary_half_edges(F, face_mask)
+    bnd = boundary_half_edges(F, face_mask)
     if len(bnd) == 0:
         return []
     nxt = {}
@@ -92,11 +92,11 @@ def parting_line_points(F, face_mask):
     -------
     (b,) int64, b the number of boundary edges.
     """
-    return _boundary_half_edges(F, face_mask)[:, 0].astype(np.int64)
+    return boundary_half_edges(F, face_mask)[:, 0].astype(np.int64)
 
 
-def _boundary_half_edges(F, face_mask):
-    """(b, 2): the half-edges of the face set whose twin is not in it."""
+def boundary_half_edges(F, face_mask):
+    """(b, 2) int: the half-edges (a, b) of the face set whose twin is not in it."""
     FA = F[face_mask]
     he = np.stack([FA, np.roll(FA, -1, axis=1)], axis=2).reshape(-1, 2)
     key = he[:, 0] * (F.max() + 1) + he[:, 1]

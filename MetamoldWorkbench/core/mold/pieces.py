@@ -383,10 +383,9 @@ def build_pieces(V, F, directions, parting, membranes=None, blade_mm=0.6, M=None
         B = membrane_blade(Vm, Fm, blade_mm, extend=max(2.0 * fld.h, 1.5))
         trial = largest_first(base_pieces[i] - B)
         if len(trial) == 1 and handles(trial[0]) < handles(base_pieces[i]):
-            Vs, Fs, _ = _mesh.split_pinched_vertices(Vm, Fm)
-            lp = _parting.boundary_loops(Fs, np.ones(len(Fs), bool))
-            slit_area += min(blade_mm, BLADE_EDGE_MM) * sum(float(np.linalg.norm(
-                Vs[np.roll(q, -1)] - Vs[q], axis=1).sum()) for q in lp)
+            rim = _parting.boundary_half_edges(Fm, np.ones(len(Fm), bool))
+            slit_area += min(blade_mm, BLADE_EDGE_MM) * float(np.linalg.norm(
+                Vm[rim[:, 1]] - Vm[rim[:, 0]], axis=1).sum())
             base_pieces[i] = trial[0]
             unclipped[i] = unclipped[i] - B
             piece_blades[i].append(B)

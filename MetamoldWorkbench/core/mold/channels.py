@@ -117,10 +117,16 @@ def vent_pockets(V, F, box, channels, vent_diameter_mm, surface=None):
     return kept, unvented
 
 
+def full_embed(diameter):
+    """How far a channel's rod reaches back into the model at most (mm), so that it opens
+    the cavity where the surface curves away under its footprint: ``max(diameter, 2)``."""
+    return max(float(diameter), 2.0)
+
+
 def embed_depth(ch):
     """How far a channel's rod reaches back into the model (mm): it opens the cavity.
-    ``ch["embed"]`` where :func:`limit_embeds` set it, else ``max(diameter, 2)``."""
-    return float(ch.get("embed", max(ch["diameter"], 2.0)))
+    ``ch["embed"]`` where :func:`limit_embeds` set it, else :func:`full_embed`."""
+    return float(ch.get("embed", full_embed(ch["diameter"])))
 
 
 def limit_embeds(model, channels, r, step=0.2):
@@ -143,7 +149,7 @@ def limit_embeds(model, channels, r, step=0.2):
     ring = np.cos(angles)[:, None] * e1 + np.sin(angles)[:, None] * e2
     lines, depths = [], []
     for ch in channels:
-        d, E = ch["diameter"], max(ch["diameter"], 2.0)
+        d, E = ch["diameter"], full_embed(ch["diameter"])
         ts = np.arange(step, E + step, step)
         offs = np.vstack([np.zeros(3), 0.45 * d * ring])
         p = np.asarray(ch["position"], np.float64)

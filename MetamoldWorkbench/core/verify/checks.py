@@ -97,8 +97,9 @@ def piece_is_ball_when_plugged(piece, vents, spout, resin_dir, model=None, other
     hull = m3.Manifold.cube((bb[1] - bb[0]).tolist(), False).translate(bb[0].tolist())
     plugs = []
     for p, d in _channel_list(vents, spout):
-        # from as far back as a channel's rod reaches (channels.embed_depth): beside a tip
-        # thinner than the channel the rod cuts the silicone there too
+        # from as far back as a channel's rod reaches (mold.channels.full_embed, not
+        # imported: channels uses these checks): beside a tip thinner than the channel the
+        # rod cuts the silicone there too
         p0 = p - max(d, 2.0) * np.asarray(resin_dir, float)
         plugs.append(_cyl(p0, resin_dir, reach, d + margin) ^ hull)
     plug_volume = 0.0

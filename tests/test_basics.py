@@ -624,6 +624,40 @@ def test_step_deviation_skips_only_samples_that_lie_on_the_exact_body():
     assert np.allclose(d1, every, atol=1e-9) and d1.max() > 1e-4
 
 
+def test_a_second_try_reuses_the_first_measurement_and_finds_the_same_distances():
+    """Step 1's second try (the cap of a sphere on a box kept exact) measured with what the
+    first try (nothing kept) measured: the samples it shares with the first keep their
+    distances, so fewer points are queried, and the largest distance, each sample's
+    distance and the exact vertices beyond a tolerance are those of measuring all again."""
+    import numpy as np
+    from MetamoldWorkbench.core.geometry import primitives, simplify
+    V, F = primitives.union(primitives.box((40, 30, 20), n=40),
+                            primitives.icosphere(8.0, 5, center=(0, 0, 10)))
+    exact = simplify._Exact(V, F)
+    first = simplify._measured(exact, *simplify.bounded_collapse(V, F, 0.05))
+    cap = V[F].mean(axis=1)[:, 2] > 12.0
+    V2, F2 = simplify.bounded_collapse(V, F, 0.05, kept=cap)
+    calls = []
+    real = simplify._distances
+
+    def counted(P, *a, **k):
+        calls.append(len(P))
+        return real(P, *a, **k)
+    simplify._distances = counted
+    try:
+        again = simplify._measured(exact, V2, F2, prev=first, tolerance_mm=0.01)
+        reused = sum(calls)
+        calls.clear()
+        whole = simplify._measured(exact, V2, F2, tolerance_mm=0.01)
+    finally:
+        simplify._distances = real
+    assert reused < 0.8 * sum(calls)
+    assert np.array_equal(again.d1, whole.d1)
+    assert max(again.d0.max(), again.d1.max()) == max(whole.d0.max(), whole.d1.max()) > 0
+    assert np.array_equal(again.d0 > 0.01, whole.d0 > 0.01) and (whole.d0 > 0.01).any()
+    assert np.all(again.d0 >= whole.d0 - 1e-12)     # a bound stands in only from above
+
+
 def test_unique_rows_is_numpys_row_unique():
     """mesh.unique_rows gives np.unique(axis=0)'s rows, first indices, inverse and counts:
     on float rows (lexsort), on integer rows packed into one key, and on integer rows too

@@ -78,12 +78,36 @@ class Simplified:
 PRECHECK_STRIDE = 16   # one sample in this many is measured before all of them
 
 
-def _distances(P, V, F):
+def _distances(P, V, F, tree=None, faces=False):
+    """Each point's distance to the surface (V, F) (libigl), through ``tree`` (an igl.AABB
+    of it) where given; with ``faces``, also the index of each point's nearest face."""
     import igl
-    d2 = igl.point_mesh_squared_distance(np.ascontiguousarray(P, np.float64),
-                                         np.ascontiguousarray(V, np.float64),
-                                         np.ascontiguousarray(F, np.int64))[0]
-    return np.sqrt(np.maximum(d2, 0.0))
+    P = np.ascontiguousarray(P, np.float64)
+    V, F = np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64)
+    if not len(P):
+        d2, near = np.zeros(0), np.zeros(0, np.int64)
+    elif tree is None:
+        d2, near = igl.point_mesh_squared_distance(P, V, F)[:2]
+    else:
+        d2, near = tree.squared_distance(V, F, P)[:2]
+    d = np.sqrt(np.maximum(d2, 0.0))
+    return (d, np.asarray(near, np.int64)) if faces else d
+
+
+class _Exact:
+    """The exact body the tries are measured to: its search tree, built once for every
+    try, and its vertices on hairs (:func:`on_hairs`)."""
+
+    def __init__(self, V, F):
+        import igl
+        self.V = np.ascontiguousarray(V, np.float64)
+        self.F = np.ascontiguousarray(F, np.int64)
+        self.tree = igl.AABB()
+        self.tree.init(self.V, self.F)
+        self.hairs = on_hairs(self.V, self.F)
+
+    def distances(self, P):
+        return _distances(P, self.V, self.F, self.tree)
 
 
 def _edge_keys(F, n):
@@ -134,16 +158,85 @@ def deviation(V0, F0, V1, F1):
     vertex of both, as an edge collapse keeps the others where they are; the midpoint or
     centroid of an edge or triangle of both, :func:`_on_exact`) is at distance 0 and is
     not queried, nor is an exact vertex :func:`on_hairs` (module docstring)."""
-    d0 = np.zeros(len(V0))
-    ask = (_index_in(V0, V1) < 0) & ~on_hairs(V0, F0)
-    d0[ask] = _distances(V0[ask], V1, F1)
+    m = _measured(_Exact(V0, F0), V1, F1)
+    return m.d0, m.d1
+
+
+@dataclass
+class _Measured:
+    """One try's distances (:func:`deviation`'s d0 and d1), with what the next try reuses:
+    the samples S and, per exact vertex, the key of its nearest simplified triangle
+    (:func:`_triangle_keys`) and whether one was found (``has_near``)."""
+    d0: np.ndarray
+    d1: np.ndarray
+    S: np.ndarray
+    near: np.ndarray
+    has_near: np.ndarray
+
+
+def _triangle_keys(V, F):
+    """(m,) keys, one per triangle, equal where two triangles have the same three corners
+    bit for bit, whatever their order: the corners' bytes, sorted."""
+    corners = _row_keys(np.asarray(V, np.float64)[F].reshape(-1, 3)).reshape(-1, 3)
+    return np.ascontiguousarray(np.sort(corners, axis=1)).view(np.dtype((np.void, 72))).ravel()
+
+
+def _member(keys, pool):
+    """(len(keys),) bool: which of ``keys`` are in ``pool`` (void keys, sorted search)."""
+    if not len(pool) or not len(keys):
+        return np.zeros(len(keys), bool)
+    ps = np.sort(pool)
+    at = np.minimum(np.searchsorted(ps, keys), len(ps) - 1)
+    return ps[at] == keys
+
+
+def _measured(exact, V1, F1, prev=None, tolerance_mm=np.inf):
+    """:func:`deviation` of (V1, F1) to ``exact`` (an _Exact), reusing ``prev``, the
+    _Measured of an earlier try of the same exact body, where it gives the same answer.
+
+    A distance is a function of the point alone, so a sample of this try that is, bit for
+    bit, a sample of the earlier one keeps its distance. An exact vertex whose nearest
+    triangle then is a triangle of this try too is at most as far as then: that bound
+    stands in for it, and is replaced by the measured distance wherever it could be the
+    largest or beyond ``tolerance_mm`` (where the next try keeps faces). The largest
+    distance and the places beyond the tolerance are those of measuring everything."""
+    V0, F0 = exact.V, exact.F
+    n0 = len(V0)
+    keys1 = _triangle_keys(V1, F1)
+    d0 = np.zeros(n0)
+    near = np.zeros(n0, keys1.dtype)
+    has_near = np.zeros(n0, bool)
+    ask = (_index_in(V0, V1) < 0) & ~exact.hairs
+    bound = np.zeros(n0, bool)
+    if prev is not None:
+        bound = ask & prev.has_near
+        bound[bound] = _member(prev.near[bound], keys1)
+        d0[bound], near[bound], has_near[bound] = prev.d0[bound], prev.near[bound], True
+    tree = None
+    if len(F1):
+        import igl
+        tree = igl.AABB()
+        tree.init(np.ascontiguousarray(V1, np.float64), np.ascontiguousarray(F1, np.int64))
+
+    def query(which):
+        d, f = _distances(V0[which], V1, F1, tree, faces=True)
+        d0[which], near[which], has_near[which] = d, keys1[f], True
+    query(ask & ~bound)
+    S = np.zeros((0, 3))
     d1 = np.zeros(0)
     if len(F1):
         S, E = _samples(V1, F1, edges=True)
         d1 = np.zeros(len(S))
-        ask = ~_on_exact(V0, F0, V1, F1, E)
-        d1[ask] = _distances(S[ask], V0, F0)
-    return d0, d1
+        todo = ~_on_exact(V0, F0, V1, F1, E)
+        if prev is not None and len(prev.S):
+            j = _index_in(S, prev.S)
+            same = todo & (j >= 0)
+            d1[same] = prev.d1[j[same]]
+            todo &= ~same
+        d1[todo] = exact.distances(S[todo])
+    top = max(float(d0[~bound].max(initial=0.0)), float(d1.max(initial=0.0)))
+    query(bound & (d0 > min(top, tolerance_mm)))
+    return _Measured(d0, d1, S, near, has_near)
 
 
 def _on_exact(V0, F0, V1, F1, E1):
@@ -172,21 +265,26 @@ def _largest(d0, d1):
 
 def _faithful(V1, F1, vol0, shells0):
     """(V1, F1) is closed, of the exact body's volume (0.1%), in no more shells (a tiny
-    void the booleans left may close; what else went missing, the distance shows)."""
-    return (len(F1) > 0 and is_closed_manifold(F1) and edge_connected_count(F1) <= shells0
-            and abs(signed_volume(V1, F1) - vol0) <= 1e-3 * abs(vol0))
-
-
-def _within(V, F, V1, F1, tolerance_mm, vol0, shells0):
-    """The measured distance between (V1, F1) and the exact (V, F), or None where (V1, F1)
-    is not :func:`_faithful` or lies beyond the tolerance (a sparse subset of the samples is
-    measured first: a failure shows there)."""
-    if not _faithful(V1, F1, vol0, shells0):
+    void the booleans left may close; what else went missing, the distance shows): its
+    number of shells where it is, else None."""
+    if not (len(F1) > 0 and is_closed_manifold(F1)
+            and abs(signed_volume(V1, F1) - vol0) <= 1e-3 * abs(vol0)):
         return None
-    if float(_distances(_samples(V1, F1)[::PRECHECK_STRIDE], V, F).max(initial=0.0)) \
+    shells = edge_connected_count(F1)
+    return shells if shells <= shells0 else None
+
+
+def _within(exact, V1, F1, tolerance_mm, vol0, shells0):
+    """The measured distance between (V1, F1) and the exact body (an _Exact), or None
+    where (V1, F1) is not :func:`_faithful` or lies beyond the tolerance (a sparse subset
+    of the samples is measured first: a failure shows there)."""
+    if _faithful(V1, F1, vol0, shells0) is None:
+        return None
+    if float(exact.distances(_samples(V1, F1)[::PRECHECK_STRIDE]).max(initial=0.0)) \
             > tolerance_mm:
         return None
-    worst = _largest(*deviation(V, F, V1, F1))
+    m = _measured(exact, V1, F1)
+    worst = _largest(m.d0, m.d1)
     return worst if worst <= tolerance_mm else None
 
 
@@ -207,21 +305,25 @@ def bounded_collapse(V, F, tolerance_mm, kept=None):
                           np.asarray(mesh.tri_verts, np.int64).copy())
 
 
-def _collapsed_within(V, F, tolerance_mm, vol0, shells0):
-    """Step 1: the bounded collapse, repeated with the exact faces kept round every place
-    it measured beyond the tolerance (a thin feature it removed); a Simplified or None."""
+def _collapsed_within(exact, tolerance_mm, vol0, shells0):
+    """Step 1: the bounded collapse of the exact body (an _Exact), repeated with the exact
+    faces kept round every place it measured beyond the tolerance (a thin feature it
+    removed); a Simplified or None. Each try reuses what the one before measured where
+    that gives the same distances (:func:`_measured`)."""
+    V, F = exact.V, exact.F
     from scipy.spatial import cKDTree
     kept = np.zeros(len(F), bool)
     centres = cKDTree(V[F].mean(axis=1))
+    m = None
     for radius in KEEP_RADII_MM:
         body = bounded_collapse(V, F, tolerance_mm, kept)
-        if body is None or not _faithful(*body, vol0, shells0):
+        if body is None or _faithful(*body, vol0, shells0) is None:
             return None
-        d0, d1 = deviation(V, F, *body)
-        worst = _largest(d0, d1)
+        m = _measured(exact, *body, prev=m, tolerance_mm=tolerance_mm)
+        worst = _largest(m.d0, m.d1)
         if worst <= tolerance_mm:
             return Simplified(*body, worst)
-        far = np.vstack([V[d0 > tolerance_mm], _samples(*body)[d1 > tolerance_mm]])
+        far = np.vstack([V[m.d0 > tolerance_mm], m.S[m.d1 > tolerance_mm]])
         if kept[centres.query(far)[1]].all():
             return None     # too far where the faces were kept already: a hair (docstring)
         for near in centres.query_ball_point(far, radius):
@@ -254,10 +356,12 @@ def simplified_within(V, F, tolerance_mm, shares=SHARES):
     vol0, shells0 = signed_volume(V, F), edge_connected_count(F)
     # the distances are measured to the body without its zero-volume fins (module docstring)
     body = bounded_collapse(V, F, FIN_MM)
-    if body is not None and _faithful(*body, vol0, shells0):
+    shells = None if body is None else _faithful(*body, vol0, shells0)
+    if shells is not None:
         V, F = body
-        shells0 = edge_connected_count(F)
-    collapsed = _collapsed_within(V, F, tolerance_mm, vol0, shells0)
+        shells0 = shells
+    exact = _Exact(V, F)
+    collapsed = _collapsed_within(exact, tolerance_mm, vol0, shells0)
     if collapsed is None:   # what step 1 could not keep within the tolerance, nor can step 2
         return best
     best = collapsed
@@ -268,7 +372,7 @@ def simplified_within(V, F, tolerance_mm, shares=SHARES):
             V1, F1 = meshlab.decimate(best.V, best.F, int(share * len(best.F)))
         except MetamoldError:
             break
-        worst = _within(V, F, V1, F1, tolerance_mm, vol0, shells0)
+        worst = _within(exact, V1, F1, tolerance_mm, vol0, shells0)
         if worst is None:
             break
         best = Simplified(V1, F1, worst)

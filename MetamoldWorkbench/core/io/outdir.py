@@ -16,9 +16,10 @@ RESULT_VERSION = 2
 def write_outdir(design, folder, reporter):
     """Write every CONTRACT file of a finished design into ``folder``.
 
-    mold.FCStd is built by freecadcmd, a process of its own, started as soon as the
-    document's bodies are coarsened; the pictures and STLs are written here and the STEP
-    files by worker processes while it runs (issue 21).
+    The STEP files, the longest of these to write, are started first, in worker
+    processes; then mold.FCStd, built by freecadcmd, a process of its own, as soon as the
+    document's bodies are coarsened; the pictures and STLs are written here while both run
+    (issue 21).
     """
     prep_a = design.r["prepare"][0]
     seg_a, _ = design.r["segmentation"]
@@ -33,31 +34,50 @@ def write_outdir(design, folder, reporter):
         if not getattr(design, "document_only", False):
             write_pictures_and_meshes(design, folder, labels)
         return
-    fcstd = start_fcstd(design, folder, labels)
+    steps = StepWriters(design, folder)
     try:
-        write_pictures_and_meshes(design, folder, labels)
-        fcstd.wait()
+        fcstd = start_fcstd(design, folder, labels)
+        try:
+            write_pictures_and_meshes(design, folder, labels, steps)
+            fcstd.wait()
+        finally:
+            fcstd.kill()    # on failure: the folder is removed, nothing may still write into it
     finally:
-        fcstd.kill()    # on failure: the folder is removed, nothing may still write into it
+        steps.wait(cancel=True)     # after a failure; a no-op once they are collected
     if not os.path.isfile(os.path.join(folder, "mold.FCStd")):
         raise MetamoldError("freecadcmd wrote no mold.FCStd", exit_code=3)
 
 
-def write_pictures_and_meshes(design, folder, labels):
+class StepWriters:
+    """The metamolds as their STLs store them (``readied``, meshio.stl_ready) and their
+    STEP files started in worker processes (:func:`_steps_beside`); ``wait()`` returns
+    step.write_step's results in order, ``wait(cancel=True)`` stops what still runs."""
+
+    def __init__(self, design, folder):
+        self.readied = [meshio.stl_ready(V, F) for V, F in design.mold["metamolds"]]
+        self._wait = _steps_beside([(os.path.join(folder, f"metamold_{i}.step"), V, F, None,
+                                     design.params.step_tolerance_mm)
+                                    for i, (V, F) in enumerate(self.readied)])
+        self.results = None
+
+    def wait(self, cancel=False):
+        if self.results is None:
+            self.results = self._wait(cancel=cancel)
+        return self.results
+
+
+def write_pictures_and_meshes(design, folder, labels, steps=None):
     """preview.png, exploded.png and every STL and STEP of OUTDIR.
 
     Every STL as it is stored (float32 corners) without slivers: meshio.stl_ready. The
-    STEP files, the longest of these, are written by worker processes meanwhile
-    (:func:`_steps_beside`)."""
+    STEP files are written by worker processes meanwhile (``steps``, a started
+    :class:`StepWriters`, or started here)."""
     prep_a = design.r["prepare"][0]
     seg_a = design.r["segmentation"][0]
     mold = design.mold
-    readied = [meshio.stl_ready(V, F) for V, F in mold["metamolds"]]
-    steps = _steps_beside([(os.path.join(folder, f"metamold_{i}.step"), V, F, None,
-                            design.params.step_tolerance_mm)
-                           for i, (V, F) in enumerate(readied)])
+    steps = steps or StepWriters(design, folder)
     try:
-        for i, (V, F) in enumerate(readied):
+        for i, (V, F) in enumerate(steps.readied):
             meshio.write_stl(os.path.join(folder, f"metamold_{i}.stl"), V, F)
         for i, (V, F) in enumerate(mold["pieces"]):
             meshio.write_stl(os.path.join(folder, f"piece_{i}.stl"), *meshio.stl_ready(V, F))
@@ -69,16 +89,20 @@ def write_pictures_and_meshes(design, folder, labels):
         render_segmentation_png(os.path.join(folder, "preview.png"), prep_a["V"],
                                 prep_a["F"], labels, seg_a["directions"])
         render_exploded_png(os.path.join(folder, "exploded.png"), prep_a["V_full"],
-                            prep_a["F_full"], mold, seg_a["directions"])
+                            prep_a["F_full"], mold, seg_a["directions"],
+                            pieces=getattr(design, "coarse_pieces", None))
     except BaseException:
-        steps(cancel=True)
+        steps.wait(cancel=True)
         raise
-    design.step_files = steps()
+    design.step_files = steps.wait()
 
 
 #: metamolds of more triangles than this together get their STEP files written by worker
 #: processes (a worker takes about a second to start)
 STEP_PARALLEL_FACES = 60_000
+#: ... at this lower priority: mold.FCStd waits on the coarsening and on freecadcmd, while
+#: nothing waits on the STEP files until the end
+STEP_NICENESS = 10
 
 
 def _steps_beside(tasks):
@@ -95,6 +119,11 @@ def _steps_beside(tasks):
     if workers < 2:
         return lambda cancel=False: [] if cancel else [step.write_step(*t) for t in tasks]
     pool = parallel.Pool(workers, "MetamoldWorkbench.core.io.step:write_step", ())
+    for p in pool.procs:
+        try:        # they fill the CPUs the document's coarsening and freecadcmd leave
+            os.setpriority(os.PRIO_PROCESS, p.pid, STEP_NICENESS)
+        except (AttributeError, OSError):       # pragma: no cover - not Linux
+            pass
     out, failed = [None] * len(tasks), []
 
     def collect():
@@ -119,7 +148,7 @@ def _steps_beside(tasks):
     return wait
 
 
-def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
+def render_exploded_png(path, V, F, mold, directions, size=(1000, 750), pieces=None):
     """The exploded assembly (paper Fig. 2): model, silicone pieces and metamolds.
 
     Piece i moves along its extraction direction d_i by 0.6 of the box's size and its
@@ -130,6 +159,9 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
     Parameters
     ----------
     path : str; V, F : the model; mold : ``Design.mold``; directions : (P, 3) unit.
+    pieces : the silicone pieces to draw, default ``mold["pieces"]``; the export passes
+        the document's coarse copies (``mold.document``, 8,000 triangles, within a pixel
+        or two at this size), which halve the picture's work on a scan.
     """
     from .render import PIECE_COLORS, render_image, with_legend, write_png
     D = np.asarray(directions, np.float64)
@@ -139,9 +171,11 @@ def render_exploded_png(path, V, F, mold, directions, size=(1000, 750)):
     entries = [((200, 200, 200), "THE MODEL")]
     for i, d in enumerate(D):
         c = np.asarray(PIECE_COLORS[i % len(PIECE_COLORS)], np.float64)
-        for key, k, shade, name in (("pieces", 0.6, 0.55, f"SILICONE PIECE {i}"),
-                                    ("metamolds", 1.4, 1.0, f"METAMOLD {i} (PRINTED)")):
-            Vi, Fi = mold[key][i]
+        for bodies, k, shade, name in ((pieces or mold["pieces"], 0.6, 0.55,
+                                        f"SILICONE PIECE {i}"),
+                                       (mold["metamolds"], 1.4, 1.0,
+                                        f"METAMOLD {i} (PRINTED)")):
+            Vi, Fi = bodies[i]
             parts.append((np.asarray(Vi) + k * span * d, Fi))
             # silicone in a pale tint of the piece's colour, the printed metamold full
             tint = np.clip(c * shade + 255 * (1 - shade), 0, 255).astype(np.uint8)
@@ -248,6 +282,7 @@ def write_document_spec(design, build, labels, segmentation_ply):
                 "print_frame": [list(map(float, a)) for a in mold["box"]["axes"]]} if split else {}
 
     bodies = design.document_bodies()
+    design.coarse_pieces = bodies.pieces        # exploded.png draws these
     from ..mold.document import document_features
     metamolds = []
     for i, (Vb, Fb) in enumerate(bodies.bases):

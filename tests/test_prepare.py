@@ -290,6 +290,50 @@ def test_shared_models_prepare_to_one_closed_body(name, genus):
     assert vol_seg == pytest.approx(vol_full, rel=0.02)  # remeshing to 12K smooths slightly
 
 
+def _sphere_with_spikes():
+    """A sphere of radius 20 mm with three cones 25 mm long, 1.5 mm across at the base,
+    their tips 25 mm from the centre along x, y and z."""
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    body = m3.Manifold.sphere(20.0, 96)
+    cone = m3.Manifold.cylinder(25.0, 1.5, 0.05, 24)
+    for turn in ((0.0, 0.0, 0.0), (0.0, 90.0, 0.0), (-90.0, 0.0, 0.0)):
+        body = body + cone.rotate(turn)
+    return from_manifold(body)
+
+
+def test_remeshing_stays_within_half_an_edge_of_the_model_and_keeps_thin_tips():
+    """The remeshing that prepare uses (unchecked first, pymeshlab's distance check only
+    where needed) leaves the surface within half an edge length of the input at every
+    sample, and the three cones' tips where they were (25 mm out)."""
+    V, F = _sphere_with_spikes()
+    L = np.sqrt(4.0 * M.face_areas(V, F).sum() / (np.sqrt(3.0) * 4000))
+    V2, F2 = prepare.remeshed_within(V, F, L, prepare.ITERATIONS)
+    assert M.is_closed_manifold(F2) and M.genus(V2, F2) == 0
+    assert prepare.farthest_apart(V, F, V2, F2) <= 0.5 * L
+    assert V2.max(axis=0) == pytest.approx([25.0, 25.0, 25.0], abs=0.05)
+
+
+def test_a_remeshing_that_strays_is_done_again_with_the_distance_check(monkeypatch):
+    """Where the unchecked remeshing moves the surface more than half an edge (here made
+    to shrink the body by 10%), the checked one is what prepare keeps."""
+    from MetamoldWorkbench.core.prepare import meshlab
+    V, F = primitives.icosphere(20.0, 4)
+    real = meshlab.isotropic_remesh
+    checked = []
+
+    def shrunk_unchecked(V, F, L, iterations=6, check_distance=True, **kw):
+        V2, F2 = real(V, F, L, iterations=iterations, check_distance=check_distance, **kw)
+        checked.append(check_distance)
+        return (V2, F2) if check_distance else (0.9 * V2, F2)
+    monkeypatch.setattr(meshlab, "isotropic_remesh", shrunk_unchecked)
+    L = 2.0
+    V2, F2 = prepare.remeshed_within(V, F, L, 4)
+    assert checked == [False, True]
+    assert prepare.farthest_apart(V, F, V2, F2) <= 0.5 * L
+    assert np.linalg.norm(V2, axis=1).min() > 19.0
+
+
 def test_remesh_hits_requested_count_on_a_torus():
     V, F = primitives.torus(20.0, 7.0, 48, 24)
     V2, F2 = prepare.remesh_to_faces(V, F, 5000)

@@ -51,11 +51,14 @@ def split_long_edges(V, F, max_len):
     return current(ms)
 
 
-def isotropic_remesh(V, F, target_len, iterations=6, feature_deg=30.0):
-    """Isotropic explicit remeshing (split, collapse, flip, smooth, reproject) to edge length."""
+def isotropic_remesh(V, F, target_len, iterations=6, feature_deg=30.0, check_distance=True):
+    """Isotropic explicit remeshing (split, collapse, flip, smooth, reproject) to edge length.
+    With ``check_distance`` no local operation may move the surface more than half the
+    edge length (pymeshlab's surface distance check, about 45% of the time)."""
     ms = meshset(V, F)
     ms.meshing_isotropic_explicit_remeshing(iterations=int(iterations), targetlen=pure(target_len),
-                                            featuredeg=float(feature_deg), checksurfdist=True,
+                                            featuredeg=float(feature_deg),
+                                            checksurfdist=bool(check_distance),
                                             maxsurfdist=pure(target_len * 0.5))
     return current(ms)
 

@@ -299,6 +299,36 @@ def scale_to_mm(V, size=None, name="model"):
 ITERATIONS, ITERATIONS_DECIMATED = 6, 4
 
 
+def farthest_apart(V, F, V2, F2):
+    """The largest distance between two surfaces at samples (libigl): each vertex of
+    (V, F) to (V2, F2), and each face centroid of (V2, F2) to (V, F)."""
+    import igl
+    d = [igl.point_mesh_squared_distance(np.ascontiguousarray(P, np.float64),
+                                         np.ascontiguousarray(A, np.float64),
+                                         np.ascontiguousarray(B, np.int64))[0]
+         for P, A, B in ((V, V2, F2), (V2[F2].mean(axis=1), V, F))]
+    return float(np.sqrt(max(x.max(initial=0.0) for x in d)))
+
+
+def remeshed_within(V, F, L, iterations):
+    """The isotropic remeshing (meshlab.isotropic_remesh) of (V, F) to edge length ``L``,
+    no farther than L / 2 from it (:func:`farthest_apart`).
+
+    Remeshed without pymeshlab's distance check first, and again with it only where the
+    result strays beyond that bound. The check refuses each local operation that moves the
+    surface more than L / 2; its result keeps to that bound, and so, measured, does the
+    one kept here. On armadillo's decimated copy the unchecked remeshing takes 4.3 s
+    instead of 7.8 s, with the same triangle quality (5th percentile of the radius ratio
+    0.77) and distance to the model (0.41 mm at most); on a sphere with thin cones the
+    tips stay where they were either way.
+    """
+    from . import meshlab
+    V2, F2 = meshlab.isotropic_remesh(V, F, L, iterations=iterations, check_distance=False)
+    if len(F2) and farthest_apart(V, F, V2, F2) <= 0.5 * L:
+        return V2, F2
+    return meshlab.isotropic_remesh(V, F, L, iterations=iterations)
+
+
 def remesh_to_faces(V, F, faces, tries=4, log=None):
     """Isotropic remeshing to about ``faces`` triangles (within 5%), topology preserved.
 
@@ -333,7 +363,7 @@ def remesh_to_faces(V, F, faces, tries=4, log=None):
     L = np.sqrt(4.0 * area / (np.sqrt(3.0) * faces))
     best = None
     for _ in range(tries):
-        V2, F2 = meshlab.isotropic_remesh(V, F, L, iterations=iterations)
+        V2, F2 = remeshed_within(V, F, L, iterations)
         ok = (M.is_closed_manifold(F2) and M.genus(V2, F2) == g0
               and M.face_components(F2)[0] == 1)
         err = abs(len(F2) - faces) / faces

@@ -221,14 +221,22 @@ def _repair_small_handles(pieces, unclipped, cell, model, rounds=6):
                     for give in (True, False):
                         ni, nj = (pieces[i] - C, pieces[j] + X) if give else \
                             (pieces[i] + Y, pieces[j] - C)
-                        bi, bj = largest_first(ni), largest_first(nj)
-                        if len(bi) != 1 or len(bj) != 1:
-                            continue
                         # two pieces linked through each other at a sharp rim each hold a
                         # handle there, and one move may mend the other's first: accept
-                        # any move that raises neither and lowers the two together
-                        hi, hj = handles(bi[0]), handles(bj[0])
-                        if hi > g or hj > gj or hi + hj >= g + gj:
+                        # any move that raises neither and lowers the two together. Piece
+                        # i first: where j has no handle to lose, i must lose one, and
+                        # most boxes fail there without j's boolean being evaluated.
+                        bi = largest_first(ni)
+                        if len(bi) != 1:
+                            continue
+                        hi = handles(bi[0])
+                        if hi > g or (gj == 0 and hi >= g):
+                            continue
+                        bj = largest_first(nj)
+                        if len(bj) != 1:
+                            continue
+                        hj = handles(bj[0])
+                        if hj > gj or hi + hj >= g + gj:
                             continue
                         moved = X if give else Y
                         src, dst = (i, j) if give else (j, i)

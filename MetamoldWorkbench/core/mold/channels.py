@@ -60,18 +60,32 @@ def meets_model_again(model, p, r, length, diameter, step=0.5):
     """Whether a channel of ``diameter`` from p (on the model) along r for ``length`` runs
     through the model again: its axis and four lines at 0.45 diameter, sampled every ``step``
     mm past the first diameter (fast winding number of the model)."""
+    return meet_model_again(model, [(p, length, diameter)], r, step)[0]
+
+
+def meet_model_again(model, channels, r, step=0.5):
+    """:func:`meets_model_again` of each (p, length, diameter) of ``channels``, all with
+    one winding-number tree of the model (building it is most of the work: 0.3 s on a
+    86K-face scan, each query a few microseconds). Returns a list of bool."""
     import igl
     from ..geometry.directions import orthonormal_frame
     V, F = model
+    r = np.asarray(r, np.float64)
     e1, e2, _ = orthonormal_frame(r)
-    ts = np.arange(diameter, length, step)
-    if not len(ts):
-        return False
-    offs = [np.zeros(3)] + [0.45 * diameter * s * e for e in (e1, e2) for s in (1, -1)]
-    Q = np.vstack([p + o + ts[:, None] * r for o in offs])
-    w = igl.fast_winding_number(np.ascontiguousarray(V, np.float64),
-                                np.ascontiguousarray(F, np.int64), Q)
-    return bool(np.any(np.asarray(w) > 0.5))
+    offs = np.vstack([np.zeros(3)] + [0.45 * s * e for e in (e1, e2) for s in (1, -1)])
+    lines = []
+    for p, length, diameter in channels:
+        ts = np.arange(diameter, length, step)
+        lines.append((np.asarray(p, np.float64)[None, None, :] + diameter * offs[:, None, :]
+                      + ts[None, :, None] * r[None, None, :]).reshape(-1, 3))
+    n = [len(q) for q in lines]
+    if not sum(n):
+        return [False] * len(channels)
+    w = np.asarray(igl.fast_winding_number(np.ascontiguousarray(V, np.float64),
+                                           np.ascontiguousarray(F, np.int64),
+                                           np.vstack(lines))) > 0.5
+    ends = np.cumsum(n)
+    return [bool(w[e - k:e].any()) for e, k in zip(ends, n)]
 
 
 def vent_pockets(V, F, box, channels, vent_diameter_mm, surface=None):
@@ -92,22 +106,27 @@ def vent_pockets(V, F, box, channels, vent_diameter_mm, surface=None):
     from scipy.spatial import cKDTree
     from ..verify import checks
     r = np.asarray(box["resin"], np.float64)
-    kept = [c for c in channels if c["type"] == "spout" or not meets_model_again(
-        (V, F), c["position"], r, c["length"], c["diameter"])]
     Vs, Fs = surface if surface is not None else (V, F)
     tree = cKDTree(V)
+    found = checks.pockets((Vs, Fs), r)
+    starts = [V[int(tree.query(pk["position"])[1])] for pk in found]
+    # every channel's and every pocket vent's path through one winding-number tree
+    again = meet_model_again((V, F), [(c["position"], c["length"], c["diameter"])
+                                      for c in channels] +
+                             [(p, box_exit(box, p, r), vent_diameter_mm) for p in starts], r)
+    kept = [c for c, hit in zip(channels, again) if c["type"] == "spout" or not hit]
     unvented = []
 
     def listed(chs):
         return [dict(position=np.asarray(c["position"]).tolist(), diameter_mm=c["diameter"])
                 for c in chs]
-    for pk in checks.pockets((Vs, Fs), r):
+    for pk, hit in zip(found, again[len(channels):]):
         if checks.pocket_vented(pk, (Vs, Fs), listed(kept[1:]), listed(kept[:1])[0]):
             continue
         v = int(tree.query(pk["position"])[1])
         p = V[v]
         length = box_exit(box, p, r)
-        if meets_model_again((V, F), p, r, length, vent_diameter_mm):
+        if hit:
             unvented.append({"position": p.tolist(), "depth_mm": round(pk["depth_mm"], 2),
                              "reason": "a straight channel along the resin pouring direction "
                                        "from here would pass through the model again"})

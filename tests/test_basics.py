@@ -700,3 +700,24 @@ def test_a_sliver_hole_of_a_b_rep_mesh_is_closed_by_splitting_its_neighbour():
     H = M.fill_sliver_holes(V, np.delete(F, 3, axis=0))
     assert M.is_closed_manifold(H) and M.signed_volume(V, H) == pytest.approx(1000.0)
     assert M.fill_sliver_holes(V, F) is not None and len(M.fill_sliver_holes(V, F)) == len(F)
+
+
+def test_inside_with_built_trees_answers_as_inside_does(monkeypatch):
+    """solids.Inside (each mesh's winding-number tree built once, for many queries) gives
+    inside()'s answers: points in a ball, in a box with a spherical hole, and in neither;
+    the same again where this libigl has no tree class to keep."""
+    import igl
+    import numpy as np
+    from MetamoldWorkbench.core.geometry import primitives
+    from MetamoldWorkbench.core.mold.solids import Inside, from_manifold, inside, to_manifold
+    ball = primitives.icosphere(5.0, 3)
+    Vb, Fb = primitives.box((30, 30, 30), n=4)
+    holed = from_manifold(to_manifold(Vb, Fb) - to_manifold(*primitives.icosphere(8.0, 3)))
+    Q = np.array([[0, 0, 0], [4.0, 0, 0], [6.0, 0, 0], [10.0, 0, 0], [20.0, 0, 0]])
+    want = np.array([[True, True, False, False, False], [False, False, False, True, False]])
+    meshes = [ball, holed]
+    assert np.array_equal(inside(meshes, Q), want)
+    assert np.array_equal(Inside(meshes)(Q), want)
+    assert Inside(meshes).trees is not None       # libigl 2.6.3 has the class
+    monkeypatch.delattr(igl, "FastWindingNumberBVH")
+    assert np.array_equal(Inside(meshes)(Q), want)

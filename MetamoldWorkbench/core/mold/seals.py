@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 
 from ..geometry.booleans import handles
 from ..geometry.directions import orthonormal_frame
-from .solids import box_frame, feature_solid, inside, largest_first, nearest_box_axis, tube
+from .solids import Inside, box_frame, feature_solid, largest_first, nearest_box_axis, tube
 
 DAM_OFFSETS = (0.5, 0.35, 0.65, 0.25, 0.8)   # shares of the clearance a dam's loop is tried at
 DAM_RUN_MM = 15.0   # an open dam shorter than this would hardly stop a leak
@@ -71,6 +71,7 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
     R, bmin, bmax = box_frame(parting.box)
     fld = parting.field
     base_pieces, bp_meshes = pieces.solids, pieces.meshes
+    inside_pieces = Inside(bp_meshes)
     features = [[] for _ in range(P)]
     added = [[] for _ in range(P)]
     cut = [[] for _ in range(P)]
@@ -110,7 +111,7 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
             return fld.lift(i, pts, n, reach)
 
         def sides_ok(pts, dist):
-            both = inside(bp_meshes, np.vstack([pts + dist * n, pts - dist * n]))
+            both = inside_pieces(np.vstack([pts + dist * n, pts - dist * n]))
             up, dn = both[:, :len(pts)], both[:, len(pts):]   # one winding-number tree each
             j = np.argmax(dn, axis=0)
             ok = up[i].all() and dn.any(axis=0).all() and np.all(j == j[0]) and j[0] != i
@@ -144,7 +145,7 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
             # that has them for each neighbouring piece j, capped at their ends
             for cand in loops:
                 sealed = set()
-                for j, run in _dam_runs(i, cand, bp_meshes, n, V, dam_w):
+                for j, run in _dam_runs(i, cand, inside_pieces, n, V, dam_w):
                     if (min(i, j), max(i, j)) in dammed:
                         continue
                     D = feature_solid(dict(type="dam", path=run, width=dam_w, closed=False))
@@ -220,8 +221,8 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
         if any(np.linalg.norm(p - q) < 2.5 * key_d for q in tried):
             continue        # the other side of a membrane tried already
         probe = 0.6 * key_d
-        up, dn = inside(bp_meshes, (p + probe * nm)[None, :])[:, 0], \
-            inside(bp_meshes, (p - probe * nm)[None, :])[:, 0]
+        up, dn = inside_pieces((p + probe * nm)[None, :])[:, 0], \
+            inside_pieces((p - probe * nm)[None, :])[:, 0]
         if not (up.any() and dn.any()):
             continue
         a, b = int(np.argmax(up)), int(np.argmax(dn))
@@ -284,17 +285,17 @@ def neighbouring_pieces(F, labels):
     return sorted({(int(min(x, y)), int(max(x, y))) for x, y in zip(la[d], lb[d])})
 
 
-def _dam_runs(i, cand, bp_meshes, n, V, dam_w):
+def _dam_runs(i, cand, inside_pieces, n, V, dam_w):
     """Open dams along the loop ``cand`` (k, 3), lifted onto parting surface i (NaN where
     the lift failed): for each neighbouring piece j, the stretches of the loop (taken
     round, as a loop) whose points have piece i above and only piece j below, clear of the
     model, one dam width trimmed from each end; each kept when at least DAM_RUN_MM long.
-    Yields (j, path (r, 3))."""
+    ``inside_pieces``: the pieces' solids.Inside. Yields (j, path (r, 3))."""
     k = len(cand)
     fin = np.all(np.isfinite(cand), axis=1)
     Q = np.where(fin[:, None], cand, 0.0)
-    up = inside(bp_meshes, Q + 0.75 * dam_w * n)
-    dn = inside(bp_meshes, Q - 0.75 * dam_w * n)
+    up = inside_pieces(Q + 0.75 * dam_w * n)
+    dn = inside_pieces(Q - 0.75 * dam_w * n)
     below = np.where(dn.sum(axis=0) == 1, np.argmax(dn, axis=0), -1)
     clear = cKDTree(V).query(Q)[0] > 0.5 * dam_w + 1.0
     step = np.linalg.norm(np.roll(Q, -1, axis=0) - Q, axis=1)

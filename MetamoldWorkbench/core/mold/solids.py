@@ -148,6 +148,32 @@ def inside(mesh_list, Q):
     return np.array(out)
 
 
+class Inside:
+    """:func:`inside` for many query sets against the same closed meshes: each mesh's
+    winding-number hierarchy is built once (igl.FastWindingNumberBVH: the same numbers as
+    igl.fast_winding_number, which builds it at every call, 0.12 s on a 150K-triangle
+    silicone piece). A libigl without that class builds them at every call."""
+
+    def __init__(self, mesh_list):
+        import igl
+        self.meshes = [(np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64))
+                       for V, F in mesh_list]
+        self.trees = None
+        if hasattr(igl, "FastWindingNumberBVH"):
+            self.trees = []
+            for V, F in self.meshes:
+                tree = igl.FastWindingNumberBVH()
+                tree.init(V, F)
+                self.trees.append(tree)
+
+    def __call__(self, Q):
+        """(len(mesh_list), k) bool: the points Q (k, 3) inside each mesh."""
+        if self.trees is None:
+            return inside(self.meshes, Q)
+        Q = np.ascontiguousarray(Q, np.float64)
+        return np.array([np.asarray(t.winding_number(Q)) > 0.5 for t in self.trees])
+
+
 def runs(mask):
     """Maximal runs of True in a 1-D bool array: list of (start, stop) index pairs."""
     d = np.diff(np.r_[0, mask.astype(np.int8), 0])

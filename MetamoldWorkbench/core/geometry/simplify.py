@@ -94,16 +94,22 @@ def _distances(P, V, F, tree=None, faces=False):
     return (d, np.asarray(near, np.int64)) if faces else d
 
 
+def _tree(V, F):
+    """libigl's search tree (igl.AABB) of the surface (V, F), for :func:`_distances`."""
+    import igl
+    tree = igl.AABB()
+    tree.init(np.ascontiguousarray(V, np.float64), np.ascontiguousarray(F, np.int64))
+    return tree
+
+
 class _Exact:
     """The exact body the tries are measured to: its search tree, built once for every
     try, and its vertices on hairs (:func:`on_hairs`)."""
 
     def __init__(self, V, F):
-        import igl
         self.V = np.ascontiguousarray(V, np.float64)
         self.F = np.ascontiguousarray(F, np.int64)
-        self.tree = igl.AABB()
-        self.tree.init(self.V, self.F)
+        self.tree = _tree(self.V, self.F)
         self.hairs = on_hairs(self.V, self.F)
 
     def distances(self, P):
@@ -212,11 +218,7 @@ def _measured(exact, V1, F1, prev=None, tolerance_mm=np.inf):
         bound = ask & prev.has_near
         bound[bound] = _member(prev.near[bound], keys1)
         d0[bound], near[bound], has_near[bound] = prev.d0[bound], prev.near[bound], True
-    tree = None
-    if len(F1):
-        import igl
-        tree = igl.AABB()
-        tree.init(np.ascontiguousarray(V1, np.float64), np.ascontiguousarray(F1, np.int64))
+    tree = _tree(V1, F1) if len(F1) else None
 
     def query(which):
         d, f = _distances(V0[which], V1, F1, tree, faces=True)

@@ -60,10 +60,10 @@ def meets_model_again(model, p, r, length, diameter, step=0.5):
     """Whether a channel of ``diameter`` from p (on the model) along r for ``length`` runs
     through the model again: its axis and four lines at 0.45 diameter, sampled every ``step``
     mm past the first diameter (fast winding number of the model)."""
-    return meet_model_again(model, [(p, length, diameter)], r, step)[0]
+    return paths_meet_model_again(model, [(p, length, diameter)], r, step)[0]
 
 
-def meet_model_again(model, channels, r, step=0.5):
+def paths_meet_model_again(model, channels, r, step=0.5):
     """:func:`meets_model_again` of each (p, length, diameter) of ``channels``, all with
     one winding-number tree of the model (building it is most of the work: 0.3 s on a
     86K-face scan, each query a few microseconds). Returns a list of bool."""
@@ -109,23 +109,23 @@ def vent_pockets(V, F, box, channels, vent_diameter_mm, surface=None):
     Vs, Fs = surface if surface is not None else (V, F)
     tree = cKDTree(V)
     found = checks.pockets((Vs, Fs), r)
-    starts = [V[int(tree.query(pk["position"])[1])] for pk in found]
+    # each pocket's vent would start at the model's vertex nearest it
+    starts = [int(tree.query(pk["position"])[1]) for pk in found]
+    lengths = [box_exit(box, V[v], r) for v in starts]
     # every channel's and every pocket vent's path through one winding-number tree
-    again = meet_model_again((V, F), [(c["position"], c["length"], c["diameter"])
-                                      for c in channels] +
-                             [(p, box_exit(box, p, r), vent_diameter_mm) for p in starts], r)
+    again = paths_meet_model_again(
+        (V, F), [(c["position"], c["length"], c["diameter"]) for c in channels] +
+        [(V[v], L, vent_diameter_mm) for v, L in zip(starts, lengths)], r)
     kept = [c for c, hit in zip(channels, again) if c["type"] == "spout" or not hit]
     unvented = []
 
     def listed(chs):
         return [dict(position=np.asarray(c["position"]).tolist(), diameter_mm=c["diameter"])
                 for c in chs]
-    for pk, hit in zip(found, again[len(channels):]):
+    for pk, v, length, hit in zip(found, starts, lengths, again[len(channels):]):
         if checks.pocket_vented(pk, (Vs, Fs), listed(kept[1:]), listed(kept[:1])[0]):
             continue
-        v = int(tree.query(pk["position"])[1])
         p = V[v]
-        length = box_exit(box, p, r)
         if hit:
             unvented.append({"position": p.tolist(), "depth_mm": round(pk["depth_mm"], 2),
                              "reason": "a straight channel along the resin pouring direction "

@@ -138,14 +138,9 @@ def on_box(Q, box, tol):
 
 # ----------------------------------------------------------------------------- queries
 def inside(mesh_list, Q):
-    """(len(mesh_list), k) bool: Q inside each closed mesh (fast winding number)."""
-    import igl
-    out = []
-    for V, F in mesh_list:
-        w = igl.fast_winding_number(np.ascontiguousarray(V), np.ascontiguousarray(F),
-                                    np.ascontiguousarray(Q))
-        out.append(np.asarray(w) > 0.5)
-    return np.array(out)
+    """(len(mesh_list), k) bool: Q inside each closed mesh (fast winding number); for
+    many query sets against the same meshes, keep an :class:`Inside`."""
+    return Inside(mesh_list)(Q)
 
 
 class Inside:
@@ -168,10 +163,13 @@ class Inside:
 
     def __call__(self, Q):
         """(len(mesh_list), k) bool: the points Q (k, 3) inside each mesh."""
-        if self.trees is None:
-            return inside(self.meshes, Q)
+        import igl
         Q = np.ascontiguousarray(Q, np.float64)
-        return np.array([np.asarray(t.winding_number(Q)) > 0.5 for t in self.trees])
+        if self.trees is None:
+            w = [igl.fast_winding_number(V, F, Q) for V, F in self.meshes]
+        else:
+            w = [t.winding_number(Q) for t in self.trees]
+        return np.array([np.asarray(x) > 0.5 for x in w])
 
 
 def runs(mask):

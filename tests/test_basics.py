@@ -416,6 +416,41 @@ def test_stl_ready_removes_a_sliver_and_keeps_the_solid(t):
     assert len(F2) == {0.5: 14, 1e-5: 12, 1e-9: 12}[t]
 
 
+def _box_with_four_corners_in_a_row():
+    """The 20 x 10 x 6 mm box whose top face is split round four corners a, p, q, d in a row
+    along y = 0 (a = -1, p = 0, q = 0.002, d = 1 mm; d 4 nm off the row), with o = (0, 1)
+    above them and w = (0, -1) below: the cap (p, a, q) has its longest edge a-q on the thin
+    triangle (q, a, d), and flipping that edge makes the cap (d, q, p), whose flip makes
+    (p, a, q) again (as armadillo's metamold at --size 150 had)."""
+    V, F = primitives.box((20.0, 10.0, 6.0), 1)
+    top = np.flatnonzero(np.all(V[F][:, :, 2] == 3.0, axis=1))
+    c0, c1, c2, c3 = (int(np.flatnonzero(np.all(V == (x, y, 3.0), axis=1))[0])
+                      for x, y in ((-10, -5), (10, -5), (10, 5), (-10, 5)))
+    a, p, q, d, o, w = len(V) + np.arange(6)
+    V = np.vstack([V, [[-1.0, 0.0, 3.0], [0.0, 0.0, 3.0], [0.002, 0.0, 3.0], [1.0, -4e-9, 3.0],
+                       [0.0, 1.0, 3.0], [0.0, -1.0, 3.0]]])
+    T = [(a, p, o), (p, q, o), (q, d, o), (p, a, q), (q, a, d), (d, a, w), (w, a, c0),
+         (d, w, c1), (w, c0, c1), (o, d, c2), (d, c1, c2), (a, o, c3), (o, c2, c3), (a, c3, c0)]
+    return V, np.vstack([np.delete(F, top, axis=0), T])
+
+
+def test_stl_ready_collapses_a_short_edge_where_flips_would_go_round_in_a_circle():
+    from MetamoldWorkbench.core.io import meshio
+    from MetamoldWorkbench.core.verify import checks as ck
+    V, F = _box_with_four_corners_in_a_row()
+    before = ck.stl_defects(V[F])
+    assert before == {"slivers": 1, "nonmanifold_edges": 0, "open_edges": 0,
+                      "misoriented_edges": 0}
+    assert M.signed_volume(V, F) == pytest.approx(1200.0, abs=1e-9)
+    V2, F2 = meshio.stl_ready(V, F)
+    assert ck.stl_defects(V2[F2]) == {"slivers": 0, "nonmanifold_edges": 0, "open_edges": 0,
+                                      "misoriented_edges": 0}
+    # p-q (2 um) became one corner: two faces fewer, the box unchanged
+    assert len(F2) == len(F) - 2 and len(V2) == len(V) - 1
+    assert M.signed_volume(V2, F2) == pytest.approx(1200.0, abs=1e-9)
+    assert M.genus(V2, F2) == 0
+
+
 def _box_with_a_pleat(levels=(3.0,)):
     """The 20 x 10 x 6 mm box whose top face (and bottom face, for level -3) holds a rhombus
     u-w-v-x 12 um long at its middle, split along w-x, with u then merged into v: the faces

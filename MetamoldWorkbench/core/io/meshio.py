@@ -293,12 +293,14 @@ def stl_ready(V, F, rel_area=1e-12, rounds=6):
     closed oriented 2-manifold as written, without slivers).
 
     The corners are rounded to float32 and those that coincide become one vertex. A triangle
-    whose area is at most ``rel_area`` times the squared bounding-box diagonal is then a
-    needle (one edge far shorter than the others) or a crumb (every edge under 100 times
-    the sliver's side: 0.01 mm on a 100 mm mold), whose shortest edge is collapsed where
-    the link condition keeps the surface a 2-manifold, or a cap (a corner on its longest edge: that
-    edge is flipped, which splits the neighbour across it at the corner). A booleans' sliver
-    moves nothing by more than its own width. Slivers that neither fixes are left as they are.
+    whose area is at most ``rel_area`` times the squared bounding-box diagonal is a sliver.
+    Its shortest edge is collapsed where the link condition keeps the surface a 2-manifold,
+    if that edge is short: under 100 times the sliver's side (0.01 mm on a 100 mm mold),
+    or a thousandth of the longest (a needle); the next shortest where that one fails.
+    Otherwise it is a cap (a corner on its longest edge) and that edge is flipped, which
+    splits the neighbour across it at the corner, unless the flip makes a sliver again (four
+    corners in a row). A booleans' sliver moves nothing by more than its own short edge.
+    Slivers that neither fixes are left as they are.
 
     Returns
     -------
@@ -315,7 +317,8 @@ def stl_ready(V, F, rel_area=1e-12, rounds=6):
         bad = np.flatnonzero(_mesh.face_areas(V, F) <= rel_area * diag2)
         if not len(bad):
             break
-        F, changed = _fix_slivers(V, F, bad, crumb=100.0 * np.sqrt(rel_area * diag2))
+        F, changed = _fix_slivers(V, F, bad, crumb=100.0 * np.sqrt(rel_area * diag2),
+                                  sliver_area=rel_area * diag2)
         if not changed:
             break
     F = _mend_folds(V, F)
@@ -390,10 +393,10 @@ def _one_fan(F, v):
             return steps == len(nxt)
 
 
-def _fix_slivers(V, F, bad, crumb):
+def _fix_slivers(V, F, bad, crumb, sliver_area):
     """One pass of ``stl_ready`` over the slivers ``bad``, each unless a sliver fixed before
-    it in this pass shares a face with it. ``crumb``: a triangle whose longest edge is below
-    this (mm) is collapsed like a needle."""
+    it in this pass shares a face with it. ``crumb`` (mm): an edge this short may be
+    collapsed whatever the sliver's shape; ``sliver_area`` (mm^2): what counts as one."""
     F = F.copy()
     # every query below names a corner of a sliver, and a face only ever takes the corners
     # of a sliver: scanning the faces round the slivers' corners is scanning all of them
@@ -416,39 +419,44 @@ def _fix_slivers(V, F, bad, crumb):
         tri = F[t].tolist()
         lens = [float(np.linalg.norm(V[tri[(k + 1) % 3]] - V[tri[k]])) for k in range(3)]
         k_long, k_short = int(np.argmax(lens)), int(np.argmin(lens))
-        if lens[k_short] <= 1e-3 * lens[k_long] or lens[k_long] <= crumb:
-            # needle (or crumb): collapse its shortest edge p-q onto p (a crumb: the next
-            # shortest where that one fails the link condition)
-            for k in sorted(range(3), key=lambda k: lens[k])[:1 if lens[k_long] > crumb else 3]:
-                p, q = tri[k], tri[(k + 1) % 3]
-                t2 = face_with_edge(q, p)
-                if t2 is None or t2 in touched:
-                    continue
-                fp, fq = faces_of(p), faces_of(q)
-                ring_p = {u for f in fp for u in F[f].tolist()} - {p}
-                ring_q = {u for f in fq for u in F[f].tolist()} - {q}
-                opposite = {tri[(k + 2) % 3]} | (set(F[t2].tolist()) - {p, q})
-                if ring_p & ring_q != opposite or (fp | fq) & touched:
-                    continue
-                for f in fq:
-                    F[f] = np.where(F[f] == q, p, F[f])
-                dead |= {t, t2}
-                touched |= fp | fq
-                changed = True
+        # needle or crumb: collapse a short edge p-q onto p, the shortest first
+        collapsed = False
+        for k in sorted(range(3), key=lambda k: lens[k]):
+            if lens[k] > crumb and lens[k] > 1e-3 * lens[k_long]:
                 break
-        else:
-            # cap: corner c lies on the longest edge a-b; flip a-b to c-d
-            a, b, c = tri[k_long], tri[(k_long + 1) % 3], tri[(k_long + 2) % 3]
-            t2 = face_with_edge(b, a)
+            p, q = tri[k], tri[(k + 1) % 3]
+            t2 = face_with_edge(q, p)
             if t2 is None or t2 in touched:
                 continue
-            d = (set(F[t2].tolist()) - {a, b}).pop()
-            if d == c or face_with_edge(c, d) is not None or face_with_edge(d, c) is not None:
+            fp, fq = faces_of(p), faces_of(q)
+            ring_p = {u for f in fp for u in F[f].tolist()} - {p}
+            ring_q = {u for f in fq for u in F[f].tolist()} - {q}
+            opposite = {tri[(k + 2) % 3]} | (set(F[t2].tolist()) - {p, q})
+            if ring_p & ring_q != opposite or (fp | fq) & touched:
                 continue
-            F[t] = (a, d, c)
-            F[t2] = (d, b, c)
-            touched |= {t, t2}
-            changed = True
+            for f in fq:
+                F[f] = np.where(F[f] == q, p, F[f])
+            dead |= {t, t2}
+            touched |= fp | fq
+            changed = collapsed = True
+            break
+        if collapsed:
+            continue
+        # cap: corner c lies on the longest edge a-b; flip a-b to c-d, unless that makes
+        # a sliver again (c, d and a or b in a row: flipping back and forth for ever)
+        a, b, c = tri[k_long], tri[(k_long + 1) % 3], tri[(k_long + 2) % 3]
+        t2 = face_with_edge(b, a)
+        if t2 is None or t2 in touched:
+            continue
+        d = (set(F[t2].tolist()) - {a, b}).pop()
+        if d == c or face_with_edge(c, d) is not None or face_with_edge(d, c) is not None:
+            continue
+        if _mesh.face_areas(V, np.array([(a, d, c), (d, b, c)])).min() <= sliver_area:
+            continue
+        F[t] = (a, d, c)
+        F[t2] = (d, b, c)
+        touched |= {t, t2}
+        changed = True
     if dead:
         keep = np.ones(len(F), bool)
         keep[list(dead)] = False

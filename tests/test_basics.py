@@ -416,39 +416,46 @@ def test_stl_ready_removes_a_sliver_and_keeps_the_solid(t):
     assert len(F2) == {0.5: 14, 1e-5: 12, 1e-9: 12}[t]
 
 
-def _box_with_four_corners_in_a_row():
-    """The 20 x 10 x 6 mm box whose top face is split round four corners a, p, q, d in a row
-    along y = 0 (a = -1, p = 0, q = 0.002, d = 1 mm; d 4 nm off the row), with o = (0, 1)
-    above them and w = (0, -1) below: the cap (p, a, q) has its longest edge a-q on the thin
-    triangle (q, a, d), and flipping that edge makes the cap (d, q, p), whose flip makes
-    (p, a, q) again (as armadillo's metamold at --size 150 had)."""
+def _box_with_four_corners_in_a_row(row, under):
+    """The 20 x 10 x 6 mm box whose top face is split round four corners in a row along
+    y = 0 (``row``: their (x, y), mm), with o = (0, 1) above them and w = (0, -1) below. Above
+    the row, the triangles (row[k], row[k + 1], o); below it the two triangles ``under``
+    (corner numbers into ``row``), then (row[3], row[0], w): caps whose flips make caps."""
     V, F = primitives.box((20.0, 10.0, 6.0), 1)
     top = np.flatnonzero(np.all(V[F][:, :, 2] == 3.0, axis=1))
     c0, c1, c2, c3 = (int(np.flatnonzero(np.all(V == (x, y, 3.0), axis=1))[0])
                       for x, y in ((-10, -5), (10, -5), (10, 5), (-10, 5)))
-    a, p, q, d, o, w = len(V) + np.arange(6)
-    V = np.vstack([V, [[-1.0, 0.0, 3.0], [0.0, 0.0, 3.0], [0.002, 0.0, 3.0], [1.0, -4e-9, 3.0],
-                       [0.0, 1.0, 3.0], [0.0, -1.0, 3.0]]])
-    T = [(a, p, o), (p, q, o), (q, d, o), (p, a, q), (q, a, d), (d, a, w), (w, a, c0),
-         (d, w, c1), (w, c0, c1), (o, d, c2), (d, c1, c2), (a, o, c3), (o, c2, c3), (a, c3, c0)]
+    r = len(V) + np.arange(4)
+    o, w = len(V) + 4, len(V) + 5
+    V = np.vstack([V, np.column_stack([row, np.full(4, 3.0)]), [[0.0, 1.0, 3.0],
+                                                                  [0.0, -1.0, 3.0]]])
+    a, d = r[0], r[3]
+    T = [(r[0], r[1], o), (r[1], r[2], o), (r[2], r[3], o)] + [tuple(r[list(u)]) for u in under]
+    T += [(d, a, w), (w, a, c0), (d, w, c1), (w, c0, c1), (o, d, c2), (d, c1, c2), (a, o, c3),
+          (o, c2, c3), (a, c3, c0)]
     return V, np.vstack([np.delete(F, top, axis=0), T])
 
 
-def test_stl_ready_collapses_a_short_edge_where_flips_would_go_round_in_a_circle():
+@pytest.mark.parametrize("row, under", [
+    # the cap (p, a, q) flips into the cap (d, q, p) and back (armadillo at --size 150):
+    # its 2 um edge p-q is collapsed
+    ([(-1.0, 0.0), (0.0, 0.0), (0.002, 0.0), (1.0, -4e-9)], [(1, 0, 2), (2, 0, 3)]),
+    # two caps on one edge, whose flip makes two caps again (the goblet): an edge longer
+    # than a crumb (7-12 um) is collapsed, since it moves nothing
+    ([(-0.02, 0.0), (-0.008, 0.0), (0.004, 0.0), (0.011, 0.0)], [(1, 0, 2), (0, 3, 2)])])
+def test_stl_ready_collapses_an_edge_where_flips_would_go_round_in_a_circle(row, under):
     from MetamoldWorkbench.core.io import meshio
     from MetamoldWorkbench.core.verify import checks as ck
-    V, F = _box_with_four_corners_in_a_row()
-    before = ck.stl_defects(V[F])
-    assert before == {"slivers": 1, "nonmanifold_edges": 0, "open_edges": 0,
-                      "misoriented_edges": 0}
-    assert M.signed_volume(V, F) == pytest.approx(1200.0, abs=1e-9)
+    V, F = _box_with_four_corners_in_a_row(np.array(row), under)
+    assert ck.stl_defects(V[F])["slivers"] >= 1
+    assert M.signed_volume(V, F) == pytest.approx(1200.0, abs=1e-9) and M.genus(V, F) == 0
     V2, F2 = meshio.stl_ready(V, F)
     assert ck.stl_defects(V2[F2]) == {"slivers": 0, "nonmanifold_edges": 0, "open_edges": 0,
                                       "misoriented_edges": 0}
-    # p-q (2 um) became one corner: two faces fewer, the box unchanged
-    assert len(F2) == len(F) - 2 and len(V2) == len(V) - 1
+    assert len(V2) < len(V) and len(F2) == len(F) - 2 * (len(V) - len(V2))
     assert M.signed_volume(V2, F2) == pytest.approx(1200.0, abs=1e-9)
     assert M.genus(V2, F2) == 0
+    assert np.abs(V2).max(axis=0) == pytest.approx([10.0, 5.0, 3.0], abs=1e-12)
 
 
 def _box_with_a_pleat(levels=(3.0,)):

@@ -296,11 +296,12 @@ def stl_ready(V, F, rel_area=1e-12, rounds=6):
     whose area is at most ``rel_area`` times the squared bounding-box diagonal is a sliver.
     Its shortest edge is collapsed where the link condition keeps the surface a 2-manifold,
     if that edge is short: under 100 times the sliver's side (0.01 mm on a 100 mm mold),
-    or a thousandth of the longest (a needle); the next shortest where that one fails.
-    Otherwise it is a cap (a corner on its longest edge) and that edge is flipped, which
-    splits the neighbour across it at the corner, unless the flip makes a sliver again (four
-    corners in a row). A booleans' sliver moves nothing by more than its own short edge.
-    Slivers that neither fixes are left as they are.
+    or a thousandth of the longest (a needle); the next shortest where that one fails. An
+    edge up to ten times that is collapsed, either way, where the surface moves by a tenth
+    of the short length at most. Otherwise it is a cap (a corner on its longest edge) and
+    that edge is flipped, which splits the neighbour across it at the corner, unless the flip
+    makes a sliver again (four corners in a row). Slivers that none of these fixes are left
+    as they are.
 
     Returns
     -------
@@ -393,6 +394,23 @@ def _one_fan(F, v):
             return steps == len(nxt)
 
 
+def _collapse_keeps_surface(V, F, fan, p, q, tol, sliver_area):
+    """Moving q to p changes the faces ``fan`` (q's, less the two that vanish) by at most
+    ``tol`` mm: q lies within ``tol`` of the moved faces, and none of those that had an
+    area turns over."""
+    import igl
+    G = np.asarray(F[fan])
+    H = np.where(G == q, p, G)
+    if not len(H):
+        return False
+    d2 = igl.point_mesh_squared_distance(V[q][None, :], V, H)[0]
+    if float(np.sqrt(max(float(np.ravel(d2)[0]), 0.0))) > tol:
+        return False
+    n0, n1 = _mesh.face_normals_raw(V, G), _mesh.face_normals_raw(V, H)
+    had_area = 0.5 * np.linalg.norm(n0, axis=1) > sliver_area
+    return bool(np.all(np.sum(n0 * n1, axis=1)[had_area] > 0.0))
+
+
 def _fix_slivers(V, F, bad, crumb, sliver_area):
     """One pass of ``stl_ready`` over the slivers ``bad``, each unless a sliver fixed before
     it in this pass shares a face with it. ``crumb`` (mm): an edge this short may be
@@ -419,27 +437,38 @@ def _fix_slivers(V, F, bad, crumb, sliver_area):
         tri = F[t].tolist()
         lens = [float(np.linalg.norm(V[tri[(k + 1) % 3]] - V[tri[k]])) for k in range(3)]
         k_long, k_short = int(np.argmax(lens)), int(np.argmin(lens))
-        # needle or crumb: collapse a short edge p-q onto p, the shortest first
+        # needle or crumb: collapse a short edge p-q onto p, the shortest first; a longer
+        # edge (up to ten crumbs) either way where the surface moves by a tenth of a crumb
+        # at most (four corners in a row, whichever way the quad is split)
         collapsed = False
         for k in sorted(range(3), key=lambda k: lens[k]):
-            if lens[k] > crumb and lens[k] > 1e-3 * lens[k_long]:
+            short = lens[k] <= crumb or lens[k] <= 1e-3 * lens[k_long]
+            if not short and lens[k] > 10.0 * crumb:
                 break
-            p, q = tri[k], tri[(k + 1) % 3]
-            t2 = face_with_edge(q, p)
+            t2 = face_with_edge(tri[(k + 1) % 3], tri[k])
             if t2 is None or t2 in touched:
                 continue
-            fp, fq = faces_of(p), faces_of(q)
-            ring_p = {u for f in fp for u in F[f].tolist()} - {p}
-            ring_q = {u for f in fq for u in F[f].tolist()} - {q}
-            opposite = {tri[(k + 2) % 3]} | (set(F[t2].tolist()) - {p, q})
-            if ring_p & ring_q != opposite or (fp | fq) & touched:
-                continue
-            for f in fq:
-                F[f] = np.where(F[f] == q, p, F[f])
-            dead |= {t, t2}
-            touched |= fp | fq
-            changed = collapsed = True
-            break
+            ends = [(tri[k], tri[(k + 1) % 3])]
+            if not short:
+                ends.append(ends[0][::-1])
+            for p, q in ends:
+                fp, fq = faces_of(p), faces_of(q)
+                ring_p = {u for f in fp for u in F[f].tolist()} - {p}
+                ring_q = {u for f in fq for u in F[f].tolist()} - {q}
+                opposite = {tri[(k + 2) % 3]} | (set(F[t2].tolist()) - {p, q})
+                if ring_p & ring_q != opposite or (fp | fq) & touched:
+                    continue
+                if not short and not _collapse_keeps_surface(V, F, sorted(fq - {t, t2}), p, q,
+                                                             0.1 * crumb, sliver_area):
+                    continue
+                for f in fq:
+                    F[f] = np.where(F[f] == q, p, F[f])
+                dead |= {t, t2}
+                touched |= fp | fq
+                changed = collapsed = True
+                break
+            if collapsed:
+                break
         if collapsed:
             continue
         # cap: corner c lies on the longest edge a-b; flip a-b to c-d, unless that makes

@@ -238,3 +238,29 @@ def test_new_shapes_at_the_defaults_are_parted_once(shape, tmp_path):
     assert not [ln for ln in lines if "rebuilding the parting" in ln], lines
     assert [s for s, _, _ in d.ran].count("parting") == 1
     check(d)
+
+
+@pytest.mark.slow
+def test_a_goblet_at_the_defaults_gets_a_dam_on_every_seam(tmp_path):
+    """The goblet of test_air_and_demolding (three pieces: the bowl's core pulled up, two
+    sides). The core's parting surface turns up from the rim into a chimney, so no loop
+    lifted from its plane reaches the seam between the core and one side: that seam's dam
+    runs along the surface itself. Every seam has a dam, and each pair of pieces with fewer
+    than two keys is in skipped_features."""
+    from test_air_and_demolding import _goblet
+    from MetamoldWorkbench.core.io.outdir import seams
+    path = str(tmp_path / "goblet.stl")
+    meshio.write_stl(path, *_goblet())
+    d = Design(path, DesignParams(size=100.0), str(tmp_path / "work"), Reporter("quiet"),
+               use_cache=False)
+    d.run()
+    V, F, res = check(d)
+    table = seams(res, F)
+    assert len(res["pieces"]) == 3 and len(table) == 3
+    assert all(t["dams"] >= 1 for t in table), table
+    assert not [s for s in res["skipped_features"] if s["kind"] == "dam"]
+    short = {tuple(t["pieces"]) for t in table if t["keys"] < 2}
+    assert {s["reason"].split(": ")[0] for s in res["skipped_features"]
+            if s["kind"] == "key"} == {f"only {t['keys']} registration keys between pieces "
+                                       f"{t['pieces'][0]} and {t['pieces'][1]}"
+                                       for t in table if tuple(t["pieces"]) in short}

@@ -584,3 +584,55 @@ def test_a_membrane_that_touches_itself_at_a_point_still_makes_a_blade():
     bodies = blade.decompose()
     assert len(bodies) in (1, 2) and all(b.genus() == 0 for b in bodies)
     assert 0.2 * area < blade.volume() < 0.6 * (area + 4 * 2 * 22.0)
+
+
+def _grid_patch(origin, u, v, nu, nv):
+    """A flat patch origin + s u + t v (s, t in [0, 1]) of nu x nv squares, normals u x v."""
+    s, t = np.meshgrid(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1), indexing="ij")
+    V = np.asarray(origin) + s.reshape(-1, 1) * np.asarray(u) + t.reshape(-1, 1) * np.asarray(v)
+    k = (np.arange(nu)[:, None] * (nv + 1) + np.arange(nv)[None, :]).ravel()
+    F = np.vstack([np.stack([k, k + nv + 1, k + nv + 2], 1), np.stack([k, k + nv + 2, k + 1], 1)])
+    return V, F
+
+
+def test_a_dam_on_a_parting_surface_that_turns_up_a_wall_follows_it():
+    """A 20 mm cube in a 60 mm box; piece 0 is the chimney |x|, |y| < 15 above z = 0 (as
+    the core over a goblet's bowl), piece 1 the rest. Piece 0's parting surface is the
+    chimney's four walls and the ring of floor round the cube: a loop lifted from a
+    horizontal plane cannot lie on the walls. The level line 6 mm from the cube runs up each
+    wall to z = 10 + sqrt(11) and round the floor's corners: one closed dam between pieces 0
+    and 1, on the surface and 6 mm from the cube all the way round."""
+    import igl
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold import seals
+    from MetamoldWorkbench.core.mold.solids import Inside, from_manifold
+    box = m3.Manifold.cube([60.0] * 3, True)
+    cube = m3.Manifold.cube([20.0] * 3, True)
+    chimney = m3.Manifold.cube([30.0, 30.0, 40.0], True).translate([0.0, 0.0, 20.0])
+    pieces = [from_manifold((box ^ chimney) - cube), from_manifold(box - chimney - cube)]
+    parts = [_grid_patch((15, -15, 0), (0, 30, 0), (0, 0, 30), 60, 60),
+             _grid_patch((-15, 15, 0), (0, -30, 0), (0, 0, 30), 60, 60),
+             _grid_patch((15, 15, 0), (-30, 0, 0), (0, 0, 30), 60, 60),
+             _grid_patch((-15, -15, 0), (30, 0, 0), (0, 0, 30), 60, 60),
+             _grid_patch((-15, -15, 0), (0, 30, 0), (30, 0, 0), 60, 60)]
+    Vs = np.vstack([p[0] for p in parts])
+    Fs = np.vstack([p[1] + sum(len(q[0]) for q in parts[:k]) for k, p in enumerate(parts)])
+    Vs, inv = mh.unique_rows(np.round(Vs, 9), return_inverse=True)
+    Fs = inv.reshape(-1)[Fs]
+    C = mh.face_centroids(Vs, Fs)
+    Fs = Fs[~(np.all(np.abs(C[:, :2]) < 10.0, axis=1) & (np.abs(C[:, 2]) < 1e-9))]  # the hole
+    Vc, Fc = from_manifold(cube)
+    runs = list(seals.surface_dam_runs(0, (Vs, Fs), Vc, Fc, Inside(pieces), 3.0, 6.0,
+                                       np.eye(3), np.full(3, -30.0), np.full(3, 30.0)))
+    assert len(runs) == 1
+    j, path, closed = runs[0]
+    assert j == 1 and closed
+    d = np.sqrt(igl.point_mesh_squared_distance(path, Vc, Fc)[0])
+    assert np.abs(d - 6.0).max() < 0.5     # smoothed where it crosses the wall-floor crease
+    on = np.sqrt(igl.point_mesh_squared_distance(path, Vs, Fs)[0])
+    assert on.max() < 0.05
+    assert path[:, 2].max() == pytest.approx(10.0 + np.sqrt(11.0), abs=0.1)
+    assert path[:, 2].min() < 0.3                                  # round the floor's corners
+    turn = np.unwrap(np.arctan2(path[:, 1], path[:, 0]))
+    assert abs(turn[-1] - turn[0]) > 1.9 * np.pi                   # once round the chimney
+    assert np.linalg.norm(np.diff(path, axis=0), axis=1).max() < 3.0

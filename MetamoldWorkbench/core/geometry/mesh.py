@@ -403,3 +403,64 @@ def split_pinched_vertices(V, F):
     remap[new] = np.arange(len(new))
     source = F.ravel()[first]
     return (np.asarray(V, np.float64)[source], remap[comp].reshape(m, 3), source)
+
+
+def level_lines(V, F, f, level):
+    """The level line {f = level} of a function f given at the vertices and linear over each
+    triangle: the points where it crosses the edges, chained face by face.
+
+    Returns
+    -------
+    list of (P (k, 3) float64, N (k, 3) float64, closed bool): each line's points, the mean
+    unit normal of the faces it crosses at each point, and whether it closes on itself (an
+    open line ends on the mesh's border or at an edge of more than two faces).
+    """
+    V = np.asarray(V, np.float64)
+    F = np.asarray(F, np.int64)
+    g = np.asarray(f, np.float64) - level
+    g = np.where(g == 0.0, 1e-12, g)            # a vertex on the level counts as above it
+    s = g[F] > 0
+    cross = np.flatnonzero(s.any(axis=1) & ~s.all(axis=1))
+    if not len(cross):
+        return []
+    Fc, sc = F[cross], s[cross]
+    cut = sc != np.roll(sc, -1, axis=1)         # edge k = (corner k, corner k + 1)
+    ks = np.argsort(~cut, axis=1, kind="stable")[:, :2]    # the two edges each face cuts
+    r = np.arange(len(Fc))[:, None]
+    a, b = Fc[r, ks], Fc[r, (ks + 1) % 3]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    keys, node = np.unique(lo * len(V) + hi, return_inverse=True)
+    node = node.reshape(-1, 2)
+    ea, eb = keys // len(V), keys % len(V)
+    t = g[ea] / (g[ea] - g[eb])
+    P = V[ea] + t[:, None] * (V[eb] - V[ea])
+    N = np.zeros_like(P)
+    fn = face_normals(V, Fc)
+    np.add.at(N, node[:, 0], fn)
+    np.add.at(N, node[:, 1], fn)
+    N /= np.maximum(np.linalg.norm(N, axis=1, keepdims=True), 1e-300)
+    links = [[] for _ in range(len(keys))]
+    for fi, (x, y) in enumerate(node.tolist()):
+        links[x].append((y, fi))
+        links[y].append((x, fi))
+    used = np.zeros(len(node), bool)
+    lines = []
+    # open lines from their ends first, then what is left: loops
+    for start in sorted(range(len(keys)), key=lambda v: len(links[v]) != 1):
+        while True:
+            path, cur, closed = [start], start, False
+            while True:
+                nxt = next(((y, fi) for y, fi in links[cur] if not used[fi]), None)
+                if nxt is None:
+                    break
+                used[nxt[1]] = True
+                cur = nxt[0]
+                if cur == start:
+                    closed = True
+                    break
+                path.append(cur)
+            if len(path) > 1:
+                lines.append((P[path], N[path], closed))
+            if not any(not used[fi] for _, fi in links[start]):
+                break
+    return lines

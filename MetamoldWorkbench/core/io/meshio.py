@@ -436,7 +436,7 @@ def _fix_slivers(V, F, bad, crumb, sliver_area):
             continue
         tri = F[t].tolist()
         lens = [float(np.linalg.norm(V[tri[(k + 1) % 3]] - V[tri[k]])) for k in range(3)]
-        k_long, k_short = int(np.argmax(lens)), int(np.argmin(lens))
+        k_long = int(np.argmax(lens))
         # needle or crumb: collapse a short edge p-q onto p, the shortest first; a longer
         # edge (up to ten crumbs) either way where the surface moves by a tenth of a crumb
         # at most (four corners in a row, whichever way the quad is split)

@@ -9,9 +9,11 @@ stay one body of the same genus.
 Approximations (README): dams are round tubes (width = diameter, height = radius above the
 surface) along one loop at mid clearance; where no loop has one neighbouring piece under
 it all (three pieces, or a surface that leaves the loop), an open run, capped, along the
-part of a loop that lies between piece i and each neighbour; keys are spheres at the footprint's corners and side middles, and
-where fewer than two fit there, on the parting surface's own faces that leave them room;
-one more on each membrane shared by two pieces (§5.2), at its point farthest from the model.
+part of a loop that lies between piece i and each neighbour; for a pair neither reaches,
+the level line of the distance to the model on the parting surface itself. Keys are
+spheres at the footprint's corners and side middles, and where a pair of pieces has fewer
+than two, on their parting surface's own faces that leave them room; one more on each
+membrane shared by two pieces (§5.2), at its point farthest from the model.
 """
 from dataclasses import dataclass, field
 
@@ -78,6 +80,9 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
     n_dams = n_keys = 0
     skipped = []
     dammed = set()      # pairs of pieces (a < b) sealed by a dam
+    keys_of, room_of = {}, {}   # per pair: keys; places with room, those between it, failed
+    dam_paths = []
+    pairs = neighbouring_pieces(F, parting.labels)
     dam_w = min(3.0, wall_thickness_mm)
     key_d = min(6.0, 0.5 * clearance_mm + 1.0)
     reach = 0.5 * float(np.max(bmax - bmin))
@@ -95,6 +100,11 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
 
     def place(i, j, fd):
         fd = dict(fd, pieces=[int(i), int(j)])      # the seam it seals or registers
+        pair = (min(i, j), max(i, j))
+        if fd["type"] == "key":
+            keys_of[pair] = keys_of.get(pair, 0) + 1
+        else:
+            dam_paths.append(np.asarray(fd["path"], np.float64))
         features[i].append(dict(fd, sign=-1))
         features[j].append(dict(fd, sign=1))
         added[i].append(fd)
@@ -110,12 +120,15 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
             pts = c + xy[:, 0:1] * fr[0] + xy[:, 1:2] * fr[1]
             return fld.lift(i, pts, n, reach)
 
-        def sides_ok(pts, dist):
+        def below(pts, dist):
+            """Per point: the piece ``dist`` below it (-1: none), where piece i is above."""
             both = inside_pieces(np.vstack([pts + dist * n, pts - dist * n]))
             up, dn = both[:, :len(pts)], both[:, len(pts):]   # one winding-number tree each
-            j = np.argmax(dn, axis=0)
-            ok = up[i].all() and dn.any(axis=0).all() and np.all(j == j[0]) and j[0] != i
-            return ok, int(j[0])
+            return np.where(up[i] & dn.any(axis=0), np.argmax(dn, axis=0), -1)
+
+        def sides_ok(pts, dist):
+            j = below(pts, dist)
+            return bool(np.all(j == j[0]) and j[0] not in (-1, i)), int(j[0])
         # dam: convex hull of the model footprint offset into the clearance, lifted onto the
         # parting surface; the first offset whose loop stays on the surface is used
         path = None
@@ -145,9 +158,9 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
             # that has them for each neighbouring piece j, capped at their ends
             for cand in loops:
                 sealed = set()
-                for j, run in _dam_runs(i, cand, inside_pieces, n, V, dam_w):
-                    if (min(i, j), max(i, j)) in dammed:
-                        continue
+                for j, run, whole in _dam_runs(i, cand, inside_pieces, n, V, dam_w):
+                    if whole or (min(i, j), max(i, j)) in dammed:
+                        continue            # whole: the closed loop tried above
                     D = feature_solid(dict(type="dam", path=run, width=dam_w, closed=False))
                     if keeps_topology(i, j, D):
                         place(i, j, dict(type="dam", path=run.tolist(), width=dam_w,
@@ -155,8 +168,27 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
                         n_dams += 1
                         sealed.add((min(i, j), max(i, j)))
                 dammed |= sealed
-        # keys between the dam and the box walls: the footprint's corners, then the
+        # seams of piece i still open: runs along the surface itself, at a distance from
+        # the model, where the lift from the plane misses it
+        todo = {b if a == i else a for a, b in pairs if i in (a, b)} - \
+            {b if a == i else a for a, b in dammed if i in (a, b)}
+        for frac in DAM_OFFSETS if todo else ():
+            for j, run, whole in surface_dam_runs(i, pieces.parting_surfaces[i], V, F,
+                                                  inside_pieces, dam_w, frac * clearance_mm,
+                                                  R, bmin, bmax):
+                if j not in todo:
+                    continue
+                fd = dict(type="dam", path=run, width=dam_w, closed=bool(whole))
+                if keeps_topology(i, j, feature_solid(fd)):
+                    place(i, j, dict(fd, path=run.tolist(), height=dam_w / 2))
+                    n_dams += 1
+                    dammed.add((min(i, j), max(i, j)))
+                    todo.discard(j)
+            if not todo:
+                break
+        # keys between the dams and the box walls: the footprint's corners, then the
         # middles of its sides, at most four, each on the surface with one piece either side
+        dams_here = np.vstack(dam_paths) if dam_paths else None
         ax = nearest_box_axis(R, n)
         o1, o2 = [a for a in range(3) if a != ax]
         inset = max(0.25 * clearance_mm, key_d)
@@ -189,31 +221,33 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
                 continue
             if np.min(np.linalg.norm(V - kp, axis=1)) < key_d + 1.0:
                 continue
-            if path is not None and np.min(np.linalg.norm(path - kp, axis=1)) < key_d / 2 + dam_w:
+            if dams_here is not None and \
+                    np.min(np.linalg.norm(dams_here - kp, axis=1)) < key_d / 2 + dam_w:
                 continue
             if any(np.linalg.norm(kp - q) < 2.5 * key_d for q in placed_keys):
                 continue
             ok, j = sides_ok(kp[None, :], 0.6 * key_d)
             if ok:
                 n_keys += place_key(kp, j)
+        # a seam of piece i with fewer than MIN_KEYS: keys on the surface's own faces
         room = None
-        if len(placed_keys) < MIN_KEYS:
-            room = _key_room(pieces.parting_surfaces[i], n, V, R, bmin, bmax, key_d, path,
-                             dam_w)
-            for kp, j in _surface_key_spots(i, room, placed_keys,
-                                            lambda q: sides_ok(q[None, :], 0.6 * key_d),
-                                            key_d):
-                n_keys += place_key(kp, j)
-                if len(placed_keys) == MIN_KEYS:
+        for j in sorted({b if a == i else a for a, b in pairs if i in (a, b)}):
+            pair = (min(i, j), max(i, j))
+            if keys_of.get(pair, 0) >= MIN_KEYS:
+                continue
+            if room is None:
+                room = _key_room(pieces.parting_surfaces[i], n, V, R, bmin, bmax, key_d,
+                                 dams_here, dam_w)
+                room_below = below(room, 0.6 * key_d) if len(room) else np.zeros(0, int)
+            failed = 0
+            for kp, _ in _surface_key_spots(i, room[room_below == j], placed_keys,
+                                            lambda q: (True, j), key_d):
+                made = place_key(kp, j)
+                n_keys += made
+                failed += 1 - made
+                if keys_of.get(pair, 0) >= MIN_KEYS:
                     break
-        if len(placed_keys) < 2:
-            why = ("the surface is too steep or borders a third piece where there is room"
-                   if room is not None and len(room) else
-                   f"no place on it lies {key_d + 1:.0f} mm from the model, "
-                   f"{0.5 * key_d + 1.5:.1f} mm inside the box walls and clear of the dam; "
-                   "a larger --clearance gives the keys room")
-            skipped.append({"kind": "key", "reason": f"only {len(placed_keys)} registration "
-                            f"keys on parting surface {i}: {why}"})
+            room_of[pair] = (len(room), int(np.sum(room_below == j)), failed)
     # §5.2: "registration pegs and holes are added on the parting surface in correspondence
     # of topological membranes shared among different mold pieces"
     tried = []
@@ -243,7 +277,23 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
                             f"membrane between pieces {a} and {b} at "
                             f"({kp[0]:.1f}, {kp[1]:.1f}, {kp[2]:.1f}): a {key_d:.0f} mm key "
                             "there would change a piece's topology"})
-    for a_, b_ in neighbouring_pieces(F, parting.labels):
+    for pair in pairs:
+        if keys_of.get(pair, 0) < MIN_KEYS:
+            room, between, failed = room_of.get(pair, (0, 0, 0))
+            why = (f"a key at each of the {failed} other places tried between them would "
+                   "change a piece's topology" if failed else
+                   f"where their parting surface has room for a key, it lies within "
+                   f"{2.5 * key_d:.0f} mm of the keys there" if between else
+                   f"where their parting surface has room, it faces more than "
+                   f"{KEY_TILT_DEG:.0f} degrees from its plane or borders a third piece"
+                   if room else
+                   f"no place on their parting surface lies {key_d + 1:.0f} mm from the "
+                   f"model, {0.5 * key_d + 1.5:.1f} mm inside the box walls and clear of "
+                   "the dams; a larger --clearance gives the keys room")
+            skipped.append({"kind": "key", "reason": f"only {keys_of.get(pair, 0)} "
+                            f"registration keys between pieces {pair[0]} and {pair[1]}: "
+                            f"{why}"})
+    for a_, b_ in pairs:
         if (a_, b_) not in dammed:
             skipped.append({"kind": "dam", "reason": f"no sealing dam between pieces {a_} "
                             f"and {b_}: no loop around the model, nor a run of "
@@ -285,12 +335,14 @@ def neighbouring_pieces(F, labels):
     return sorted({(int(min(x, y)), int(max(x, y))) for x, y in zip(la[d], lb[d])})
 
 
-def _dam_runs(i, cand, inside_pieces, n, V, dam_w):
-    """Open dams along the loop ``cand`` (k, 3), lifted onto parting surface i (NaN where
-    the lift failed): for each neighbouring piece j, the stretches of the loop (taken
-    round, as a loop) whose points have piece i above and only piece j below, clear of the
-    model, one dam width trimmed from each end; each kept when at least DAM_RUN_MM long.
-    ``inside_pieces``: the pieces' solids.Inside. Yields (j, path (r, 3))."""
+def _dam_runs(i, cand, inside_pieces, n, V, dam_w, closed=True):
+    """Dams along the line ``cand`` (k, 3) on parting surface i (NaN where it is not on
+    the surface): for each neighbouring piece j, the stretches of the line (taken round,
+    if ``closed``) whose points have piece i on the side ``n`` points to ((3,) or one per
+    point) and only piece j on the other, clear of the model, one dam width trimmed from
+    each end; each kept when at least DAM_RUN_MM long. ``inside_pieces``: the pieces'
+    solids.Inside. Yields (j, path (r, 3), whole): ``whole`` where the closed line is all
+    one stretch (a closed dam, not trimmed)."""
     k = len(cand)
     fin = np.all(np.isfinite(cand), axis=1)
     Q = np.where(fin[:, None], cand, 0.0)
@@ -299,23 +351,71 @@ def _dam_runs(i, cand, inside_pieces, n, V, dam_w):
     below = np.where(dn.sum(axis=0) == 1, np.argmax(dn, axis=0), -1)
     clear = cKDTree(V).query(Q)[0] > 0.5 * dam_w + 1.0
     step = np.linalg.norm(np.roll(Q, -1, axis=0) - Q, axis=1)
+    if not closed:
+        step[-1] = 0.0                  # no segment back to the start
     good = fin & up[i] & clear & (below >= 0) & (below != i) & (step < 3.0 * dam_w)
     for j in sorted(set(below[good].tolist())):
         mask = good & (below == j)
-        if mask.all():
-            continue            # the whole loop: the closed dam's case
-        # the cyclic runs of mask, read from just after a point outside it
-        order = (np.arange(k) + int(np.flatnonzero(~mask)[0]) + 1) % k
+        if mask.all() and closed:
+            yield j, cand, True
+            continue
+        # the runs of mask, read (round a closed line) from just after a point outside it
+        first = int(np.flatnonzero(~mask)[0]) + 1 if closed else 0
+        order = (np.arange(k) + first) % k
         m = np.r_[False, mask[order], False].astype(np.int8)
         starts, ends = np.flatnonzero(np.diff(m) == 1), np.flatnonzero(np.diff(m) == -1)
-        trim = int(np.ceil(dam_w / max(float(np.median(step)), 1e-9)))
+        trim = int(np.ceil(dam_w / max(float(np.median(step[mask])), 1e-9)))
         for a, b in zip(starts, ends):
             idx = order[a + trim:b - trim]
             if len(idx) < 2:
                 continue
             run = cand[idx]
             if np.linalg.norm(np.diff(run, axis=0), axis=1).sum() >= DAM_RUN_MM:
-                yield j, run
+                yield j, run, False
+
+
+def surface_dam_runs(i, surface, V, F, inside_pieces, dam_w, offset_mm, R, bmin, bmax):
+    """Dams along parting surface i itself, at ``offset_mm`` from the model: the level
+    line of the distance to the model over the surface's mesh, cut into stretches by the
+    piece across it (:func:`_dam_runs`), smoothed and resampled every half dam width, then
+    put back on the surface.
+    For the seams a loop lifted from the surface's plane does not reach: a surface that
+    turns up round a bowl's rim or runs along a wall. Points within a dam width of the box
+    walls are left out. Yields (j, path (r, 3), closed)."""
+    import igl
+    from ..geometry.mesh import level_lines
+    Vs, Fs = surface
+    if not len(Fs):
+        return
+    d = np.sqrt(np.maximum(igl.point_mesh_squared_distance(
+        np.asarray(Vs, np.float64), np.asarray(V, np.float64), np.asarray(F, np.int64))[0],
+        0.0))
+    for P, N, closed in level_lines(Vs, Fs, d, offset_mm):
+        q = P @ R.T
+        inbox = np.all((q > bmin + dam_w) & (q < bmax - dam_w), axis=1)
+        P = np.where(inbox[:, None], P, np.nan)
+        # the faces' normals point out of piece i
+        for j, run, whole in _dam_runs(i, P, inside_pieces, -N, V, dam_w, closed=closed):
+            run = smooth_path(run, 0.5 * dam_w, whole)
+            yield j, igl.point_mesh_squared_distance(run, Vs, Fs)[2], whole   # on it again
+
+
+def smooth_path(P, step, closed, passes=3):
+    """The polyline P (k, 3) resampled every ``step`` or so by arc length (its ends kept)
+    and smoothed by ``passes`` of (1/4, 1/2, 1/4) averaging: a dam's tube does not fold on
+    the zigzag of a level line across a mesh's faces."""
+    P = np.asarray(P, np.float64)
+    Q = np.vstack([P, P[:1]]) if closed else P
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(Q, axis=0), axis=1))]
+    n = max(3 if closed else 2, int(round(s[-1] / step)) + (0 if closed else 1))
+    t = np.linspace(0.0, s[-1], n, endpoint=not closed)
+    R = np.stack([np.interp(t, s, Q[:, c]) for c in range(3)], axis=1)
+    for _ in range(passes):
+        if closed:
+            R = 0.5 * R + 0.25 * (np.roll(R, 1, axis=0) + np.roll(R, -1, axis=0))
+        elif len(R) > 2:
+            R[1:-1] = 0.5 * R[1:-1] + 0.25 * (R[:-2] + R[2:])
+    return R
 
 
 def _key_room(surface, n, V, R, bmin, bmax, key_d, path, dam_w):

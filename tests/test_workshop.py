@@ -443,6 +443,17 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     assert len(steps) == 2 + 3 + 2
     assert "((0.00, 0.00, -1.00) up in the model's frame)" in steps[1]
     assert "4 registration keys and 1 sealing dam locate the pieces" in steps[3]
+    assert "seam" not in steps[3].split("seal the seams")[1]       # no seams listed: no notes
+    # a seam with its dam and two keys needs nothing; one without a dam, one key short
+    result["seams"] = [{"pieces": [0, 1], "dams": 1, "keys": 2},
+                       {"pieces": [0, 2], "dams": 0, "keys": 1}]
+    closing = pour_order(result)[3]
+    assert "pieces 0 and 1" not in closing
+    assert closing.endswith(" The seam between pieces 0 and 2 has no sealing dam: press a roll "
+                            "of clay along it on the outside of the closed mold; pieces 0 and "
+                            "2 have 1 key between them: line them up by their parting "
+                            "surfaces.")
+    del result["seams"]
     assert "Expect a bubble at (1.00, 2.00, 3.00) (2.5 mm deep, under an overhang)" in steps[5]
     # piece 0's silicone cured with -z up and the resin goes in with +z up: its flat back
     # faces down; piece 1 has no silicone direction in this result and gets no stance

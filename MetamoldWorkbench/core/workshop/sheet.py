@@ -61,7 +61,7 @@ def pour_order(result):
     stances = resin_stances(result)
     steps.append(f"Close the silicone pieces ({close}) and strap them together with "
                  f"{_vec(result.get('resin_pour_direction'))} up"
-                 f"{': ' + '; '.join(stances) if stances else ''}.")
+                 f"{': ' + '; '.join(stances) if stances else ''}.{seam_notes(result)}")
     spout = result.get("spout") or {}
     resin = mats.get("resin_g")
     rvol = mats.get("resin_volume_cm3")
@@ -107,6 +107,25 @@ def resin_stances(result):
             out.append(f"piece {i} on its side, the way the arrow under metamold_{i} "
                        "points (mark it on the silicone before you lift it off)")
     return out
+
+
+def seam_notes(result):
+    """' ' + what the closing step must make up for on the seams without a dam or with
+    fewer than two keys (result.json's ``seams``; the reasons are in skipped_features),
+    or ''."""
+    if not (result.get("dams") or result.get("registration_keys")):
+        return ""           # the closing step says so for the whole mold
+    notes = []
+    for seam in result.get("seams", []):
+        a, b = seam["pieces"]
+        if not seam.get("dams"):
+            notes.append(f"the seam between pieces {a} and {b} has no sealing dam: press "
+                         "a roll of clay along it on the outside of the closed mold")
+        if seam.get("keys", 0) < 2:
+            notes.append(f"pieces {a} and {b} have {_count(seam.get('keys', 0), 'key') or 'no key'}"
+                         " between them: line them up by their parting surfaces")
+    text = "; ".join(notes)
+    return f" {text[:1].upper()}{text[1:]}." if notes else ""
 
 
 def _count(n, what):

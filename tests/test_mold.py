@@ -304,6 +304,8 @@ def test_three_pieces_hand_labelled():
     table = seams(res, F)
     assert [t["pieces"] for t in table] == [[0, 1], [0, 2], [1, 2]]
     assert all(t["dams"] >= 1 for t in table)
+    assert all(t["keys"] >= 2 for t in table), table      # the CONTRACT's two per seam
+    assert not res["skipped_features"]
     assert sum(t["keys"] for t in table) == res["registration_keys"]
     for f in (f for fs in res["features"] for f in fs if f["type"] == "key" and f["sign"] < 0):
         shell = np.asarray(f["position"]) + 0.5 * f["diameter"] * 1.2 * pr.icosphere(1.0, 1)[0]

@@ -458,6 +458,40 @@ def test_stl_ready_collapses_an_edge_where_flips_would_go_round_in_a_circle(row,
     assert np.abs(V2).max(axis=0) == pytest.approx([10.0, 5.0, 3.0], abs=1e-12)
 
 
+def test_stl_ready_mends_a_cluster_of_slivers_pass_after_pass():
+    """The box's top face holds 80 corners in a row (2 um apart, then 0.84 mm to the
+    last), joined above to o = (0, 1) and below in a fan from the first corner: 78 slivers,
+    each sharing faces with the next. A pass mends about every other one; the passes go on
+    until none is left (six were not enough), and the box is unchanged."""
+    from MetamoldWorkbench.core.io import meshio
+    from MetamoldWorkbench.core.verify import checks as ck
+    n = 80
+    V, F = primitives.box((20.0, 10.0, 6.0), 1)
+    top = np.flatnonzero(np.all(V[F][:, :, 2] == 3.0, axis=1))
+    c0, c1, c2, c3 = (int(np.flatnonzero(np.all(V == (x, y, 3.0), axis=1))[0])
+                      for x, y in ((-10, -5), (10, -5), (10, 5), (-10, 5)))
+    xs = np.r_[-1.0 + 0.002 * np.arange(n - 1), 1.0]
+    r = len(V) + np.arange(n)
+    o, w = len(V) + n, len(V) + n + 1
+    V = np.vstack([V, np.column_stack([xs, np.zeros(n), np.full(n, 3.0)]),
+                   [[0.0, 1.0, 3.0], [0.0, -1.0, 3.0]]])
+    a, d = r[0], r[-1]
+    T = [(r[k], r[k + 1], o) for k in range(n - 1)] + \
+        [(a, r[k + 1], r[k]) for k in range(1, n - 1)] + \
+        [(d, a, w), (w, a, c0), (d, w, c1), (w, c0, c1), (o, d, c2), (d, c1, c2), (a, o, c3),
+         (o, c2, c3), (a, c3, c0)]
+    F = np.vstack([np.delete(F, top, axis=0), T])
+    assert ck.stl_defects(V[F])["slivers"] == n - 2
+    V2, F2 = meshio.stl_ready(V, F)
+    assert ck.stl_defects(V2[F2]) == {"slivers": 0, "nonmanifold_edges": 0, "open_edges": 0,
+                                      "misoriented_edges": 0}
+    assert M.signed_volume(V2, F2) == pytest.approx(1200.0, abs=1e-9)
+    assert M.genus(V2, F2) == 0
+    assert np.abs(V2).max(axis=0) == pytest.approx([10.0, 5.0, 3.0], abs=1e-12)
+    V6, F6 = meshio.stl_ready(V, F, rounds=6)
+    assert ck.stl_defects(V6[F6])["slivers"] > 0
+
+
 def _box_with_a_pleat(levels=(3.0,)):
     """The 20 x 10 x 6 mm box whose top face (and bottom face, for level -3) holds a rhombus
     u-w-v-x 12 um long at its middle, split along w-x, with u then merged into v: the faces

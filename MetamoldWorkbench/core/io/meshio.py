@@ -288,7 +288,7 @@ def write_stl(path, V, F):
     _atomic_write(path, header + struct.pack("<I", len(F)) + rec.tobytes())
 
 
-def stl_ready(V, F, rel_area=1e-12, rounds=6):
+def stl_ready(V, F, rel_area=1e-12, rounds=30):
     """(V, F) as an STL will store it, with no zero-area triangle (CONTRACT: every STL is a
     closed oriented 2-manifold as written, without slivers).
 
@@ -300,8 +300,10 @@ def stl_ready(V, F, rel_area=1e-12, rounds=6):
     edge up to ten times that is collapsed, either way, where the surface moves by a tenth
     of the short length at most. Otherwise it is a cap (a corner on its longest edge) and
     that edge is flipped, which splits the neighbour across it at the corner, unless the flip
-    makes a sliver again (four corners in a row). Slivers that none of these fixes are left
-    as they are.
+    makes a sliver again (four corners in a row). A pass skips a sliver that shares a face
+    with one mended before it, so a cluster of them takes a pass per layer: passes go on
+    while they change something, ``rounds`` at most (a 100 mm jack's booleans left clusters
+    of 370 slivers, mended in 7). Slivers that none of these fixes are left as they are.
 
     Returns
     -------

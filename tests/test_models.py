@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 from conftest import SHARED_MODELS, assert_mold_contract
-from MetamoldWorkbench.core.verify import checks as ck
 from MetamoldWorkbench.core.io import meshio
 from MetamoldWorkbench.core.geometry import primitives as pr
 from MetamoldWorkbench.core.geometry import mesh as M

@@ -96,7 +96,7 @@ def boundary_loops(F):
     for a, b in directed:
         if (a, b) in used:
             continue
-        loop, cur, prev = [a], b, a
+        loop, cur = [a], b
         used.add((a, b))
         while cur != a and len(loop) <= len(directed):
             loop.append(cur)
@@ -104,7 +104,7 @@ def boundary_loops(F):
             if not cand:
                 break
             used.add((cur, cand[0]))
-            prev, cur = cur, cand[0]
+            cur = cand[0]
         loops.append(np.array(loop, dtype=np.int64))
     return loops
 
@@ -216,7 +216,6 @@ def _nested_bodies(V, F, comp, ncomp):
 
 def _split_nonmanifold_vertices(V, F, note):
     """Give each fan of faces around a vertex its own copy of the vertex."""
-    n = len(V)
     m = len(F)
     # Face-corner graph: corners at the same vertex are joined when their faces share an edge
     # through that vertex.

@@ -221,7 +221,6 @@ def _alpha_expansion(unary, pairs, W, init=None, pins=None, max_cycles=10, rel_t
         e = _labeling_energy(unary, pairs, W, lab)
         return lab, e, True, e
     if P == 2:
-        lab0 = np.zeros(n, np.int64)
         hard0 = np.zeros(n, bool)
         hard1 = np.zeros(n, bool)
         hard0[pin_f[pin_l == 0]] = True

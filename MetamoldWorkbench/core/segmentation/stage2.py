@@ -219,7 +219,6 @@ def _exact_subsets(cost, pairs, Wall, mu, T, fixed, cand, occ, amax, time_limit,
     """
     from itertools import combinations
     t0 = time.perf_counter()
-    n = cost.shape[0]
     free = [int(j) for j in cand if j not in set(int(f) for f in fixed)]
     subsets = []
     for size in range(max(2, len(fixed)), T + 1):

@@ -434,6 +434,7 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     assert "model" not in steps[1] + steps[2]      # the metamold's face is the model's shape
     assert "no registration keys or sealing dams" in steps[3]   # none in this result
     assert "5.8 g of resin" in steps[4] and "2 vents" in steps[4]   # 5 cm3 x 1.15
+    assert "the vent lets the air out" in pour_order(dict(result, vents=[{}]))[4]
     # keys, dams, the silicone's pour direction and a pocket no vent can reach
     result.update(registration_keys=4, dams=1, unvented_pockets=[
         {"position": [1.0, 2.0, 3.0], "depth_mm": 2.5, "reason": "under an overhang"}])

@@ -68,7 +68,8 @@ def pour_order(result):
     amount = (f"{resin['total_g']:.1f} g of resin" if resin else
               f"{rvol:.1f} cm3 of resin" if rvol is not None else "the resin")
     n_vents = len(result.get("vents", []))
-    air = f"the {n_vents} vents let the air out" if n_vents else "the spout lets the air out"
+    air = ("the vent lets the air out" if n_vents == 1 else
+           f"the {n_vents} vents let the air out" if n_vents else "the spout lets the air out")
     steps.append(f"Pour {amount} through the spout ({_fmt(spout.get('diameter_mm'), ' mm')})"
                  f"; {air}.")
     for pk in result.get("unvented_pockets", []):

@@ -624,7 +624,7 @@ def test_a_dam_on_a_parting_surface_that_turns_up_a_wall_follows_it():
     C = mh.face_centroids(Vs, Fs)
     Fs = Fs[~(np.all(np.abs(C[:, :2]) < 10.0, axis=1) & (np.abs(C[:, 2]) < 1e-9))]  # the hole
     Vc, Fc = from_manifold(cube)
-    runs = list(seals.surface_dam_runs(0, (Vs, Fs), Vc, Fc, Inside(pieces), 3.0, 6.0,
+    runs = list(seals.surface_dam_runs(0, (Vs, Fs), Vc, Fc, Inside(pieces), 3.0, [6.0],
                                        np.eye(3), np.full(3, -30.0), np.full(3, 30.0)))
     assert len(runs) == 1
     j, path, closed = runs[0]

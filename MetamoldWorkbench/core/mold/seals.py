@@ -172,20 +172,19 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
         # the model, where the lift from the plane misses it
         todo = {b if a == i else a for a, b in pairs if i in (a, b)} - \
             {b if a == i else a for a, b in dammed if i in (a, b)}
-        for frac in DAM_OFFSETS if todo else ():
-            for j, run, whole in surface_dam_runs(i, pieces.parting_surfaces[i], V, F,
-                                                  inside_pieces, dam_w, frac * clearance_mm,
-                                                  R, bmin, bmax):
-                if j not in todo:
-                    continue
-                fd = dict(type="dam", path=run, width=dam_w, closed=bool(whole))
-                if keeps_topology(i, j, feature_solid(fd)):
-                    place(i, j, dict(fd, path=run.tolist(), height=dam_w / 2))
-                    n_dams += 1
-                    dammed.add((min(i, j), max(i, j)))
-                    todo.discard(j)
-            if not todo:
-                break
+        runs = surface_dam_runs(i, pieces.parting_surfaces[i], V, F, inside_pieces, dam_w,
+                                [f * clearance_mm for f in DAM_OFFSETS], R, bmin, bmax)
+        for j, run, whole in runs if todo else ():
+            if j not in todo:
+                continue
+            fd = dict(type="dam", path=run, width=dam_w, closed=bool(whole))
+            if keeps_topology(i, j, feature_solid(fd)):
+                place(i, j, dict(fd, path=run.tolist(), height=dam_w / 2))
+                n_dams += 1
+                dammed.add((min(i, j), max(i, j)))
+                todo.discard(j)
+                if not todo:
+                    break
         # keys between the dams and the box walls: the footprint's corners, then the
         # middles of its sides, at most four, each on the surface with one piece either side
         dams_here = np.vstack(dam_paths) if dam_paths else None
@@ -374,14 +373,15 @@ def _dam_runs(i, cand, inside_pieces, n, V, dam_w, closed=True):
                 yield j, run, False
 
 
-def surface_dam_runs(i, surface, V, F, inside_pieces, dam_w, offset_mm, R, bmin, bmax):
-    """Dams along parting surface i itself, at ``offset_mm`` from the model: the level
-    line of the distance to the model over the surface's mesh, cut into stretches by the
-    piece across it (:func:`_dam_runs`), smoothed and resampled every half dam width, then
-    put back on the surface.
+def surface_dam_runs(i, surface, V, F, inside_pieces, dam_w, offsets_mm, R, bmin, bmax):
+    """Dams along parting surface i itself, at each of ``offsets_mm`` from the model in
+    turn: the level line of the distance to the model over the surface's mesh, cut into
+    stretches by the piece across it (:func:`_dam_runs`), smoothed and resampled every half
+    dam width, then put back on the surface.
     For the seams a loop lifted from the surface's plane does not reach: a surface that
     turns up round a bowl's rim or runs along a wall. Points within a dam width of the box
-    walls are left out. Yields (j, path (r, 3), closed)."""
+    walls are left out. A generator: the distances are measured on its first step, once.
+    Yields (j, path (r, 3), closed)."""
     import igl
     from ..geometry.mesh import level_lines
     Vs, Fs = surface
@@ -390,7 +390,7 @@ def surface_dam_runs(i, surface, V, F, inside_pieces, dam_w, offset_mm, R, bmin,
     d = np.sqrt(np.maximum(igl.point_mesh_squared_distance(
         np.asarray(Vs, np.float64), np.asarray(V, np.float64), np.asarray(F, np.int64))[0],
         0.0))
-    for P, N, closed in level_lines(Vs, Fs, d, offset_mm):
+    for P, N, closed in (line for off in offsets_mm for line in level_lines(Vs, Fs, d, off)):
         q = P @ R.T
         inbox = np.all((q > bmin + dam_w) & (q < bmax - dam_w), axis=1)
         P = np.where(inbox[:, None], P, np.nan)

@@ -170,8 +170,7 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
                 dammed |= sealed
         # seams of piece i still open: runs along the surface itself, at a distance from
         # the model, where the lift from the plane misses it
-        todo = {b if a == i else a for a, b in pairs if i in (a, b)} - \
-            {b if a == i else a for a, b in dammed if i in (a, b)}
+        todo = _partners(i, pairs) - _partners(i, dammed)
         runs = surface_dam_runs(i, pieces.parting_surfaces[i], V, F, inside_pieces, dam_w,
                                 [f * clearance_mm for f in DAM_OFFSETS], R, bmin, bmax)
         for j, run, whole in runs if todo else ():
@@ -230,7 +229,7 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
                 n_keys += place_key(kp, j)
         # a seam of piece i with fewer than MIN_KEYS: keys on the surface's own faces
         room = None
-        for j in sorted({b if a == i else a for a, b in pairs if i in (a, b)}):
+        for j in sorted(_partners(i, pairs)):
             pair = (min(i, j), max(i, j))
             if keys_of.get(pair, 0) >= MIN_KEYS:
                 continue
@@ -332,6 +331,11 @@ def neighbouring_pieces(F, labels):
     la, lb = lab[pairs[:, 0]], lab[pairs[:, 1]]
     d = la != lb
     return sorted({(int(min(x, y)), int(max(x, y))) for x, y in zip(la[d], lb[d])})
+
+
+def _partners(i, pairs):
+    """The pieces paired with piece i among ``pairs`` ((a, b) tuples)."""
+    return {b if a == i else a for a, b in pairs if i in (a, b)}
 
 
 def _dam_runs(i, cand, inside_pieces, n, V, dam_w, closed=True):

@@ -433,6 +433,30 @@ def _fix_slivers(V, F, bad, crumb, sliver_area):
         return int(hit[0]) if len(hit) else None
 
     dead, touched, changed = set(), set(), False
+
+    def collapse(t, tri, k, p, q, short):
+        """Collapse q onto p, the edge k of sliver t, if the link condition and (for an
+        edge that is not short) the surface allow; whether it was done."""
+        nonlocal changed
+        t2 = face_with_edge(tri[(k + 1) % 3], tri[k])
+        if t2 is None or t2 in touched:
+            return False
+        fp, fq = faces_of(p), faces_of(q)
+        ring_p = {u for f in fp for u in F[f].tolist()} - {p}
+        ring_q = {u for f in fq for u in F[f].tolist()} - {q}
+        opposite = {tri[(k + 2) % 3]} | (set(F[t2].tolist()) - {p, q})
+        if ring_p & ring_q != opposite or (fp | fq) & touched:
+            return False
+        if not short and not _collapse_keeps_surface(V, F, sorted(fq - {t, t2}), p, q,
+                                                     0.1 * crumb, sliver_area):
+            return False
+        for f in fq:
+            F[f] = np.where(F[f] == q, p, F[f])
+        dead.update((t, t2))
+        touched.update(fp | fq)
+        changed = True
+        return True
+
     for t in bad.tolist():
         if t in touched:
             continue
@@ -442,36 +466,14 @@ def _fix_slivers(V, F, bad, crumb, sliver_area):
         # needle or crumb: collapse a short edge p-q onto p, the shortest first; a longer
         # edge (up to ten crumbs) either way where the surface moves by a tenth of a crumb
         # at most (four corners in a row, whichever way the quad is split)
-        collapsed = False
+        tries = []
         for k in sorted(range(3), key=lambda k: lens[k]):
             short = lens[k] <= crumb or lens[k] <= 1e-3 * lens[k_long]
             if not short and lens[k] > 10.0 * crumb:
                 break
-            t2 = face_with_edge(tri[(k + 1) % 3], tri[k])
-            if t2 is None or t2 in touched:
-                continue
-            ends = [(tri[k], tri[(k + 1) % 3])]
-            if not short:
-                ends.append(ends[0][::-1])
-            for p, q in ends:
-                fp, fq = faces_of(p), faces_of(q)
-                ring_p = {u for f in fp for u in F[f].tolist()} - {p}
-                ring_q = {u for f in fq for u in F[f].tolist()} - {q}
-                opposite = {tri[(k + 2) % 3]} | (set(F[t2].tolist()) - {p, q})
-                if ring_p & ring_q != opposite or (fp | fq) & touched:
-                    continue
-                if not short and not _collapse_keeps_surface(V, F, sorted(fq - {t, t2}), p, q,
-                                                             0.1 * crumb, sliver_area):
-                    continue
-                for f in fq:
-                    F[f] = np.where(F[f] == q, p, F[f])
-                dead |= {t, t2}
-                touched |= fp | fq
-                changed = collapsed = True
-                break
-            if collapsed:
-                break
-        if collapsed:
+            p, q = tri[k], tri[(k + 1) % 3]
+            tries += [(k, p, q, short)] + ([] if short else [(k, q, p, short)])
+        if any(collapse(t, tri, k, p, q, short) for k, p, q, short in tries):
             continue
         # cap: corner c lies on the longest edge a-b; flip a-b to c-d, unless that makes
         # a sliver again (c, d and a or b in a row: flipping back and forth for ever)

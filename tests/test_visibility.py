@@ -194,6 +194,48 @@ def test_two_pass_fallback_matches_packed_atomics(monkeypatch):
     assert (a == b).mean() > 0.999
 
 
+def _envelope_on_device(depth, K, group):
+    """L of one render from the ``envelope_mark`` kernel, run with ``group`` items per render."""
+    import pyopencl as cl
+    ctx, queue, kernels, _, _ = vz._runtime(vz.opencl_device())
+    R = depth.shape[0]
+    bits = np.where(np.isfinite(depth), depth.astype(np.float32).view(np.uint32), 0xFFFFFFFF)
+    zb = (bits.astype(np.uint64) << np.uint64(32)).ravel()          # face id 0 everywhere
+    mf = cl.mem_flags
+    bZ = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=zb)
+    bL = cl.Buffer(ctx, mf.READ_WRITE, size=R * R * 4)
+    bN = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.float32([0, 0, 1]))
+    bFr = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.zeros(12, np.float32))
+    bSlot = cl.Buffer(ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=np.zeros(1, np.int32))
+    bVis = cl.Buffer(ctx, mf.READ_WRITE | mf.COPY_HOST_PTR, hostbuf=np.zeros(1, np.uint8))
+    kernels["envelope_mark"](queue, (group, 1), (group, 1), bZ, bL, np.int32(R), np.float32(K),
+                             np.float32(-2.0), np.float32(0.02), bN, bFr, np.int32(1), bSlot,
+                             bVis)
+    L = np.empty(R * R, np.float32)
+    cl.enqueue_copy(queue, L, bL)
+    return L.reshape(R, R)
+
+
+@pytest.mark.parametrize("group", [1, 64])
+def test_lipschitz_envelope_is_the_exact_octagonal_envelope(group):
+    """L(p) = min_q z(q) + K chamfer(p - q) against brute force, on a depth map with background
+    and a side (37) that leaves a remainder after the vectors of 8. Group 1 is how a CPU runs
+    it; 64 items meeting at a barrier per row is how a GPU does."""
+    rng = np.random.default_rng(5)
+    R, K = 37, 1.0 / np.tan(np.radians(7.0))
+    depth = rng.uniform(0.0, 300.0, (R, R))
+    depth[rng.random((R, R)) < 0.3] = np.inf                      # background pixels
+    got = _envelope_on_device(depth, K, group)
+    y, x = np.mgrid[:R, :R]
+    q = np.isfinite(depth)
+    dx = np.abs(x.ravel()[:, None] - x[q][None, :])
+    dy = np.abs(y.ravel()[:, None] - y[q][None, :])
+    cham = np.maximum(dx, dy) - np.minimum(dx, dy) + np.sqrt(2.0) * np.minimum(dx, dy)
+    want = (depth[q][None, :] + K * cham).min(axis=1).reshape(R, R)
+    assert np.allclose(got, want, rtol=0, atol=1e-3)
+    assert (got < np.where(q, depth, np.inf) - 1.0).mean() > 0.3    # the envelope bites
+
+
 def test_device_choice(monkeypatch):
     import pyopencl as cl
     dev = vz.opencl_device("cpu")

@@ -60,7 +60,10 @@ Device choice: ``opencl_device`` (argument, else the environment variable
 ``METAMOLD_OPENCL_DEVICE``: "gpu", "cpu" or a substring of the device name; default the first
 GPU, else the first CPU). The program is built once per device and cached; device arithmetic is
 float32 (depths in pixels, at most 2R); renders are batched (up to 160 MiB of buffers) to
-amortise launches.
+amortise launches. The envelope and the marking of visible fragments run one work-group per
+render, so a render's maps stay in one core's cache; each pass sweeps the lines of its direction
+together a row at a time, in vectors (on a CPU one work-item per render, with no barriers).
+Faces already visible from d_j itself skip the centroid test in its rim renders.
 """
 import math
 import os
@@ -140,37 +143,72 @@ __kernel void raster(__global const float *V, __global const int *F, __global co
     if (any && pass == 0) covered[(size_t)b * m + t] = 1;
 }
 
-/* Lipschitz lower envelope L(p) = min_q z(q) + K chamfer(p - q): initialise L from the depths,
-   then one forward and one backward scan along every line of one of four directions (rows,
-   columns, diagonals, antidiagonals). An optimal chamfer path uses one axis and one diagonal
-   move type, and moves commute, so the four passes in a row give the exact envelope. */
-__kernel void envelope_init(__global const ulong *zbuf, __global float *L, int R2) {
-    int i = get_global_id(0), b = get_global_id(1);
-    if (i >= R2) return;
-    size_t idx = (size_t)b * R2 + i;
-    uint hi = (uint)(zbuf[idx] >> 32);
-    L[idx] = hi == BG ? BIG : as_float(hi);
+/* One pass of the envelope over a render's L: for rows s = first, first + ds, ..., last, every
+   pixel x in [x0, x1) of row s takes l[s][x] = min(l[s][x], l[s - ds][x + off] + w), its
+   predecessor being one step back along the line (a column for off = 0, a diagonal or an
+   antidiagonal for off = -ds or +ds). All pixels of a row are independent, so a row is swept in
+   vectors of 8; the work-group's items share a row's vectors and meet at a barrier per row. */
+inline void sweep(__global float *l, int R, int first, int last, int ds, int off, int x0,
+                  int x1, float w, int lid, int nl) {
+    int nv = (x1 - x0) / 8, xs = x0 + 8 * nv;
+    for (int s = first; ds > 0 ? s <= last : s >= last; s += ds) {
+        __global float *row = l + (size_t)s * R, *pred = l + (size_t)(s - ds) * R + off;
+        for (int v = lid; v < nv; v += nl) {
+            int x = x0 + 8 * v;
+            vstore8(fmin(vload8(0, row + x), vload8(0, pred + x) + w), 0, row + x);
+        }
+        if (lid == 0)
+            for (int x = xs; x < x1; ++x) row[x] = fmin(row[x], pred[x] + w);
+        barrier(CLK_GLOBAL_MEM_FENCE);
+    }
 }
 
-__kernel void envelope_pass(__global float *L, int R, float K, int dir) {
-    int c = get_global_id(0), b = get_global_id(1);
-    int x, y, sx, sy, n;
-    if (dir == 0) { if (c >= R) return; x = 0; y = c; sx = 1; sy = 0; n = R; }
-    else if (dir == 1) { if (c >= R) return; x = c; y = 0; sx = 0; sy = 1; n = R; }
-    else {
-        if (c >= 2 * R - 1) return;
-        int o = c - (R - 1);                       /* diagonal x - y = o, antidiagonal x + y = c */
-        if (dir == 2) { x = max(o, 0); y = max(-o, 0); sx = 1; sy = 1; n = R - abs(o); }
-        else { x = min(c, R - 1); y = c - x; sx = -1; sy = 1; n = R - abs(o); }
-    }
-    float w = dir < 2 ? K : K * 1.41421356f;
-    __global float *l = L + (size_t)b * R * R;
-    int step = sy * R + sx, i0 = y * R + x;
-    float run = BIG;
-    for (int k = 0, i = i0; k < n; ++k, i += step) { run = fmin(l[i], run + w); l[i] = run; }
-    run = BIG;
-    for (int k = n - 1, i = i0 + (n - 1) * step; k >= 0; --k, i -= step) {
-        run = fmin(l[i], run + w); l[i] = run;
+/* Lipschitz lower envelope L(p) = min_q z(q) + K chamfer(p - q), then the visible fragments,
+   one work-group per render so that its maps stay in one core's cache. L is initialised from
+   the depths, then one forward and one backward scan along every line of one of four
+   directions: rows, columns, diagonals, antidiagonals. An optimal chamfer path uses one axis
+   and one diagonal move type, and moves commute, so the four passes in a row give the exact
+   envelope. The row pass runs as a column pass on the transposed map (L is initialised
+   transposed, then transposed back in place), so every pass sweeps rows in vectors.
+   A fragment is visible when its depth is within eps of L and its face is not within phi of
+   grazing (a slope the pixel grid may be too coarse to see). */
+__kernel void envelope_mark(__global const ulong *zbuf, __global float *L, int R, float K,
+                            float sinphi, float eps, __global const float *N,
+                            __global const float *frames, int m, __global const int *slot,
+                            __global uchar *vis) {
+    int lid = get_local_id(0), nl = get_local_size(0), b = get_group_id(1);
+    int R2 = R * R;
+    __global const ulong *zb = zbuf + (size_t)b * R2;
+    __global float *l = L + (size_t)b * R2;
+    for (int y = lid; y < R; y += nl)
+        for (int x = 0; x < R; ++x) {
+            uint hi = (uint)(zb[y * R + x] >> 32);
+            l[x * R + y] = hi == BG ? BIG : as_float(hi);
+        }
+    barrier(CLK_GLOBAL_MEM_FENCE);
+    float wd = K * 1.41421356f;
+    sweep(l, R, 1, R - 1, 1, 0, 0, R, K, lid, nl);           /* rows (transposed), forward */
+    sweep(l, R, R - 2, 0, -1, 0, 0, R, K, lid, nl);          /* rows, backward */
+    for (int y = lid; y < R; y += nl)                        /* transpose back */
+        for (int x = y + 1; x < R; ++x) {
+            float t = l[y * R + x]; l[y * R + x] = l[x * R + y]; l[x * R + y] = t;
+        }
+    barrier(CLK_GLOBAL_MEM_FENCE);
+    sweep(l, R, 1, R - 1, 1, 0, 0, R, K, lid, nl);           /* columns, forward */
+    sweep(l, R, R - 2, 0, -1, 0, 0, R, K, lid, nl);          /* columns, backward */
+    sweep(l, R, 1, R - 1, 1, -1, 1, R, wd, lid, nl);         /* diagonals x - y, forward */
+    sweep(l, R, R - 2, 0, -1, 1, 0, R - 1, wd, lid, nl);     /* diagonals, backward */
+    sweep(l, R, 1, R - 1, 1, 1, 0, R - 1, wd, lid, nl);      /* antidiagonals x + y, forward */
+    sweep(l, R, R - 2, 0, -1, -1, 1, R, wd, lid, nl);        /* antidiagonals, backward */
+    __global const float *dc = frames + 12 * b + 9;
+    size_t row = (size_t)slot[b] * m;
+    for (int i = lid; i < R2; i += nl) {
+        ulong pk = zb[i];
+        uint hi = (uint)(pk >> 32);
+        if (hi == BG) continue;
+        int f = (int)(uint)(pk & 0xFFFFFFFFul);
+        if (as_float(hi) > l[i] + eps || dot(vload3(f, N), vload3(0, dc)) < sinphi) continue;
+        vis[row + f] = 1;
     }
 }
 
@@ -225,22 +263,14 @@ __kernel void sample(__global const float *V, __global const int *F, __global co
     }
 }
 
-/* Visible fragments: the face id of each pixel whose depth is within eps of L and whose face
-   is not within phi of grazing (a slope the pixel grid may be too coarse to see). */
-__kernel void mark(__global const ulong *zbuf, __global const float *L, int R2, float K,
-                   float sinphi, float eps, __global const float *N,
-                   __global const float *frames, int m, __global const int *slot,
+/* Visible fragments without the Lipschitz threshold (phi = 0): every pixel's face. */
+__kernel void mark(__global const ulong *zbuf, int R2, int m, __global const int *slot,
                    __global uchar *vis) {
     int i = get_global_id(0), b = get_global_id(1);
     if (i >= R2) return;
-    size_t idx = (size_t)b * R2 + i;
-    ulong pk = zbuf[idx];
-    uint hi = (uint)(pk >> 32);
-    if (hi == BG) return;
-    int f = (int)(uint)(pk & 0xFFFFFFFFul);
-    if (K > 0.0f && (as_float(hi) > L[idx] + eps
-                     || dot(vload3(f, N), vload3(3, frames + 12 * b)) < sinphi)) return;
-    vis[(size_t)slot[b] * m + f] = 1;
+    ulong pk = zbuf[(size_t)b * R2 + i];
+    if ((uint)(pk >> 32) == BG) return;
+    vis[(size_t)slot[b] * m + (int)(uint)(pk & 0xFFFFFFFFul)] = 1;
 }
 """
 
@@ -328,7 +358,8 @@ def device_description(device=None):
 
 
 def _runtime(device):
-    """(context, queue, program, packed64) for a device, built once and cached."""
+    """(context, queue, kernels, packed64, group) for a device, built once and cached; group is
+    the work-group size of ``envelope_mark`` (one work-group per render)."""
     cl = _cl()
     packed = ("cl_khr_int64_extended_atomics" in device.extensions
               and not os.environ.get("METAMOLD_OPENCL_NO_INT64_ATOMICS"))  # test the fallback
@@ -340,8 +371,12 @@ def _runtime(device):
                if packed else "") + _KERNELS
         prog = cl.Program(ctx, src).build(options=["-cl-fast-relaxed-math"])
         kernels = {n: cl.Kernel(prog, n)
-                   for n in ("raster", "envelope_init", "envelope_pass", "sample", "mark")}
-        _CACHE[key] = (ctx, queue, kernels, packed)
+                   for n in ("raster", "envelope_mark", "sample", "mark")}
+        # A CPU runs a work-group's items in turn, so one item per render avoids the barriers.
+        group = 1 if device.type & cl.device_type.CPU else int(min(
+            64, kernels["envelope_mark"].get_work_group_info(
+                cl.kernel_work_group_info.WORK_GROUP_SIZE, device)))
+        _CACHE[key] = (ctx, queue, kernels, packed, group)
     return _CACHE[key]
 
 
@@ -450,7 +485,7 @@ def compute_visibility(V, F, D, cap_deg=5.0, phi_deg=7.0, resolution=None, devic
     if m == 0 or k == 0:
         return np.zeros((m, k), dtype=bool)
     dev = opencl_device(device)
-    ctx, queue, prog, packed = _runtime(dev)
+    ctx, queue, prog, packed, group = _runtime(dev)
     R = max(8, int(resolution) if resolution else raster_resolution(V, F))
     Rt = max(8, int(round(R * float(rim_scale) / 8.0)) * 8)
     center, rad = _bounding_sphere(V)
@@ -488,7 +523,9 @@ def compute_visibility(V, F, D, cap_deg=5.0, phi_deg=7.0, resolution=None, devic
     plain = np.zeros((k, m), dtype=bool)           # visible from D[j] itself
     tilted = np.zeros((k, m), dtype=bool)          # visible from a rim sample of D[j]'s cap
 
-    def run(renders, Rr):
+    def run(renders, Rr, seen=None):
+        """Render ``renders`` at side Rr; ``seen`` (k, m) marks faces already visible for each
+        direction, which the centroid test then skips (a rim render can only add faces)."""
         if not renders:
             return
         h = 2.0 * rad * 1.02 / Rr                  # 1 % margin on each side
@@ -515,20 +552,23 @@ def compute_visibility(V, F, D, cap_deg=5.0, phi_deg=7.0, resolution=None, devic
             cl.enqueue_copy(queue, bFr, frames)
             cl.enqueue_copy(queue, bSlot, slots)
             cl.enqueue_fill_buffer(queue, bZ, np.uint64(0xFFFFFFFFFFFFFFFF), 0, nb * R2 * 8)
-            cl.enqueue_fill_buffer(queue, bVis, np.uint8(0), 0, 2 * len(js) * m)
+            if seen is None:
+                cl.enqueue_fill_buffer(queue, bVis, np.uint8(0), 0, 2 * len(js) * m)
+            else:
+                init = np.zeros((len(js), 2, m), dtype=np.uint8)
+                init[:, 1] = seen[js]
+                cl.enqueue_copy(queue, bVis, init)
             cl.enqueue_fill_buffer(queue, bCov, np.uint8(0), 0, nb * m)
             args = (bV, bF, bN, np.int32(m), bFr, np.int32(Rr), np.float32(hw), np.float32(radp),
                     bZ, bCov)
             for rpass in ((0,) if packed else (0, 1)):
                 prog["raster"](queue, (gm, nb), None, *args, np.int32(rpass))
             if K > 0:
-                prog["envelope_init"](queue, (R2, nb), None, bZ, bL, np.int32(R2))
-                for direc in range(4):
-                    prog["envelope_pass"](queue, (2 * Rr, nb), None, bL, np.int32(Rr),
-                                          np.float32(K), np.int32(direc))
-            prog["mark"](queue, (R2, nb), None, bZ, bL, np.int32(R2), np.float32(K),
-                         np.float32(sinphi), np.float32(EPS_PIXEL), bN, bFr, np.int32(m), bSlot,
-                         bVis)
+                prog["envelope_mark"](queue, (group, nb), (group, 1), bZ, bL, np.int32(Rr),
+                                      np.float32(K), np.float32(sinphi), np.float32(EPS_PIXEL),
+                                      bN, bFr, np.int32(m), bSlot, bVis)
+            else:
+                prog["mark"](queue, (R2, nb), None, bZ, np.int32(R2), np.int32(m), bSlot, bVis)
             prog["sample"](queue, (gm, nb), None, bV, bF, bC, bN, np.int32(m), bFr, np.int32(Rr),
                            np.float32(hw), np.float32(radp), bZ, bL, np.float32(K),
                            np.float32(sinphi), np.float32(EPS_SAMPLE), bSlot, bCov, bVis)
@@ -543,7 +583,7 @@ def compute_visibility(V, F, D, cap_deg=5.0, phi_deg=7.0, resolution=None, devic
                          f"visibility: {state['done']}/{total} renders ({R}x{R}, rim {Rt}x{Rt})")
 
     run(centre_renders, R)
-    run(rim_renders, Rt)
+    run(rim_renders, Rt, seen=plain)
 
     # Relaxation: OR of D[j]'s own renders and of every direction of D inside its cap.
     vis = tilted

@@ -216,6 +216,7 @@ def test_print_sizes_are_the_box_footprint_and_each_metamold_height():
         q = res["metamolds"][i][0] @ R[ax]
         rise = bmax[ax] - q.min() if up > 0 else q.max() - bmin[ax]
         assert h == pytest.approx(rise + 2.0, abs=0.1)
+    assert sizes["silicone_below_wall_top_mm"] == 2.0      # what the casting sheet says
 
 
 def test_sphere_two_hemispheres():

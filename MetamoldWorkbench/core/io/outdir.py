@@ -461,8 +461,9 @@ def part_sizes(mold, print_profile=None, density=1.24):
     from ..mold.solids import nearest_box_axis
     from ..workshop import printtime
     R = np.asarray(mold["box"]["axes"], np.float64)
+    from ..mold.metamold import WALL_MARGIN_MM
     out = {"metamold_size_mm": [], "wall_size_mm": [], "metamold_print": [],
-           "wall_print": []}
+           "wall_print": [], "silicone_below_wall_top_mm": WALL_MARGIN_MM}
     axes = []
     for (V, F), d in zip(mold.get("metamolds", []), mold.get("pour_directions", [])):
         ax = nearest_box_axis(R, d)

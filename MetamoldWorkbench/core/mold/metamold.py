@@ -37,6 +37,10 @@ from .solids import (box_frame, feature_solid, from_manifold, largest_first,
                      nearest_box_axis, pack_meshes, slab, to_manifold, unpack_meshes)
 from ..errors import LinkedPiece, MetamoldError
 
+#: the side walls rise this far (mm) past the box face, the silicone piece's flat back: the
+#: silicone is poured to that level, this far below the walls' top edge
+WALL_MARGIN_MM = 2.0
+
 
 def apply_features(base, features):
     """Apply parametric features to a metamold base body.
@@ -441,9 +445,11 @@ def pour_mark(outward, u, up, size):
     return m3.CrossSection(arrow).rotate(float(angle))
 
 
-def _l_walls(box, ax, lo, hi, thick, sgn, margin=2.0, number=None):
-    """Four L-shaped side walls (Fig. 13) around the metamold slab, as (V, F) meshes; with
+def _l_walls(box, ax, lo, hi, thick, sgn, margin=None, number=None):
+    """Four L-shaped side walls (Fig. 13) around the metamold slab, as (V, F) meshes,
+    ``margin`` (default WALL_MARGIN_MM) past the box face where the silicone stops; with
     ``number``, each carries it engraved on its outer faces (:func:`_wall_numbers`)."""
+    margin = WALL_MARGIN_MM if margin is None else margin
     import manifold3d as m3
     R, bmin, bmax = box_frame(box)
     o1, o2 = [a for a in range(3) if a != ax]

@@ -32,6 +32,8 @@ def pour_order(result):
              "round a dot where the underside faces up, round a cross where it faces "
              "down), and each wall the number of the metamold it stands round."]
     pipes = result.get("pipes") or []
+    below = mats.get("silicone_below_wall_top_mm")
+    below = "just" if below is None else _fmt(float(below), " mm")
     for p in pieces:
         i = p["index"]
         grams = sil.get(i)
@@ -47,9 +49,10 @@ def pour_order(result):
                f"{'its' if len(own) == 1 else 'their'} own axis;" if own else "")
         steps.append(f"Piece {i}: stand metamold_{i} on its engraved underside on a level "
                      f"bench{level} and walls {4 * i} to {4 * i + 3} around it;{slide} mix "
-                     f"{amount}, degas, pour it onto the metamold up to the top of the walls "
-                     f"and let it cure;{out} then take the walls off and lift the silicone "
-                     "piece straight up off the metamold.")
+                     f"{amount}, degas, pour it onto the metamold until it stands {below} "
+                     f"below the top edge of the walls (the piece's flat back) and let it "
+                     f"cure;{out} then take the walls off and lift the silicone piece "
+                     "straight up off the metamold.")
     keys, dams = int(result.get("registration_keys", 0)), int(result.get("dams", 0))
     if keys or dams:
         locate = " and ".join(x for x in (_count(keys, "registration key"),

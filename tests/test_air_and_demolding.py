@@ -99,6 +99,32 @@ def test_a_pocket_under_an_overhang_is_listed_and_never_vented_through_the_model
     for c in chans:      # what is left runs clear of the model
         assert not channels.meets_model_again((V, F), np.asarray(c["position"]), UP,
                                               c["length"], c["diameter"])
+    # tilted 20 degrees toward the wall, the dome is 4 - 2 cos t - sqrt(12) sin t = 0.94 mm
+    # deep (a pocket no longer), and its air runs along the slab and up the wall into the
+    # roof, where the spout is; tilted the other way it is caught at the slab's far edge
+    up = np.asarray(p["tilt_up"])
+    assert p["tilt_deg"] == 20.0 and np.degrees(np.arccos(up @ UP)) == pytest.approx(20.0, abs=0.01)
+    assert up[0] < -0.2, up
+    spout = [c for c in chans if c["type"] == "spout"][0]
+    pocket = [q for q in ck.pockets((V, F), UP) if abs(q["position"][0] - 15.0) < 1.0][0]
+    assert ck.freeing_tilt((V, F), UP, pocket, [], None) is None          # no way out
+    away = ck.freeing_tilt((V, F), UP, pocket, [], dict(position=spout["position"],
+                                                         diameter_mm=spout["diameter"]),
+                           tilts_deg=(10.0,))
+    assert away is None                           # at 10 degrees it still is a pocket
+
+
+def test_casting_sheet_says_which_way_to_tilt_for_a_bubble():
+    from MetamoldWorkbench.core.workshop.sheet import pour_order
+    pk = {"position": [15.0, 0.0, 12.0], "depth_mm": 2.0, "reason": "under the roof",
+          "tilt_up": [-0.342, 0.0, 0.9397], "tilt_deg": 20.0}
+    result = {"pieces": [], "resin_pour_direction": [0, 0, 1], "unvented_pockets": [pk]}
+    assert ("Expect a bubble at (15.00, 0.00, 12.00) (2.0 mm deep, under the roof): tilt "
+            "the mold 20 degrees, so that (-0.34, 0.00, 0.94) points up, while the resin is "
+            "liquid to let it out, then back.") in pour_order(result)
+    stuck = dict(pk, tilt_up=None, tilt_deg=None)
+    assert "tilting the mold does not let it out: fill the hollow afterwards" in \
+        pour_order(dict(result, unvented_pockets=[stuck]))[-2]
 
 
 def test_a_spout_on_a_thin_plate_stops_inside_it_and_cuts_no_silicone_below():

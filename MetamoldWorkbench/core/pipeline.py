@@ -474,8 +474,10 @@ class Design:
         for s in self.mold["skipped_features"]:
             self.report.info(s["reason"])
         for pk in self.mold["unvented_pockets"]:
+            tilt = (f"; tilting the mold {pk['tilt_deg']:g} degrees, "
+                    f"{_fmt_point(pk['tilt_up'])} up, lets it out" if pk.get("tilt_up") else "")
             self.report.info(f"expect a bubble at {_fmt_point(pk['position'])} "
-                             f"({pk['depth_mm']:.1f} mm deep): {pk['reason']}")
+                             f"({pk['depth_mm']:.1f} mm deep): {pk['reason']}{tilt}")
         if self.mold["repaired_handles"]:
             self.report.info(f"{self.mold['repaired_handles']} handle(s) smaller than the "
                              "label grid removed by moving a few cells of silicone between "

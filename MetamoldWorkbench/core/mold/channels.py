@@ -101,7 +101,10 @@ def vent_pockets(V, F, box, channels, vent_diameter_mm, surface=None):
     Returns
     -------
     channels : the list, vents through the model removed and pocket vents added.
-    unvented : list of {"position": [x, y, z], "depth_mm": float, "reason": str}.
+    unvented : list of {"position": [x, y, z], "depth_mm": float, "reason": str,
+        "tilt_up": [x, y, z] or None, "tilt_deg": float or None}: the direction to turn up
+        (that many degrees from the resin direction) for the pocket's air to rise out while
+        the resin is liquid (``checks.freeing_tilt``), None where no tilt tried does.
     """
     from scipy.spatial import cKDTree
     from ..verify import checks
@@ -127,13 +130,18 @@ def vent_pockets(V, F, box, channels, vent_diameter_mm, surface=None):
             continue
         p = V[v]
         if hit:
-            unvented.append({"position": p.tolist(), "depth_mm": round(pk["depth_mm"], 2),
-                             "reason": "a straight channel along the resin pouring direction "
-                                       "from here would pass through the model again"})
+            unvented.append((pk, {"position": p.tolist(), "depth_mm": round(pk["depth_mm"], 2),
+                                  "reason": "a straight channel along the resin pouring "
+                                            "direction from here would pass through the "
+                                            "model again"}))
             continue
         kept.append(dict(type="vent", vertex=v, diameter=float(vent_diameter_mm), position=p,
                          length=length, pocket_depth_mm=float(pk["depth_mm"])))
-    return kept, unvented
+    for pk, entry in unvented:      # through the vents and spout the mold ends up with
+        tilt = checks.freeing_tilt((Vs, Fs), r, pk, listed(kept[1:]), listed(kept[:1])[0])
+        entry["tilt_up"] = None if tilt is None else [round(float(x), 4) for x in tilt[0]]
+        entry["tilt_deg"] = None if tilt is None else tilt[1]
+    return kept, [entry for _, entry in unvented]
 
 
 def full_embed(diameter):

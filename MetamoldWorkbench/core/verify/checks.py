@@ -297,13 +297,14 @@ def _vertex_graph(F, n):
     return A.indptr, A.indices
 
 
-def _prominent_peaks(h, indptr, indices):
+def _prominent_peaks(h, indptr, indices, into=None):
     """Peaks of the height field h on a vertex graph with their cols: [(peak, col height)].
 
     Vertices are added from the highest down (union-find); where two parts of the surface
     above the current height meet, the part with the lower peak ends there, at its col: the
     highest level from which a path along the surface leads to higher ground. The highest
-    peak has no col (col = -inf).
+    peak has no col (col = -inf). With ``into`` (a dict), each peak that ends is mapped to
+    the peak of the part it joins there: where air that overflows its col goes on to.
     """
     # plain lists: this loop indexes them a few times per vertex, four times faster than
     # numpy scalars
@@ -330,11 +331,41 @@ def _prominent_peaks(h, indptr, indices):
         for c in roots:
             if c != best:
                 out.append((peak[c], h[v]))
+                if into is not None:
+                    into[peak[c]] = peak[best]
             parent[c] = best
         parent[v] = best
     top = find(order[0])
     out.append((peak[top], -np.inf))
     return out
+
+
+def _pocket_peaks(V, N, graph, d, min_depth_mm):
+    """[(peak vertex, depth, col height)]: the local maxima of height along d where the
+    outward normal points up, at least ``min_depth_mm`` above their col (:func:`pockets`)."""
+    h = V @ d
+    lo = float(h.min())
+    peaks = [(p, h[p] - (c if np.isfinite(c) else lo), c)
+             for p, c in _prominent_peaks(h, *graph)]
+    return [(p, depth, c) for p, depth, c in peaks if N[p] @ d > 0 and depth >= min_depth_mm]
+
+
+def _tilted(r, tilt_deg, n_tilt):
+    """The n_tilt directions tilt_deg from r, evenly round it."""
+    e1, e2, _ = orthonormal_frame(r)
+    t = np.radians(tilt_deg)
+    return [np.cos(t) * r + np.sin(t) * (np.cos(u) * e1 + np.sin(u) * e2)
+            for u in np.linspace(0, 2 * np.pi, n_tilt, endpoint=False)]
+
+
+def _keeps(V, peaks, pocket, match_mm):
+    """Whether one of ``peaks`` is ``pocket`` still: it peaks in the pocket's air (its
+    basin) or within match_mm of its peak."""
+    peaks = np.asarray(peaks, np.int64)
+    if not len(peaks):
+        return False
+    return bool(np.isin(peaks, pocket["basin"]).any()
+                or cKDTree(V[peaks]).query(V[pocket["vertex"]])[0] <= match_mm)
 
 
 def pockets(model, resin_dir, min_depth_mm=1.0, tilt_deg=10.0, n_tilt=8, match_mm=None):
@@ -355,17 +386,12 @@ def pockets(model, resin_dir, min_depth_mm=1.0, tilt_deg=10.0, n_tilt=8, match_m
     r = np.asarray(resin_dir, float)
     r = r / np.linalg.norm(r)
     N = vertex_normals(V, F)
-    indptr, indices = _vertex_graph(F, len(V))
+    graph = _vertex_graph(F, len(V))
     if match_mm is None:
         match_mm = 0.07 * float(np.linalg.norm(V.max(0) - V.min(0)))
 
     def found(d):
-        h = V @ d
-        lo = float(h.min())
-        peaks = [(p, h[p] - (c if np.isfinite(c) else lo), c)
-                 for p, c in _prominent_peaks(h, indptr, indices)]
-        return [(p, depth, c) for p, depth, c in peaks
-                if N[p] @ d > 0 and depth >= min_depth_mm]
+        return _pocket_peaks(V, N, graph, d, min_depth_mm)
     base = found(r)
     h = V @ r
     cols = [c for _, _, c in base if np.isfinite(c)]
@@ -373,30 +399,108 @@ def pockets(model, resin_dir, min_depth_mm=1.0, tilt_deg=10.0, n_tilt=8, match_m
     for p, depth, col in base:
         # the highest point's air reaches down to the highest col of the others
         level = col if np.isfinite(col) else (max(cols) if cols else -np.inf)
-        above = h > level
-        basin, todo = {p}, [p]
-        while todo:                       # the connected part above the col, from the peak
-            v = todo.pop()
-            for u in indices[indptr[v]:indptr[v + 1]]:
-                if above[u] and u not in basin:
-                    basin.add(u)
-                    todo.append(u)
         out.append({"vertex": int(p), "position": V[p].tolist(), "depth_mm": float(depth),
-                    "basin": np.fromiter(basin, np.int64)})
+                    "basin": _basin(h, graph, p, level)})
     # a tilt keeps a pocket when one of its pockets peaks in the same air (the basin) or
     # within match_mm of the peak
-    e1, e2, _ = orthonormal_frame(r)
-    t = np.radians(tilt_deg)
-    for u in np.linspace(0, 2 * np.pi, n_tilt, endpoint=False) if tilt_deg > 0 else []:
-        peaks = np.asarray([p for p, _, _ in
-                            found(np.cos(t) * r + np.sin(t) * (np.cos(u) * e1 + np.sin(u) * e2))],
-                           np.int64)
-        if not len(peaks):
+    for d in _tilted(r, tilt_deg, n_tilt) if tilt_deg > 0 else []:
+        peaks = [p for p, _, _ in found(d)]
+        if not peaks:
             return []
-        tree = cKDTree(V[peaks])
-        out = [q for q in out if np.isin(peaks, q["basin"]).any()
-               or tree.query(V[q["vertex"]])[0] <= match_mm]
+        out = [q for q in out if _keeps(V, peaks, q, match_mm)]
     return out
+
+
+#: the tilts (degrees from the resin direction) tried for a pocket no vent opens
+FREEING_TILTS_DEG = (20.0, 30.0, 45.0)
+
+
+def _basin(h, graph, peak, level):
+    """The vertices above ``level`` connected to ``peak`` (its air), (k,) int64."""
+    indptr, indices = graph
+    above = h > level
+    basin, todo = {peak}, [peak]
+    while todo:
+        v = todo.pop()
+        for u in indices[indptr[v]:indptr[v + 1]]:
+            if above[u] and u not in basin:
+                basin.add(u)
+                todo.append(u)
+    return np.fromiter(basin, np.int64)
+
+
+def _air_rests(h, graph, v, min_depth_mm):
+    """Where air at vertex v comes to rest with height h: (peak, col height). It rises
+    along the surface (steepest ascent) to a peak, and goes on over the col of any peak
+    less than ``min_depth_mm`` deep (:func:`pockets` counts no such pocket) to the peak of
+    the higher ground there, until a peak that deep or the highest one."""
+    indptr, indices = graph
+    while True:
+        nb = indices[indptr[v]:indptr[v + 1]]
+        if not len(nb) or h[nb].max() <= h[v]:
+            break
+        v = int(nb[np.argmax(h[nb])])
+    into = {}
+    col = dict(_prominent_peaks(h, indptr, indices, into))
+    while v in into and h[v] - col[v] < min_depth_mm:
+        v = into[v]
+    return v, col.get(v, -np.inf)
+
+
+def freeing_tilt(model, resin_dir, pocket, vents, spout, tilts_deg=FREEING_TILTS_DEG,
+                 n_tilt=8, min_depth_mm=1.0):
+    """The least tilt of the mold under which one pocket's air goes out through a vent or
+    the spout (the casting sheet's "tilt this way" for a pocket no vent opens).
+
+    Under a direction d the pocket's air rises from its peak along the surface, over any
+    dip shallower than ``min_depth_mm``, to where it rests (:func:`_air_rests`); the tilt
+    lets it out when a vent or the spout starts in the air there (:func:`pocket_vented`,
+    the highest peak's air reaching down to the highest col of the others, as in
+    :func:`pockets`). Tried at each of ``tilts_deg``, least first, round the resin
+    direction in ``n_tilt`` steps; a direction counts only with its two neighbouring
+    azimuths letting the air out as well (a tilt by hand is rough, and a tie in height,
+    such as air along a level edge, is no way out).
+
+    Parameters
+    ----------
+    model : (V, F) where the pocket was found; pocket : one of :func:`pockets`' entries.
+    vents : list of {"position", "diameter_mm"}; spout : {"position", "diameter_mm"} or None.
+
+    Returns
+    -------
+    (d (3,) float64 unit, the direction to turn up, tilt in degrees), or None where no
+    tilt tried lets the air out.
+    """
+    V, F = (np.asarray(model[0], float), np.asarray(model[1], np.int64))
+    r = np.asarray(resin_dir, float)
+    r = r / np.linalg.norm(r)
+    graph = _vertex_graph(F, len(V))
+    N = vertex_normals(V, F)
+
+    def lets_out(d):
+        h = V @ d
+        peak, col = _air_rests(h, graph, int(pocket["vertex"]), min_depth_mm)
+        if not np.isfinite(col):          # the highest peak: down to the others' highest col
+            cols = [c for _, _, c in _pocket_peaks(V, N, graph, d, min_depth_mm)
+                    if np.isfinite(c)]
+            col = max(cols) if cols else float(h.min()) - 1.0
+        return pocket_vented({"basin": _basin(h, graph, peak, col)}, (V, F), vents, spout)
+    for tilt in tilts_deg:
+        ds = [d / np.linalg.norm(d) for d in _tilted(r, tilt, n_tilt)]
+        out = [lets_out(d) for d in ds]
+        # a hand tilts roughly: the direction given is the middle of the widest run of
+        # azimuths that all let the air out, and one only where both its neighbours do too
+        best, width = None, 0
+        for k in range(n_tilt):
+            if out[k] and not out[k - 1]:
+                run = next((j for j in range(n_tilt) if not out[(k + j) % n_tilt]), n_tilt)
+                if run >= 3 and run > width:
+                    best, width = (k + run // 2) % n_tilt, run
+        if all(out):
+            best = 0
+        if best is not None:
+            return ds[best], float(tilt)
+    return None
 
 
 def pocket_vented(pocket, model, vents, spout):

@@ -76,9 +76,12 @@ def pour_order(result):
     steps.append(f"Pour {amount} through the spout ({_fmt(spout.get('diameter_mm'), ' mm')})"
                  f"; {air}.")
     for pk in result.get("unvented_pockets", []):
+        tilt = (f"tilt the mold {pk['tilt_deg']:g} degrees, so that {_vec(pk['tilt_up'])} "
+                "points up, while the resin is liquid to let it out, then back"
+                if pk.get("tilt_up") else
+                "tilting the mold does not let it out: fill the hollow afterwards")
         steps.append(f"Expect a bubble at {_vec(pk['position'])} ({pk['depth_mm']:.1f} mm "
-                     f"deep, {pk['reason']}): tilt the mold while the resin is liquid to let "
-                     "it out there, or fill the hollow afterwards.")
+                     f"deep, {pk['reason']}): {tilt}.")
     steps.append("After the resin has cured, open the pieces along their extraction "
                  "directions and take the cast out.")
     return steps

@@ -24,12 +24,13 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(skip)
 
 
-def assert_mold_contract(V, F, res, regions=None):
+def assert_mold_contract(V, F, res, regions=None, pocket_surface=None):
     """Every CONTRACT point of a mold (``build_mold``'s result or ``Design.mold``), verified
     with core.verify.checks from the meshes (manifold3d volumes, Euler genus, ray probes, winding
     numbers), not from the numbers the engine reports. ``regions``: each piece's region
     before its channels (the engine's ``base_pieces``) for the plug test; without it the
-    plugs stay out of the other pieces as the files show them."""
+    plugs stay out of the other pieces as the files show them. ``pocket_surface``: the mesh
+    the CONTRACT's pockets are found on (a design's segmentation mesh; default the model)."""
     from MetamoldWorkbench.core.verify import checks as ck
     from MetamoldWorkbench.core.geometry import mesh as mh
     b = res["box"]
@@ -61,6 +62,22 @@ def assert_mold_contract(V, F, res, regions=None):
         assert abs(res["silicone_volumes_mm3"][i] - ck.volume(p)) <= 0.005 * ck.volume(p)
     for m in res["metamolds"] + res["walls"]:
         assert ck.is_closed_manifold(m) and ck.components(m) == 1
+    # the CONTRACT's pockets (prominence along the surface): each vented, or listed unvented
+    surface = pocket_surface or (V, F)
+    listed = np.asarray([u["position"] for u in res.get("unvented_pockets", [])]).reshape(-1, 3)
+    for pk in ck.pockets(surface, r):
+        near = np.linalg.norm(listed - pk["position"], axis=1).min(initial=np.inf)
+        assert ck.pocket_vented(pk, surface, res["vents"], res["spout"]) or near < 1.0, pk
+    # every metamold stands inside its side walls, overlapping none of them
+    for (Vw, Fw), i in zip(res["walls"], res["wall_owner"]):
+        ov = float((ck._M(res["metamolds"][i]) ^ ck._M((Vw, Fw))).volume())
+        assert ov < 1e-3, (i, ov)
+    # every STL as written (float32 corners) is a closed oriented 2-manifold without slivers
+    from MetamoldWorkbench.core.io.meshio import stl_ready
+    for body in res["pieces"] + res["metamolds"] + res["walls"] + list(res.get("pipes", [])):
+        Vs, Fs = stl_ready(*body)
+        bad = ck.stl_defects(np.asarray(Vs, np.float32)[Fs])
+        assert not any(bad.values()), bad
     # sum of silicone + model == box volume within 1 %
     vb = float(np.prod(np.asarray(b["max"]) - np.asarray(b["min"])))
     assert abs(sum(res["silicone_volumes_mm3"]) + res["resin_volume_mm3"] - vb) <= 0.01 * vb

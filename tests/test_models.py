@@ -41,7 +41,8 @@ def check(d):
     res = d.mold
     P = len(res["pieces"])
     assert 2 <= P <= d.params.max_pieces
-    assert_mold_contract(V, F, res, regions=res["base_pieces"])
+    assert_mold_contract(V, F, res, regions=res["base_pieces"],
+                         pocket_surface=(prep["V"], prep["F"]))
     return V, F, res
 
 

@@ -96,7 +96,9 @@ def test_whole_mold_is_built_around_the_scaled_cavity(sphere_file, tmp_path):
     d.run()
     V, F = d.r["prepare"][0]["V_full"], d.r["prepare"][0]["F_full"]
     assert signed_volume(V, F) == pytest.approx(signed_volume(V0, F0) / 0.98 ** 3, rel=1e-6)
-    assert_mold_contract(V, F, d.mold, regions=d.mold["base_pieces"])
+    prep = d.r["prepare"][0]
+    assert_mold_contract(V, F, d.mold, regions=d.mold["base_pieces"],
+                         pocket_surface=(prep["V"], prep["F"]))
 
 
 def test_a_piece_linked_with_the_far_field_plane_is_parted_again_without_it(

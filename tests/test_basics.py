@@ -408,6 +408,10 @@ def test_stl_ready_removes_a_sliver_and_keeps_the_solid(t):
     assert ck.stl_defects(V2[F2]) == {"slivers": 0, "nonmanifold_edges": 0, "open_edges": 0,
                                       "misoriented_edges": 0}
     assert np.array_equal(V2, V2.astype(np.float32))           # what the STL stores
+    # what result.json reports per file: the slivers left, by the checker's own count
+    assert meshio.slivers_left(V2, F2) == 0
+    V3, F3 = meshio.stl_ready(V, F, rounds=0)      # nothing mended (at 1e-9 float32 did)
+    assert meshio.slivers_left(V3, F3) == ck.stl_defects(V3[F3])["slivers"] == (t > 1e-9)
     # a collapse moves a corner by the needle's short edge (0.2 um at t = 1e-5)
     assert M.signed_volume(V2, F2) == pytest.approx(20.0 * 10.0 * 6.0, abs=60.0 * 2.1e-4)
     assert np.abs(V2).max(axis=0) == pytest.approx([10.0, 5.0, 3.0], abs=2.1e-4)

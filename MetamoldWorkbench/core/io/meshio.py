@@ -288,6 +288,16 @@ def write_stl(path, V, F):
     _atomic_write(path, header + struct.pack("<I", len(F)) + rec.tobytes())
 
 
+def slivers_left(V, F, rel_area=1e-12):
+    """How many triangles of (V, F) are slivers by :func:`stl_ready`'s measure (area at
+    most ``rel_area`` times the squared bounding-box diagonal): on its output, the ones it
+    could not mend."""
+    V, F = np.asarray(V, np.float64), np.asarray(F, np.int64)
+    if not len(F):
+        return 0
+    return int(np.count_nonzero(_mesh.face_areas(V, F) <= rel_area * _mesh.bbox_diagonal(V) ** 2))
+
+
 def stl_ready(V, F, rel_area=1e-12, rounds=30):
     """(V, F) as an STL will store it, with no zero-area triangle (CONTRACT: every STL is a
     closed oriented 2-manifold as written, without slivers).
@@ -303,7 +313,8 @@ def stl_ready(V, F, rel_area=1e-12, rounds=30):
     makes a sliver again (four corners in a row). A pass skips a sliver that shares a face
     with one mended before it, so a cluster of them takes a pass per layer: passes go on
     while they change something, ``rounds`` at most (a 100 mm jack's booleans left clusters
-    of 370 slivers, mended in 7). Slivers that none of these fixes are left as they are.
+    of 370 slivers, mended in 7). Slivers that none of these fixes are left as they are
+    (:func:`slivers_left` counts them; OUTDIR's result.json names such files).
 
     Returns
     -------

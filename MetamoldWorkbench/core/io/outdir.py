@@ -46,6 +46,10 @@ def write_outdir(design, folder, reporter):
         steps.wait(cancel=True)     # after a failure; a no-op once they are collected
     if not os.path.isfile(os.path.join(folder, "mold.FCStd")):
         raise MetamoldError("freecadcmd wrote no mold.FCStd", exit_code=3)
+    for name, count in sorted(design.stl_slivers.items()):
+        reporter.info(f"{name} keeps {count} zero-area triangle{'s' if count > 1 else ''} "
+                      "the engine could not mend (most slicers skip them; a mesh repair "
+                      "tool removes them)")
 
 
 class StepWriters:
@@ -69,22 +73,30 @@ class StepWriters:
 def write_pictures_and_meshes(design, folder, labels, steps=None):
     """preview.png, exploded.png and every STL and STEP of OUTDIR.
 
-    Every STL as it is stored (float32 corners) without slivers: meshio.stl_ready. The
+    Every STL as it is stored (float32 corners) without slivers: meshio.stl_ready; the
+    files where some are left, with how many, go into ``design.stl_slivers``. The
     STEP files are written by worker processes meanwhile (``steps``, a started
     :class:`StepWriters`, or started here)."""
     prep_a = design.r["prepare"][0]
     seg_a = design.r["segmentation"][0]
     mold = design.mold
     steps = steps or StepWriters(design, folder)
+    design.stl_slivers = {}
+
+    def write(name, V, F):
+        left = meshio.slivers_left(V, F)
+        if left:
+            design.stl_slivers[name] = left
+        meshio.write_stl(os.path.join(folder, name), V, F)
     try:
         for i, (V, F) in enumerate(steps.readied):
-            meshio.write_stl(os.path.join(folder, f"metamold_{i}.stl"), V, F)
+            write(f"metamold_{i}.stl", V, F)
         for i, (V, F) in enumerate(mold["pieces"]):
-            meshio.write_stl(os.path.join(folder, f"piece_{i}.stl"), *meshio.stl_ready(V, F))
+            write(f"piece_{i}.stl", *meshio.stl_ready(V, F))
         for i, (V, F) in enumerate(mold["walls"]):
-            meshio.write_stl(os.path.join(folder, f"wall_{i}.stl"), *meshio.stl_ready(V, F))
+            write(f"wall_{i}.stl", *meshio.stl_ready(V, F))
         for k, (V, F) in enumerate(mold.get("pipes", [])):
-            meshio.write_stl(os.path.join(folder, f"pipe_{k}.stl"), *meshio.stl_ready(V, F))
+            write(f"pipe_{k}.stl", *meshio.stl_ready(V, F))
         from ..segmentation import render_segmentation_png
         render_segmentation_png(os.path.join(folder, "preview.png"), prep_a["V"],
                                 prep_a["F"], labels, seg_a["directions"])
@@ -396,6 +408,8 @@ def result_dict(design):
         "materials": _masses(design, mold),
         "print": getattr(design, "print_plan", None),
         "step": getattr(design, "step_files", None),
+        # the STLs that keep zero-area triangles meshio.stl_ready could not mend: {file: count}
+        "stl_slivers": dict(getattr(design, "stl_slivers", None) or {}),
     }
 
 

@@ -68,6 +68,14 @@ def assert_mold_contract(V, F, res, regions=None, pocket_surface=None):
     for pk in ck.pockets(surface, r):
         near = np.linalg.norm(listed - pk["position"], axis=1).min(initial=np.inf)
         assert ck.pocket_vented(pk, surface, res["vents"], res["spout"]) or near < 1.0, pk
+    # a piece comes off its metamold: every rod that forms a channel in piece i runs within
+    # 10 degrees of piece i's silicone pouring direction; any other is a peg for a pipe
+    for i, feats in enumerate(res["features"]):
+        up = np.asarray(res["pour_directions"][i], float)
+        for f in feats:
+            if f["type"] in ("vent", "spout") and not f.get("pipe"):
+                tilt = np.degrees(np.arccos(min(1.0, abs(np.asarray(f["axis"]) @ up))))
+                assert tilt <= 10.0 + 1e-6, (i, f["type"], f.get("outer"), tilt)
     # every metamold stands inside its side walls, overlapping none of them
     for (Vw, Fw), i in zip(res["walls"], res["wall_owner"]):
         ov = float((ck._M(res["metamolds"][i]) ^ ck._M((Vw, Fw))).volume())

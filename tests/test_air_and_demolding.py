@@ -420,3 +420,19 @@ def test_held_regions_are_priced_unreachable_only_where_they_are_hidden():
     visible[bottom] = False
     visible[bottom[:5], 0] = True
     assert not occlusion.seen_somewhere(V, F, [held], visible)
+
+
+def test_an_inner_rod_across_the_pull_is_reported_not_left_silent():
+    """split_pipes makes pipes of outer stretches only; a rod it leaves across its piece's
+    pull (an inner stretch) is named with its angle, and nothing else is: a rod 5 degrees
+    off the pull, a peg, a key."""
+    t5 = [np.sin(np.radians(5.0)), 0.0, np.cos(np.radians(5.0))]
+    t30 = [np.sin(np.radians(30.0)), 0.0, np.cos(np.radians(30.0))]
+    features = [[dict(type="vent", channel=0, axis=t30, outer=False),
+                 dict(type="vent", channel=1, axis=t5, outer=False),
+                 dict(type="key", axis=[1.0, 0, 0])],
+                [dict(type="spout", channel=2, axis=[1.0, 0, 0], outer=True, pipe=True),
+                 dict(type="vent", channel=1, axis=[0, 0, -1.0], outer=True)]]
+    got = channels.rods_across(features, [[0, 0, 1.0], [0, 0, -1.0]])
+    assert [(a["piece"], a["channel"], a["type"]) for a in got] == [(0, 0, "vent")]
+    assert got[0]["tilt_deg"] == pytest.approx(30.0)

@@ -281,6 +281,21 @@ def split_pipes(features, channels, pour, max_deg=PIPE_DEG):
     return pipes
 
 
+def rods_across(features, pour, max_deg=PIPE_DEG):
+    """The rod stretches :func:`split_pipes` leaves across their piece's pull: inner ones
+    (module docstring), which a piece must be eased off. [{piece, channel, type, tilt_deg}]."""
+    out = []
+    for k, fs in enumerate(features):
+        u = np.asarray(pour[k], np.float64)
+        for f in fs:
+            if f["type"] not in ("vent", "spout") or f.get("pipe"):
+                continue
+            tilt = float(np.degrees(np.arccos(min(1.0, abs(np.asarray(f["axis"]) @ u)))))
+            if tilt > max_deg:
+                out.append(dict(piece=k, channel=f["channel"], type=f["type"], tilt_deg=tilt))
+    return out
+
+
 def _pipe_start(pipe):
     """(unit axis, where a pipe's cylinder starts: ``embed`` back into the metamold)."""
     a = np.asarray(pipe["axis"], np.float64)

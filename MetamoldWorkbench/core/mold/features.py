@@ -183,6 +183,11 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
     features = _channels.channel_features(channels, r, pieces.meshes, wall_thickness_mm,
                                           protrude, step)
     pipes = _channels.split_pipes(features, channels, parting.box["pour"])
+    across = [{"kind": "pipe", "reason": f"the {a['type']}'s stretch inside silicone piece "
+               f"{a['piece']}, between two parting surfaces, runs {a['tilt_deg']:.0f} degrees "
+               f"across the piece's pull and stays a rod of metamold {a['piece']}: ease the "
+               "piece off it, or cut that stretch of the channel open after casting"}
+              for a in _channels.rods_across(features, parting.box["pour"])]
     channel_solids = [_channels.channel_solid(ch, r, protrude) for ch in channels]
     if sealed is None:
         sealed = build_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
@@ -202,7 +207,8 @@ def build_features(V, F, M, Box, parting, pieces, clearance_mm=10.0, vent_diamet
     return Features(features=features, channels=channels,
                     pieces=[from_manifold(p) for p in out],
                     featured=list(sealed.featured), dams=sealed.dams,
-                    keys=sealed.keys, skipped=list(sealed.skipped), unvented_pockets=unvented,
+                    keys=sealed.keys, skipped=list(sealed.skipped) + across,
+                    unvented_pockets=unvented,
                     volumes_mm3=[float(p.volume()) for p in out], pipes=pipes,
                     seconds=time.perf_counter() - t0)
 

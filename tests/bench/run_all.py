@@ -429,7 +429,7 @@ def fullres_markdown(row):
         L += ["| stage | seconds |", "|---|---|"]
         L += [f"| {s} | {t.get(s, 0):.1f} |" for s in STAGES]
         L += ["", f"- pieces: {row['pieces']}; peak memory {row['peak_rss_mb']} MB "
-              f"(target ≤ 4096 MB); wall {row['wall_s']} s", "",
+              f"(issue 9's target ≤ 4096 MB); wall {row['wall_s']} s", "",
               f"- issue 21: whole design ≤ 120 s: {_met(t.get('total'), 120)} "
               f"({t.get('total', 0):.1f} s); peak ≤ 3 GB: "
               f"{_met(row['peak_rss_mb'], 3072)} ({row['peak_rss_mb']} MB)", ""]

@@ -76,7 +76,7 @@ def assert_mold_contract(V, F, res, regions=None, pocket_surface=None):
             if f["type"] in ("vent", "spout") and not f.get("pipe"):
                 tilt = np.degrees(np.arccos(min(1.0, abs(np.asarray(f["axis"]) @ up))))
                 assert tilt <= 10.0 + 1e-6, (i, f["type"], f.get("outer"), tilt)
-    # every metamold stands inside its side walls, overlapping none of them
+    # no metamold overlaps one of its side walls
     for (Vw, Fw), i in zip(res["walls"], res["wall_owner"]):
         ov = float((ck._M(res["metamolds"][i]) ^ ck._M((Vw, Fw))).volume())
         assert ov < 1e-3, (i, ov)

@@ -107,7 +107,10 @@ def test_a_pocket_under_an_overhang_is_listed_and_never_vented_through_the_model
     assert up[0] < -0.2, up
     spout = [c for c in chans if c["type"] == "spout"][0]
     pocket = [q for q in ck.pockets((V, F), UP) if abs(q["position"][0] - 15.0) < 1.0][0]
-    assert ck.freeing_tilt((V, F), UP, pocket, [], None) is None          # no way out
+    # a vent where the air never comes (the slab's underside) lets nothing out
+    low = int(np.argmin(np.linalg.norm(V - [20.0, 0.0, 0.0], axis=1)))
+    assert ck.freeing_tilt((V, F), UP, pocket, [dict(position=V[low], diameter_mm=3.0)],
+                           None) is None
     away = ck.freeing_tilt((V, F), UP, pocket, [], dict(position=spout["position"],
                                                          diameter_mm=spout["diameter"]),
                            tilts_deg=(10.0,))

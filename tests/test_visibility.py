@@ -233,7 +233,7 @@ def test_lipschitz_envelope_is_the_exact_octagonal_envelope(group):
     cham = np.maximum(dx, dy) - np.minimum(dx, dy) + np.sqrt(2.0) * np.minimum(dx, dy)
     want = (depth[q][None, :] + K * cham).min(axis=1).reshape(R, R)
     assert np.allclose(got, want, rtol=0, atol=1e-3)
-    assert (got < np.where(q, depth, np.inf) - 1.0).mean() > 0.3    # the envelope bites
+    assert (got[q] < depth[q] - 1.0).mean() > 0.3           # the envelope bites on the surface
 
 
 def test_device_choice(monkeypatch):

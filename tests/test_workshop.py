@@ -434,10 +434,10 @@ def test_casting_sheet_lists_grams_pour_order_and_pictures(tmp_path):
     assert "stand metamold_1 on its engraved underside" in steps[2]
     assert "walls 4 to 7 around it" in steps[2]
     assert "model" not in steps[1] + steps[2]      # the metamold's face is the model's shape
-    assert "until it stands just below the top edge of the walls" in steps[1]
+    assert "until it stands just below the walls' top edge" in steps[1]
     deeper = pour_order(dict(result, materials=dict(m, silicone_below_wall_top_mm=2.0)))
-    assert "until it stands 2.0 mm below the top edge of the walls (the piece's flat back)" \
-        in deeper[1]
+    assert "until it stands 2.0 mm below the walls' top edge, level with the box face (the " \
+        "piece's flat back)" in deeper[1]
     assert "no registration keys or sealing dams" in steps[3]   # none in this result
     assert "5.8 g of resin" in steps[4] and "2 vents" in steps[4]   # 5 cm3 x 1.15
     assert "the vent lets the air out" in pour_order(dict(result, vents=[{}]))[4]

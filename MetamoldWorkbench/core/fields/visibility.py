@@ -61,8 +61,9 @@ Device choice: ``opencl_device`` (argument, else the environment variable
 GPU, else the first CPU). The program is built once per device and cached; device arithmetic is
 float32 (depths in pixels, at most 2R); renders are batched (up to 160 MiB of buffers) to
 amortise launches. The envelope and the marking of visible fragments run one work-group per
-render, so a render's maps stay in one core's cache; each pass sweeps the lines of its direction
-together a row at a time, in vectors (on a CPU one work-item per render, with no barriers).
+render, so one core sweeps a render's maps from start to end; each pass sweeps the lines of its
+direction together a row at a time, in vectors (on a CPU one work-item per render, whose
+barriers are then trivial).
 Faces already visible from d_j itself skip the centroid test in its rim renders.
 """
 import math
@@ -164,7 +165,8 @@ inline void sweep(__global float *l, int R, int first, int last, int ds, int off
 }
 
 /* Lipschitz lower envelope L(p) = min_q z(q) + K chamfer(p - q), then the visible fragments,
-   one work-group per render so that its maps stay in one core's cache. L is initialised from
+   one work-group per render, so that one core sweeps its maps from start to end. L is
+   initialised from
    the depths, then one forward and one backward scan along every line of one of four
    directions: rows, columns, diagonals, antidiagonals. An optimal chamfer path uses one axis
    and one diagonal move type, and moves commute, so the four passes in a row give the exact

@@ -334,7 +334,8 @@ def write_document_spec(design, build, labels, segmentation_ply):
             "labels": [int(x) for x in labels],
             "directions": design.r["segmentation"][0]["directions"].tolist(),
             "metamolds": metamolds, "stages": list(STAGES),
-            "result": result_dict(design)}
+            # made before the STLs are written: their sliver counts are result.json's only
+            "result": {k: v for k, v in result_dict(design).items() if k != "stl_slivers"}}
     spec_path = os.path.join(build, "build.json")
     with open(spec_path + ".part", "w") as fh:
         json.dump(spec, fh)

@@ -245,6 +245,12 @@ def channel_features(channels, r, piece_meshes, wall_thickness_mm, protrude, ste
     return features
 
 
+def _across(axis, pour, max_deg):
+    """Whether a rod along ``axis`` runs more than ``max_deg`` from the pull ``pour``."""
+    return abs(np.asarray(axis, np.float64) @ np.asarray(pour, np.float64)) < \
+        np.cos(np.radians(max_deg))
+
+
 def split_pipes(features, channels, pour, max_deg=PIPE_DEG):
     """Pegs and pipes for the outer rod stretches that run across their piece's pull.
 
@@ -260,14 +266,12 @@ def split_pipes(features, channels, pour, max_deg=PIPE_DEG):
     list of {channel, piece, position, axis, embed, diameter, length (from position to past
     the box), peg_diameter, peg_length}: the pipes (``metamold.pipe_solid`` makes them).
     """
-    cos_max = np.cos(np.radians(max_deg))
     pipes = []
     for k, fs in enumerate(features):
-        u = np.asarray(pour[k], np.float64)
         for j, f in enumerate(fs):
             if f["type"] not in ("vent", "spout") or not f.get("outer"):
                 continue
-            if abs(np.asarray(f["axis"]) @ u) >= cos_max:
+            if not _across(f["axis"], pour[k], max_deg):
                 continue
             peg = dict(f, diameter=PEG_SHARE * f["diameter"],
                        length=min(PEG_MM, f["length"]), extra=0.0, pipe=True)
@@ -286,13 +290,12 @@ def rods_across(features, pour, max_deg=PIPE_DEG):
     (module docstring), which a piece must be eased off. [{piece, channel, type, tilt_deg}]."""
     out = []
     for k, fs in enumerate(features):
-        u = np.asarray(pour[k], np.float64)
         for f in fs:
-            if f["type"] not in ("vent", "spout") or f.get("pipe"):
-                continue
-            tilt = float(np.degrees(np.arccos(min(1.0, abs(np.asarray(f["axis"]) @ u)))))
-            if tilt > max_deg:
-                out.append(dict(piece=k, channel=f["channel"], type=f["type"], tilt_deg=tilt))
+            if f["type"] in ("vent", "spout") and not f.get("pipe") and \
+                    _across(f["axis"], pour[k], max_deg):
+                cos = abs(np.asarray(f["axis"], np.float64) @ np.asarray(pour[k], np.float64))
+                out.append(dict(piece=k, channel=f["channel"], type=f["type"],
+                                tilt_deg=float(np.degrees(np.arccos(min(1.0, cos))))))
     return out
 
 

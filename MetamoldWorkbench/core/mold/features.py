@@ -26,8 +26,9 @@ class Features:
         pipe (True where a printed pipe forms it)}.
     pipes : list of ``channels.split_pipes``' dicts, the separately printed pipes.
     dams, keys : int. skipped : list of {"kind", "reason"}, what was left out and why.
-    unvented_pockets : list of {"position", "depth_mm", "reason"}, pockets no straight
-        channel can leave without crossing the model (a bubble to expect).
+    unvented_pockets : list of {"position", "depth_mm", "reason", "tilt_up", "tilt_deg"},
+        pockets no straight channel can leave without crossing the model (a bubble to
+        expect, and the tilt that lets it out: ``channels.vent_pockets``).
     pieces : list of P (V (n, 3) float64, F (m, 3) int64), the silicone pieces as cast.
     featured : list of P (V, F): each piece with its dams and keys, before its channels are
         cut (what a plug of its own channels must stay within).

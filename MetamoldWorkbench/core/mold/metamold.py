@@ -288,7 +288,9 @@ def build_mold(V, F, labels, directions, membranes=None, sheets=None, label_surf
     ``relabelled_faces`` (int), ``slit_area_mm2`` (float: at most this much of the model's
     surface lies bare along the membrane cuts, blade width times cut boundary length),
     ``skipped_features`` (list of {"kind", "reason"}: dams or keys that could not be placed,
-    and why), ``unvented_pockets`` (list of {"position", "depth_mm", "reason"}), ``repaired_handles`` (int, see ``pieces._repair_small_handles``),
+    rods left across their piece's pull (kind "pipe"), and why), ``unvented_pockets`` (list
+    of {"position", "depth_mm", "reason", "tilt_up", "tilt_deg"}: ``channels.vent_pockets``),
+    ``repaired_handles`` (int, see ``pieces._repair_small_handles``),
     ``interlock_area_fraction`` and ``interlock_area_mm2`` (P-1 floats,
     ``pieces.SiliconePieces``), ``parting_far_field`` (``_far_field``),
     ``timings`` {"parting": s, "metamold": s} (wall-clock split of this call: parting and
@@ -445,11 +447,10 @@ def pour_mark(outward, u, up, size):
     return m3.CrossSection(arrow).rotate(float(angle))
 
 
-def _l_walls(box, ax, lo, hi, thick, sgn, margin=None, number=None):
+def _l_walls(box, ax, lo, hi, thick, sgn, margin=WALL_MARGIN_MM, number=None):
     """Four L-shaped side walls (Fig. 13) around the metamold slab, as (V, F) meshes,
-    ``margin`` (default WALL_MARGIN_MM) past the box face where the silicone stops; with
-    ``number``, each carries it engraved on its outer faces (:func:`_wall_numbers`)."""
-    margin = WALL_MARGIN_MM if margin is None else margin
+    ``margin`` past the box face where the silicone stops; with ``number``, each carries
+    it engraved on its outer faces (:func:`_wall_numbers`)."""
     import manifold3d as m3
     R, bmin, bmax = box_frame(box)
     o1, o2 = [a for a in range(3) if a != ax]

@@ -358,14 +358,15 @@ def _tilted(r, tilt_deg, n_tilt):
             for u in np.linspace(0, 2 * np.pi, n_tilt, endpoint=False)]
 
 
-def _keeps(V, peaks, pocket, match_mm):
+def _keeps(V, peaks, pocket, match_mm, tree=None):
     """Whether one of ``peaks`` is ``pocket`` still: it peaks in the pocket's air (its
-    basin) or within match_mm of its peak."""
+    basin) or within match_mm of its peak (``tree``: a cKDTree of V[peaks], if built)."""
     peaks = np.asarray(peaks, np.int64)
     if not len(peaks):
         return False
+    tree = cKDTree(V[peaks]) if tree is None else tree
     return bool(np.isin(peaks, pocket["basin"]).any()
-                or cKDTree(V[peaks]).query(V[pocket["vertex"]])[0] <= match_mm)
+                or tree.query(V[pocket["vertex"]])[0] <= match_mm)
 
 
 def pockets(model, resin_dir, min_depth_mm=1.0, tilt_deg=10.0, n_tilt=8, match_mm=None):
@@ -407,7 +408,8 @@ def pockets(model, resin_dir, min_depth_mm=1.0, tilt_deg=10.0, n_tilt=8, match_m
         peaks = [p for p, _, _ in found(d)]
         if not peaks:
             return []
-        out = [q for q in out if _keeps(V, peaks, q, match_mm)]
+        tree = cKDTree(V[peaks])
+        out = [q for q in out if _keeps(V, peaks, q, match_mm, tree)]
     return out
 
 
@@ -433,13 +435,17 @@ def _air_rests(h, graph, v, min_depth_mm):
     """Where air at vertex v comes to rest with height h: (peak, col height). It rises
     along the surface (steepest ascent) to a peak, and goes on over the col of any peak
     less than ``min_depth_mm`` deep (:func:`pockets` counts no such pocket) to the peak of
-    the higher ground there, until a peak that deep or the highest one."""
+    the higher ground there, until a peak that deep or the highest one. Equal heights
+    are ordered as :func:`_prominent_peaks` orders them (the lower index higher), so the
+    climb ends on one of its peaks."""
     indptr, indices = graph
     while True:
         nb = indices[indptr[v]:indptr[v + 1]]
-        if not len(nb) or h[nb].max() <= h[v]:
+        up = nb[(h[nb] > h[v]) | ((h[nb] == h[v]) & (nb < v))]
+        if not len(up):
             break
-        v = int(nb[np.argmax(h[nb])])
+        top = up[h[up] == h[up].max()]
+        v = int(top.min())
     into = {}
     col = dict(_prominent_peaks(h, indptr, indices, into))
     while v in into and h[v] - col[v] < min_depth_mm:
@@ -447,19 +453,41 @@ def _air_rests(h, graph, v, min_depth_mm):
     return v, col.get(v, -np.inf)
 
 
+def _tilt_judge(V, F, r, vertex, vents, spout, min_depth_mm):
+    """For :func:`freeing_tilt`: d -> whether, tilted to d and back to r, the air at
+    ``vertex`` comes to a pocket of r (or its highest point) that a vent or the spout
+    opens."""
+    graph = _vertex_graph(F, len(V))
+    N = vertex_normals(V, F)
+    h = V @ r
+    found = _pocket_peaks(V, N, graph, r, min_depth_mm)
+    cols = [c for _, _, c in found if np.isfinite(c)]
+    vented = {p for p, _, c in found
+              if pocket_vented({"basin": _basin(h, graph, p, c if np.isfinite(c) else
+                                                (max(cols) if cols else -np.inf))},
+                               (V, F), vents, spout)}
+
+    def judge(d):
+        there, _ = _air_rests(V @ d, graph, vertex, min_depth_mm)
+        back, _ = _air_rests(h, graph, there, min_depth_mm)
+        return back in vented
+    return judge
+
+
 def freeing_tilt(model, resin_dir, pocket, vents, spout, tilts_deg=FREEING_TILTS_DEG,
                  n_tilt=8, min_depth_mm=1.0):
-    """The least tilt of the mold under which one pocket's air goes out through a vent or
-    the spout (the casting sheet's "tilt this way" for a pocket no vent opens).
+    """The least tilt of the mold that lets one pocket's air out through a vent or the
+    spout (the casting sheet's "tilt this way, then back" for a pocket no vent opens).
 
-    Under a direction d the pocket's air rises from its peak along the surface, over any
-    dip shallower than ``min_depth_mm``, to where it rests (:func:`_air_rests`); the tilt
-    lets it out when a vent or the spout starts in the air there (:func:`pocket_vented`,
-    the highest peak's air reaching down to the highest col of the others, as in
-    :func:`pockets`). Tried at each of ``tilts_deg``, least first, round the resin
-    direction in ``n_tilt`` steps; a direction counts only with its two neighbouring
-    azimuths letting the air out as well (a tilt by hand is rough, and a tie in height,
-    such as air along a level edge, is no way out).
+    Tilted to a direction d, the pocket's air rises from its peak along the surface, over
+    any dip shallower than ``min_depth_mm``, to where it rests (:func:`_air_rests`). Tilted
+    back, it rises from there the same way along the resin direction; the tilt lets it out
+    when it then comes to a pocket (or the highest point) that a vent or the spout opens
+    (:func:`pocket_vented`, basins as :func:`pockets` has them), not back to its own.
+    Tried at each of ``tilts_deg``, least first, round the resin direction in ``n_tilt``
+    steps; a direction counts only with its two neighbouring azimuths letting the air out
+    as well (a tilt by hand is rough, and heights that tie, such as air along a level edge,
+    decide nothing).
 
     Parameters
     ----------
@@ -474,17 +502,16 @@ def freeing_tilt(model, resin_dir, pocket, vents, spout, tilts_deg=FREEING_TILTS
     V, F = (np.asarray(model[0], float), np.asarray(model[1], np.int64))
     r = np.asarray(resin_dir, float)
     r = r / np.linalg.norm(r)
-    graph = _vertex_graph(F, len(V))
-    N = vertex_normals(V, F)
+    n = len(V)
+    # equal heights are ordered by vertex index (:func:`_prominent_peaks`); on a flat the
+    # air's way then follows the numbering, so each answer is asked with the vertices
+    # numbered both ways and counts only where both agree
+    judges = [_tilt_judge(V, F, r, int(pocket["vertex"]), vents, spout, min_depth_mm),
+              _tilt_judge(V[::-1], (n - 1) - F, r, n - 1 - int(pocket["vertex"]), vents,
+                          spout, min_depth_mm)]
 
     def lets_out(d):
-        h = V @ d
-        peak, col = _air_rests(h, graph, int(pocket["vertex"]), min_depth_mm)
-        if not np.isfinite(col):          # the highest peak: down to the others' highest col
-            cols = [c for _, _, c in _pocket_peaks(V, N, graph, d, min_depth_mm)
-                    if np.isfinite(c)]
-            col = max(cols) if cols else float(h.min()) - 1.0
-        return pocket_vented({"basin": _basin(h, graph, peak, col)}, (V, F), vents, spout)
+        return all(j(d) for j in judges)
     for tilt in tilts_deg:
         ds = [d / np.linalg.norm(d) for d in _tilted(r, tilt, n_tilt)]
         out = [lets_out(d) for d in ds]

@@ -50,9 +50,9 @@ def pour_order(result):
         steps.append(f"Piece {i}: stand metamold_{i} on its engraved underside on a level "
                      f"bench{level} and walls {4 * i} to {4 * i + 3} around it;{slide} mix "
                      f"{amount}, degas, pour it onto the metamold until it stands {below} "
-                     f"below the top edge of the walls (the piece's flat back) and let it "
-                     f"cure;{out} then take the walls off and lift the silicone piece "
-                     "straight up off the metamold.")
+                     "below the walls' top edge, level with the box face (the piece's flat "
+                     f"back), and let it cure;{out} then take the walls off and lift the "
+                     "silicone piece straight up off the metamold.")
     keys, dams = int(result.get("registration_keys", 0)), int(result.get("dams", 0))
     if keys or dams:
         locate = " and ".join(x for x in (_count(keys, "registration key"),

@@ -144,7 +144,8 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
                 continue
             ok, j = sides_ok(cand, 0.75 * dam_w)
             seg = np.linalg.norm(np.roll(cand, -1, axis=0) - cand, axis=1)
-            clear = np.min(cKDTree(V).query(cand)[0]) > 0.5 * dam_w + 1.0
+            clear = np.min(cKDTree(V).query(cand)[0]) > 0.5 * dam_w + 1.0 and \
+                bool(_in_box(cand, R, bmin, bmax, dam_w).all())
             D = tube(cand, dam_w) if ok and clear and seg.max() < 3.0 * dam_w else None
             if D is not None and keeps_topology(i, j, D):
                 path = cand
@@ -158,6 +159,8 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
             # that has them for each neighbouring piece j, capped at their ends
             for cand in loops:
                 sealed = set()
+                # a run keeps clear of the walls: its points near them are left out
+                cand = np.where(_in_box(cand, R, bmin, bmax, dam_w)[:, None], cand, np.nan)
                 for j, run, whole in _dam_runs(i, cand, inside_pieces, n, V, dam_w):
                     if whole or (min(i, j), max(i, j)) in dammed:
                         continue            # whole: the closed loop tried above
@@ -377,6 +380,13 @@ def _dam_runs(i, cand, inside_pieces, n, V, dam_w, closed=True):
                 yield j, run, False
 
 
+def _in_box(P, R, bmin, bmax, margin):
+    """(k,) bool: the points of P at least ``margin`` inside the mold box (box frame R,
+    bmin, bmax): a dam's ridge round them (half a dam width) stays clear of the walls."""
+    q = np.asarray(P, np.float64) @ R.T
+    return np.all((q > bmin + margin) & (q < bmax - margin), axis=1)
+
+
 def surface_dam_runs(i, surface, V, F, inside_pieces, dam_w, offsets_mm, R, bmin, bmax):
     """Dams along parting surface i itself, at each of ``offsets_mm`` from the model in
     turn: the level line of the distance to the model over the surface's mesh, cut into
@@ -395,9 +405,7 @@ def surface_dam_runs(i, surface, V, F, inside_pieces, dam_w, offsets_mm, R, bmin
         np.asarray(Vs, np.float64), np.asarray(V, np.float64), np.asarray(F, np.int64))[0],
         0.0))
     for P, N, closed in (line for off in offsets_mm for line in level_lines(Vs, Fs, d, off)):
-        q = P @ R.T
-        inbox = np.all((q > bmin + dam_w) & (q < bmax - dam_w), axis=1)
-        P = np.where(inbox[:, None], P, np.nan)
+        P = np.where(_in_box(P, R, bmin, bmax, dam_w)[:, None], P, np.nan)
         # the faces' normals point out of piece i
         for j, run, whole in _dam_runs(i, P, inside_pieces, -N, V, dam_w, closed=closed):
             run = smooth_path(run, 0.5 * dam_w, whole)

@@ -261,6 +261,8 @@ def test_a_goblet_at_the_defaults_gets_a_dam_on_every_seam(tmp_path):
     assert not [s for s in res["skipped_features"] if s["kind"] == "dam"]
     short = {tuple(t["pieces"]) for t in table if t["keys"] < 2}
     assert {s["reason"].split(": ")[0] for s in res["skipped_features"]
-            if s["kind"] == "key"} == {f"only {t['keys']} registration keys between pieces "
-                                       f"{t['pieces'][0]} and {t['pieces'][1]}"
+            if s["kind"] == "key"} == {("no registration key" if t["keys"] == 0 else
+                                        f"only {t['keys']} registration key") +
+                                       f" between pieces {t['pieces'][0]} and "
+                                       f"{t['pieces'][1]}"
                                        for t in table if tuple(t["pieces"]) in short}

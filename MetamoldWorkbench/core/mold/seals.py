@@ -291,9 +291,11 @@ def place_seals(V, F, M, Box, parting, pieces, clearance_mm, wall_thickness_mm,
                    f"no place on their parting surface lies {key_d + 1:.0f} mm from the "
                    f"model, {0.5 * key_d + 1.5:.1f} mm inside the box walls and clear of "
                    "the dams; a larger --clearance gives the keys room")
-            skipped.append({"kind": "key", "reason": f"only {keys_of.get(pair, 0)} "
-                            f"registration keys between pieces {pair[0]} and {pair[1]}: "
-                            f"{why}"})
+            have = keys_of.get(pair, 0)
+            count = "no registration key" if have == 0 else \
+                f"only {have} registration key{'s' if have > 1 else ''}"
+            skipped.append({"kind": "key", "reason": f"{count} between pieces {pair[0]} "
+                            f"and {pair[1]}: {why}"})
     for a_, b_ in pairs:
         if (a_, b_) not in dammed:
             skipped.append({"kind": "dam", "reason": f"no sealing dam between pieces {a_} "

@@ -340,13 +340,14 @@ def _prominent_peaks(h, indptr, indices, into=None):
     return out
 
 
-def _pocket_peaks(V, N, graph, d, min_depth_mm):
+def _pocket_peaks(V, N, graph, d, min_depth_mm, peaks=None):
     """[(peak vertex, depth, col height)]: the local maxima of height along d where the
-    outward normal points up, at least ``min_depth_mm`` above their col (:func:`pockets`)."""
+    outward normal points up, at least ``min_depth_mm`` above their col (:func:`pockets`).
+    ``peaks``: :func:`_prominent_peaks` of that height, where already found."""
     h = V @ d
     lo = float(h.min())
     peaks = [(p, h[p] - (c if np.isfinite(c) else lo), c)
-             for p, c in _prominent_peaks(h, *graph)]
+             for p, c in (_prominent_peaks(h, *graph) if peaks is None else peaks)]
     return [(p, depth, c) for p, depth, c in peaks if N[p] @ d > 0 and depth >= min_depth_mm]
 
 
@@ -356,17 +357,6 @@ def _tilted(r, tilt_deg, n_tilt):
     t = np.radians(tilt_deg)
     return [np.cos(t) * r + np.sin(t) * (np.cos(u) * e1 + np.sin(u) * e2)
             for u in np.linspace(0, 2 * np.pi, n_tilt, endpoint=False)]
-
-
-def _keeps(V, peaks, pocket, match_mm, tree=None):
-    """Whether one of ``peaks`` is ``pocket`` still: it peaks in the pocket's air (its
-    basin) or within match_mm of its peak (``tree``: a cKDTree of V[peaks], if built)."""
-    peaks = np.asarray(peaks, np.int64)
-    if not len(peaks):
-        return False
-    tree = cKDTree(V[peaks]) if tree is None else tree
-    return bool(np.isin(peaks, pocket["basin"]).any()
-                or tree.query(V[pocket["vertex"]])[0] <= match_mm)
 
 
 def pockets(model, resin_dir, min_depth_mm=1.0, tilt_deg=10.0, n_tilt=8, match_mm=None):
@@ -394,27 +384,31 @@ def pockets(model, resin_dir, min_depth_mm=1.0, tilt_deg=10.0, n_tilt=8, match_m
     def found(d):
         return _pocket_peaks(V, N, graph, d, min_depth_mm)
     base = found(r)
-    h = V @ r
-    cols = [c for _, _, c in base if np.isfinite(c)]
-    out = []
-    for p, depth, col in base:
-        # the highest point's air reaches down to the highest col of the others
-        level = col if np.isfinite(col) else (max(cols) if cols else -np.inf)
-        out.append({"vertex": int(p), "position": V[p].tolist(), "depth_mm": float(depth),
-                    "basin": _basin(h, graph, p, level)})
+    out = [{"vertex": int(p), "position": V[p].tolist(), "depth_mm": float(depth),
+            "basin": basin} for (p, depth, _), basin in zip(base, _basins(V @ r, graph, base))]
     # a tilt keeps a pocket when one of its pockets peaks in the same air (the basin) or
     # within match_mm of the peak
     for d in _tilted(r, tilt_deg, n_tilt) if tilt_deg > 0 else []:
-        peaks = [p for p, _, _ in found(d)]
-        if not peaks:
+        peaks = np.asarray([p for p, _, _ in found(d)], np.int64)
+        if not len(peaks):
             return []
         tree = cKDTree(V[peaks])
-        out = [q for q in out if _keeps(V, peaks, q, match_mm, tree)]
+        out = [q for q in out if np.isin(peaks, q["basin"]).any()
+               or tree.query(V[q["vertex"]])[0] <= match_mm]
     return out
 
 
 #: the tilts (degrees from the resin direction) tried for a pocket no vent opens
 FREEING_TILTS_DEG = (20.0, 30.0, 45.0)
+
+
+def _basins(h, graph, found):
+    """The basin of each of ``found`` (:func:`_pocket_peaks`' list): the vertices above
+    its col connected to its peak, the highest point's air reaching down to the highest
+    col of the others. A list of (k,) int64."""
+    cols = [c for _, _, c in found if np.isfinite(c)]
+    top = max(cols) if cols else -np.inf
+    return [_basin(h, graph, p, c if np.isfinite(c) else top) for p, _, c in found]
 
 
 def _basin(h, graph, peak, level):
@@ -431,13 +425,20 @@ def _basin(h, graph, peak, level):
     return np.fromiter(basin, np.int64)
 
 
-def _air_rests(h, graph, v, min_depth_mm):
+def _peak_tree(h, graph):
+    """:func:`_prominent_peaks` of h as (col height of each peak, the peak each joins at
+    its col): two dicts."""
+    into = {}
+    return dict(_prominent_peaks(h, *graph, into)), into
+
+
+def _air_rests(h, graph, v, min_depth_mm, tree=None):
     """Where air at vertex v comes to rest with height h: (peak, col height). It rises
     along the surface (steepest ascent) to a peak, and goes on over the col of any peak
     less than ``min_depth_mm`` deep (:func:`pockets` counts no such pocket) to the peak of
     the higher ground there, until a peak that deep or the highest one. Equal heights
     are ordered as :func:`_prominent_peaks` orders them (the lower index higher), so the
-    climb ends on one of its peaks."""
+    climb ends on one of its peaks. ``tree``: :func:`_peak_tree` of h, where already made."""
     indptr, indices = graph
     while True:
         nb = indices[indptr[v]:indptr[v + 1]]
@@ -446,8 +447,7 @@ def _air_rests(h, graph, v, min_depth_mm):
             break
         top = up[h[up] == h[up].max()]
         v = int(top.min())
-    into = {}
-    col = dict(_prominent_peaks(h, indptr, indices, into))
+    col, into = _peak_tree(h, graph) if tree is None else tree
     while v in into and h[v] - col[v] < min_depth_mm:
         v = into[v]
     return v, col.get(v, -np.inf)
@@ -458,18 +458,15 @@ def _tilt_judge(V, F, r, vertex, vents, spout, min_depth_mm):
     ``vertex`` comes to a pocket of r (or its highest point) that a vent or the spout
     opens."""
     graph = _vertex_graph(F, len(V))
-    N = vertex_normals(V, F)
     h = V @ r
-    found = _pocket_peaks(V, N, graph, r, min_depth_mm)
-    cols = [c for _, _, c in found if np.isfinite(c)]
-    vented = {p for p, _, c in found
-              if pocket_vented({"basin": _basin(h, graph, p, c if np.isfinite(c) else
-                                                (max(cols) if cols else -np.inf))},
-                               (V, F), vents, spout)}
+    tree = _peak_tree(h, graph)         # every climb back to r is on the same heights
+    found = _pocket_peaks(V, vertex_normals(V, F), graph, r, min_depth_mm, tree[0].items())
+    vented = {p for (p, _, _), basin in zip(found, _basins(h, graph, found))
+              if pocket_vented({"basin": basin}, (V, F), vents, spout)}
 
     def judge(d):
         there, _ = _air_rests(V @ d, graph, vertex, min_depth_mm)
-        back, _ = _air_rests(h, graph, there, min_depth_mm)
+        back, _ = _air_rests(h, graph, there, min_depth_mm, tree)
         return back in vented
     return judge
 

@@ -166,9 +166,8 @@ inline void sweep(__global float *l, int R, int first, int last, int ds, int off
 
 /* Lipschitz lower envelope L(p) = min_q z(q) + K chamfer(p - q), then the visible fragments,
    one work-group per render, so that one core sweeps its maps from start to end. L is
-   initialised from
-   the depths, then one forward and one backward scan along every line of one of four
-   directions: rows, columns, diagonals, antidiagonals. An optimal chamfer path uses one axis
+   initialised from the depths, then one forward and one backward scan along every line of
+   one of four directions: rows, columns, diagonals, antidiagonals. An optimal chamfer path uses one axis
    and one diagonal move type, and moves commute, so the four passes in a row give the exact
    envelope. The row pass runs as a column pass on the transposed map (L is initialised
    transposed, then transposed back in place), so every pass sweeps rows in vectors.

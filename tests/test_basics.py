@@ -208,6 +208,47 @@ def test_step_merges_coplanar_triangles_into_faces_with_holes():
     assert text.count("=FACE_SURFACE(") == 10 and len(re.findall(r"=FACE_BOUND\(", text)) == 2
 
 
+def _shell_faces_edges(text):
+    """The STEP file's faces in its CLOSED_SHELL's order, each as its set of edges
+    (sorted pairs of point ids)."""
+    import re
+    rows = dict(re.findall(r"^#(\d+)=(.*?);$", text, re.M | re.S))
+    refs = lambda body: [int(x) for x in re.findall(r"#(\d+)", body)]
+    shell = next(v for v in rows.values() if v.startswith("CLOSED_SHELL("))
+    faces = []
+    for f in refs(shell):
+        edges = set()
+        for bound in refs(rows[str(f)])[:-1]:           # the last reference is the plane
+            loop = refs(rows[str(refs(rows[str(bound)])[0])])
+            edges |= {tuple(sorted(e)) for e in zip(loop, loop[1:] + loop[:1])}
+        faces.append(edges)
+    return faces
+
+
+def test_step_shell_lists_each_face_beside_one_before_it():
+    """The reader heals a shell by growing it from the start of its face list
+    (step.shell_order): each face must share an edge with a face listed before it. A box
+    with a hole (polygons) fused with a sphere (triangles) whose triangles are shuffled."""
+    import numpy as np
+    from MetamoldWorkbench.core.geometry import primitives
+    from MetamoldWorkbench.core.io import step
+    from MetamoldWorkbench.core.mold.solids import cube, from_manifold, to_manifold
+    Vb, Fb = primitives.box((30.0, 20.0, 10.0), n=6)
+    Vs, Fs = primitives.icosphere(8.0, 3)
+    body = (to_manifold(Vb, Fb) - cube((-5.0, -5.0, -20.0), (5.0, 5.0, 20.0))
+            + to_manifold(Vs + [15.0, 10.0, 5.0], Fs))
+    V, F = from_manifold(body)
+    F = F[np.random.default_rng(1).permutation(len(F))]
+    single, polygons = step.planar_faces(V, F)
+    assert len(single) > 100 and len(polygons) >= 6
+    faces = _shell_faces_edges(step.step_text(V, F, "x"))
+    assert len(faces) == len(single) + len(polygons)
+    seen = set(faces[0])
+    for k, edges in enumerate(faces[1:], 1):
+        assert edges & seen, f"face {k} of the shell touches none before it"
+        seen |= edges
+
+
 def test_step_simplified_within_its_tolerance(monkeypatch):
     """A sphere of radius 20 mm in 20,480 triangles is written in far fewer within 0.05 mm:
     every point of the file lies within 0.05 mm of the sphere (chords of the exact mesh

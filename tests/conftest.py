@@ -76,10 +76,35 @@ def assert_mold_contract(V, F, res, regions=None, pocket_surface=None):
             if f["type"] in ("vent", "spout") and not f.get("pipe"):
                 tilt = np.degrees(np.arccos(min(1.0, abs(np.asarray(f["axis"]) @ up))))
                 assert tilt <= 10.0 + 1e-6, (i, f["type"], f.get("outer"), tilt)
-    # no metamold overlaps one of its side walls
-    for (Vw, Fw), i in zip(res["walls"], res["wall_owner"]):
-        ov = float((ck._M(res["metamolds"][i]) ^ ck._M((Vw, Fw))).volume())
-        assert ov < 1e-3, (i, ov)
+    # no metamold overlaps any wall (they share one frame), and each piece's silicone is
+    # held: half a millimetre out of every face where it meets a side of the box (not its
+    # back) stands its metamold or one of its walls (no recess the silicone would fill)
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import inside
+    for j, (Vw, Fw) in enumerate(res["walls"]):
+        for i, m in enumerate(res["metamolds"]):
+            ov = float((ck._M(m) ^ ck._M((Vw, Fw))).volume())
+            assert ov < 1e-3, (i, j, ov)
+    R, lo, hi = (np.asarray(b[k], float) for k in ("axes", "min", "max"))
+    for i, (Vp, Fp) in enumerate(res["pieces"]):
+        up = np.asarray(res["pour_directions"][i], float)
+        C = mh.face_centroids(Vp, Fp) @ R.T
+        # walls that meet at a plane are one solid there (a point on it is inside)
+        own = [ck._M(w) for w, o in zip(res["walls"], res["wall_owner"]) if o == i]
+        held_by = m3.Manifold.batch_boolean(own + [ck._M(res["metamolds"][i])],
+                                            m3.OpType.Add).to_mesh()
+        held_by = [(np.asarray(held_by.vert_properties, float)[:, :3],
+                    np.asarray(held_by.tri_verts, np.int64))]
+        for ax in range(3):
+            for side, plane in ((-1.0, lo[ax]), (1.0, hi[ax])):
+                if side * (R[ax] @ up) > 0.5:
+                    continue                     # the piece's back, open to the air
+                on = np.abs(C[:, ax] - plane) < 1e-6
+                if not on.any():
+                    continue
+                Q = (C[on] + 0.5 * side * np.eye(3)[ax]) @ R
+                held = inside(held_by, Q)[0]
+                assert held.all(), (i, ax, side, int((~held).sum()))
     # every STL as written (float32 corners) is a closed oriented 2-manifold without slivers
     from MetamoldWorkbench.core.io.meshio import stl_ready
     for body in res["pieces"] + res["metamolds"] + res["walls"] + list(res.get("pipes", [])):

@@ -158,7 +158,12 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
             lo, hi = inner.min() - wall_thickness_mm, bmax[ax]
         else:
             lo, hi = bmin[ax], inner.max() + wall_thickness_mm
-        base = slab(box, ax, lo, hi) - pieces.unclipped[i]
+        U = pieces.unclipped[i]
+        if lo < bmin[ax] or hi > bmax[ax]:
+            # the slab passes the box face under the piece, and U_i, which reaches past
+            # the box, would leave a recess there that the silicone fills
+            U = U ^ _past_box_face(box, ax, -sgn, 2.0 * diag)
+        base = slab(box, ax, lo, hi) - U
         parts = largest_first(base)
         if parts:  # keep the body (stray slivers of other pieces' space)
             base = parts[0]
@@ -171,6 +176,7 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         for wmesh in _l_walls(box, ax, lo, hi, wall_thickness_mm, sgn, number=i):
             walls.append(wmesh)
             wall_owner.append(i)
+    walls = _clear_of_other_metamolds(box, pour, metamolds, walls, wall_owner)
     pipes, solids_of = [], {}
     for pipe in feats.pipes:
         k = pipe["piece"]
@@ -193,6 +199,50 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
     return Metamolds(bases=bases, metamolds=metamolds, walls=walls, wall_owner=wall_owner,
                      volumes_mm3=mm_vol, pipes=pipes, seconds=time.perf_counter() - t0,
                      plain_walls=plain_walls)
+
+
+def _past_box_face(box, ax, sgn, far):
+    """The side of the box face ``sgn`` along its axis ``ax`` that holds the box, ``far``
+    wider than the box every other way (so that no face of it lies in a side of the box)."""
+    import manifold3d as m3
+    R, bmin, bmax = box_frame(box)
+    mn, mx = bmin - far, bmax + far
+    if sgn < 0:
+        mn[ax] = bmin[ax]
+    else:
+        mx[ax] = bmax[ax]
+    c = m3.Manifold.cube((mx - mn).tolist(), False).translate(mn.tolist())
+    return c.transform(np.hstack([R.T, np.zeros((3, 1))]))
+
+
+def _clear_of_other_metamolds(box, pour, metamolds, walls, wall_owner):
+    """The walls less every other metamold's body outside the box.
+
+    A design whose pieces pour along different box axes stands each metamold's walls on
+    a face through which another metamold's rods leave the box (§5.2: they rise past its
+    piece's back so the channel stays open). Each metamold is cast in its own walls, but
+    the files share one frame and the CONTRACT has no metamold overlap any wall, so each
+    wall gets a notch there. The notch lies in the other piece's back face, where this
+    metamold's own body stands behind the wall, so no silicone reaches it."""
+    R, bmin, bmax = box_frame(box)
+    axes = [nearest_box_axis(R, d) for d in pour]
+    inside = slab(box, 0, bmin[0], bmax[0])
+    stubs = {}
+    walls = list(walls)
+    for j, (Vw, Fw) in enumerate(walls):
+        o = wall_owner[j]
+        W = to_manifold(Vw, Fw)
+        cut = W
+        for i in range(len(metamolds)):
+            if i == o or axes[i] == axes[o]:    # its rods leave by faces these walls skip
+                continue
+            if i not in stubs:
+                stubs[i] = to_manifold(*metamolds[i]) - inside
+            if not stubs[i].is_empty():
+                cut = cut - stubs[i]
+        if cut.volume() < W.volume() - 1e-9:
+            walls[j] = from_manifold(largest_first(cut)[0])
+    return walls
 
 
 def assemble(V, M, parting, pieces, feats, metamolds):

@@ -737,7 +737,7 @@ def test_step_deviation_skips_only_samples_that_lie_on_the_exact_body():
     V1, F1 = simplify.bounded_collapse(V, F, 0.05, kept=cap)
     assert len(F1) < 0.5 * len(F)
     S, E = simplify._samples(V1, F1, edges=True)
-    skipped = simplify._on_exact(V, F, V1, F1, E)
+    skipped = simplify._on_exact(simplify._Exact(V, F), V1, F1, E)
     assert 0.3 * len(S) < skipped.sum() < len(S)
     every = simplify._distances(S, V, F)
     assert every[skipped].max() < 1e-9                  # they do lie on the exact body

@@ -103,14 +103,20 @@ def _tree(V, F):
 
 
 class _Exact:
-    """The exact body the tries are measured to: its search tree, built once for every
-    try, and its vertices on hairs (:func:`on_hairs`)."""
+    """The exact body the tries are measured to, with what every try looks up in it made
+    once: its search tree, its vertices on hairs (:func:`on_hairs`), its vertices' keys
+    sorted (:func:`_index_in`), and its edges' and triangles' keys (:func:`_on_exact`)."""
 
     def __init__(self, V, F):
         self.V = np.ascontiguousarray(V, np.float64)
         self.F = np.ascontiguousarray(F, np.int64)
         self.tree = _tree(self.V, self.F)
         self.hairs = on_hairs(self.V, self.F)
+        self.rows = _SortedRows(self.V)
+        n = len(self.V)
+        self.edge_keys = _edge_keys(self.F, n)
+        S0 = np.sort(self.F, axis=1)
+        self.face_keys = np.sort((S0[:, 0] * n + S0[:, 1]) * n + S0[:, 2])
 
     def distances(self, P):
         return _distances(P, self.V, self.F, self.tree)
@@ -135,15 +141,35 @@ def _row_keys(P):
     return np.ascontiguousarray(P, np.float64).view(np.dtype((np.void, 24))).ravel()
 
 
+class _SortedRows:
+    """The rows of Q, bit for bit, sorted once for many :meth:`index` look-ups."""
+
+    def __init__(self, Q):
+        q = _row_keys(Q)
+        self.order = np.argsort(q, kind="stable")
+        self.sorted = q[self.order]
+
+    def index(self, P):
+        """(len(P),) int64: for each row of P the index of the same row in Q, or -1."""
+        p = _row_keys(P)
+        if not len(self.sorted):
+            return np.full(len(p), -1, np.int64)
+        at = np.minimum(np.searchsorted(self.sorted, p), len(self.sorted) - 1)
+        return np.where(self.sorted[at] == p, self.order[at], -1)
+
+
 def _index_in(P, Q):
     """(len(P),) int64: for each row of P the index of the same row (bit for bit) in Q, or
     -1 where Q has none."""
-    q = _row_keys(Q)
-    order = np.argsort(q, kind="stable")
-    qs = q[order]
-    p = _row_keys(P)
-    at = np.minimum(np.searchsorted(qs, p), len(qs) - 1)
-    return np.where(qs[at] == p, order[at], -1)
+    return _SortedRows(Q).index(P)
+
+
+def _in_sorted(keys, pool):
+    """(len(keys),) bool: which of ``keys`` are in the sorted array ``pool``."""
+    if not len(pool):
+        return np.zeros(len(keys), bool)
+    at = np.minimum(np.searchsorted(pool, keys), len(pool) - 1)
+    return pool[at] == keys
 
 
 def on_hairs(V, F, hair_mm=HAIR_MM):
@@ -212,7 +238,10 @@ def _measured(exact, V1, F1, prev=None, tolerance_mm=np.inf):
     d0 = np.zeros(n0)
     near = np.zeros(n0, keys1.dtype)
     has_near = np.zeros(n0, bool)
-    ask = (_index_in(V0, V1) < 0) & ~exact.hairs
+    at = exact.rows.index(V1)           # each simplified vertex's exact vertex, or -1
+    kept_vertex = np.zeros(n0, bool)
+    kept_vertex[at[at >= 0]] = True
+    ask = ~kept_vertex & ~exact.hairs
     bound = np.zeros(n0, bool)
     if prev is not None:
         bound = ask & prev.has_near
@@ -229,7 +258,7 @@ def _measured(exact, V1, F1, prev=None, tolerance_mm=np.inf):
     if len(F1):
         S, E = _samples(V1, F1, edges=True)
         d1 = np.zeros(len(S))
-        todo = ~_on_exact(V0, F0, V1, F1, E)
+        todo = ~_on_exact(exact, V1, F1, E, at)
         if prev is not None and len(prev.S):
             j = _index_in(S, prev.S)
             same = todo & (j >= 0)
@@ -241,22 +270,22 @@ def _measured(exact, V1, F1, prev=None, tolerance_mm=np.inf):
     return _Measured(d0, d1, S, near, has_near)
 
 
-def _on_exact(V0, F0, V1, F1, E1):
-    """Which samples of (V1, F1) (:func:`_samples`, edges ``E1``) lie on (V0, F0) by
-    construction: its vertices that are exact vertices, the midpoints of its edges that are
-    exact edges and the centroids of its triangles that are exact triangles (a bounded
-    collapse leaves sharp detail as it was)."""
-    n0 = len(V0)
-    at = _index_in(V1, V0)
+def _on_exact(exact, V1, F1, E1, at=None):
+    """Which samples of (V1, F1) (:func:`_samples`, edges ``E1``) lie on the exact body
+    (an _Exact) by construction: its vertices that are exact vertices, the midpoints of its
+    edges that are exact edges and the centroids of its triangles that are exact triangles
+    (a bounded collapse leaves sharp detail as it was). ``at``: exact.rows.index(V1),
+    where already known."""
+    n0 = len(exact.V)
+    at = exact.rows.index(V1) if at is None else at
     a, b = at[E1[:, 0]], at[E1[:, 1]]
     edge = (a >= 0) & (b >= 0)
-    edge[edge] = np.isin(np.minimum(a, b)[edge] * n0 + np.maximum(a, b)[edge],
-                         _edge_keys(F0, n0))
+    edge[edge] = _in_sorted(np.minimum(a, b)[edge] * n0 + np.maximum(a, b)[edge],
+                            exact.edge_keys)
     G = np.sort(at[F1], axis=1)
     face = G[:, 0] >= 0
-    S0 = np.sort(F0, axis=1)
-    face[face] = np.isin((G[face, 0] * n0 + G[face, 1]) * n0 + G[face, 2],
-                         (S0[:, 0] * n0 + S0[:, 1]) * n0 + S0[:, 2])
+    face[face] = _in_sorted((G[face, 0] * n0 + G[face, 1]) * n0 + G[face, 2],
+                            exact.face_keys)
     return np.concatenate([at >= 0, edge, face])
 
 

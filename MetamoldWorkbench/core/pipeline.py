@@ -376,7 +376,9 @@ class Design:
             arrays, meta = compute(progress).to_cache()
             return arrays, _jsonable(meta)
         arrays, meta = self._run(stage, timing, params, parents, wrapped)
-        return result_type.from_cache(arrays, meta)
+        result = result_type.from_cache(arrays, meta)
+        self.r[stage] = ({}, meta)      # the packed meshes are in ``result`` now
+        return result
 
     def stage_mold(self):
         """§5 as five cached stages (``mold.metamold``'s module doc): parting, pieces,
@@ -385,6 +387,11 @@ class Design:
         from .mold.box import box_mesh_manifold
         from .mold.solids import to_manifold
         p = self.params
+        # the faces x k fields (visibility, moldability) end with the segmentation; at full
+        # detail they were 0.2 GB of the metamolds stage's 3 GB peak
+        for stage in ("visibility", "moldability"):
+            self.r[stage] = ({}, self.r[stage][1])
+        self.visible = None
         prep = self.r["prepare"][0]
         seg = self.r["segmentation"][0]
         topo_a, topo_m = self.r["topology"]

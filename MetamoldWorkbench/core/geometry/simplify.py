@@ -105,7 +105,7 @@ def _tree(V, F):
 class _Exact:
     """The exact body the tries are measured to, with what every try looks up in it made
     once: its search tree, its vertices on hairs (:func:`on_hairs`), its vertices' keys
-    sorted (:func:`_index_in`), and its edges' and triangles' keys (:func:`_on_exact`)."""
+    sorted (:class:`_SortedRows`), and its edges' and triangles' keys (:func:`_on_exact`)."""
 
     def __init__(self, V, F):
         self.V = np.ascontiguousarray(V, np.float64)

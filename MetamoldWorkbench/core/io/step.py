@@ -8,8 +8,8 @@ one closed solid of planar faces.
 
 Coplanar neighbouring triangles (the box's sides, the walls, flat parts of a parting surface)
 become one polygon face with its holes, exactly: the points and the body do not change.
-The shell lists its faces breadth first (:func:`shell_order`), which halves the time
-OpenCASCADE takes to read a metamold.
+The shell lists its faces breadth first (:func:`shell_order`): OpenCASCADE reads a
+metamold up to twice as fast so (armadillo's metamold_0).
 """
 import os
 import time

@@ -219,11 +219,15 @@ def _clear_of_other_metamolds(box, pour, metamolds, walls, wall_owner):
     """The walls less every other metamold's body outside the box.
 
     A design whose pieces pour along different box axes stands each metamold's walls on
-    a face through which another metamold's rods leave the box (§5.2: they rise past its
-    piece's back so the channel stays open). Each metamold is cast in its own walls, but
-    the files share one frame and the CONTRACT has no metamold overlap any wall, so each
-    wall gets a notch there. The notch lies in the other piece's back face, where this
-    metamold's own body stands behind the wall, so no silicone reaches it."""
+    faces where another metamold leaves the box: its rods rise past its piece's back
+    (§5.2: the channel stays open), and its base plate passes the face under its piece
+    where that piece comes within a wall's thickness of it. Each metamold is cast in its
+    own walls, but the files share one frame and the CONTRACT has no metamold overlap any
+    wall, so each wall gets a notch there. A rod's notch lies in the other piece's back,
+    where this metamold's own body stands behind the wall; a plate's is harmless only
+    where this metamold's piece has no silicone on that face (the goblet's core: a whole
+    leg of two walls), which the tests check on every design (assert_mold_contract) but
+    the engine does not."""
     R, bmin, bmax = box_frame(box)
     axes = [nearest_box_axis(R, d) for d in pour]
     inside = slab(box, 0, bmin[0], bmax[0])

@@ -81,9 +81,11 @@ def assert_mold_contract(V, F, res, regions=None, pocket_surface=None):
     # back) stands its metamold or one of its walls (no recess the silicone would fill)
     import manifold3d as m3
     from MetamoldWorkbench.core.mold.solids import inside
+    metamolds = [ck._M(m) for m in res["metamolds"]]
     for j, (Vw, Fw) in enumerate(res["walls"]):
-        for i, m in enumerate(res["metamolds"]):
-            ov = float((ck._M(m) ^ ck._M((Vw, Fw))).volume())
+        W = ck._M((Vw, Fw))
+        for i, m in enumerate(metamolds):
+            ov = float((m ^ W).volume())
             assert ov < 1e-3, (i, j, ov)
     R, lo, hi = (np.asarray(b[k], float) for k in ("axes", "min", "max"))
     for i, (Vp, Fp) in enumerate(res["pieces"]):
@@ -91,7 +93,7 @@ def assert_mold_contract(V, F, res, regions=None, pocket_surface=None):
         C = mh.face_centroids(Vp, Fp) @ R.T
         # walls that meet at a plane are one solid there (a point on it is inside)
         own = [ck._M(w) for w, o in zip(res["walls"], res["wall_owner"]) if o == i]
-        held_by = m3.Manifold.batch_boolean(own + [ck._M(res["metamolds"][i])],
+        held_by = m3.Manifold.batch_boolean(own + [metamolds[i]],
                                             m3.OpType.Add).to_mesh()
         held_by = [(np.asarray(held_by.vert_properties, float)[:, :3],
                     np.asarray(held_by.tri_verts, np.int64))]

@@ -68,13 +68,14 @@ def planar_faces(V, F):
         cycles, the outer boundary first (counter-clockwise seen from outside) then the
         holes (clockwise). A region whose boundary touches itself at a point stays triangles.
     """
-    single, polygons, _ = _planar_regions(V, F)
+    single, polygons, _, _ = _planar_regions(V, F)
     return single, polygons
 
 
 def _planar_regions(V, F):
-    """:func:`planar_faces`, and ``owner`` (m,) int64: the face each triangle ends up in,
-    the single triangles first (in ``single``'s order), then the polygons."""
+    """:func:`planar_faces`, ``owner`` (m,) int64: the face each triangle ends up in, the
+    single triangles first (in ``single``'s order), then the polygons, and ``pairs``, the
+    triangles that share an edge (mesh.face_adjacency)."""
     import scipy.sparse as sp
     from scipy.sparse.csgraph import connected_components
     from ..geometry.mesh import face_adjacency, face_normals
@@ -90,11 +91,11 @@ def _planar_regions(V, F):
     polygons = []
     order = np.argsort(region, kind="stable")
     starts = np.concatenate([[0], np.cumsum(sizes)])
-    pairs = _pair_loops(V, F, N, order, starts, np.flatnonzero(sizes == 2))
+    quads = _pair_loops(V, F, N, order, starts, np.flatnonzero(sizes == 2))
     members = []
     for r in np.flatnonzero(sizes > 1):
         faces = order[starts[r]:starts[r + 1]]
-        loops = pairs[r] if r in pairs else _region_loops(V, F[faces], N[faces[0]])
+        loops = quads[r] if r in quads else _region_loops(V, F[faces], N[faces[0]])
         if loops is None:
             single += list(faces)
         else:
@@ -106,23 +107,22 @@ def _planar_regions(V, F):
     owner[single] = np.arange(len(single))
     for j, faces in enumerate(members):
         owner[faces] = len(single) + j
-    return single, polygons, owner
+    return single, polygons, owner, pairs
 
 
-def shell_order(F, owner):
+def shell_order(pairs, owner):
     """The faces (``owner``'s numbers) in breadth-first order over shared edges.
 
     OpenCASCADE's reader heals every shell (ShapeFix_Shell::FixFaceOrientation): it grows
     the shell one face at a time and, after each, scans the shell's face list from its
     start for a face that shares an open edge. In the mesh's order that scan is long (a
     metamold of 85K faces took 90 s to read); in breadth-first order the next face always
-    touches the faces before it, so the scan stops at once.
+    touches the faces before it, so the scan stops at once. ``pairs``: the triangles that
+    share an edge (mesh.face_adjacency).
     """
     import scipy.sparse as sp
     from scipy.sparse.csgraph import breadth_first_order, connected_components
-    from ..geometry.mesh import face_adjacency
     n = int(owner.max()) + 1 if len(owner) else 0
-    pairs, _ = face_adjacency(F)
     a, b = owner[pairs[:, 0]], owner[pairs[:, 1]]
     keep = a != b
     G = sp.coo_matrix((np.ones(int(keep.sum())), (a[keep], b[keep])), shape=(n, n)).tocsr()
@@ -243,7 +243,7 @@ def step_chunks(V, F, name="metamold", counted=None):
                               xyz[2::3])))
     # Per triangle: DIRECTION (normal), AXIS2_PLACEMENT_3D, PLANE, POLY_LOOP, FACE_OUTER_BOUND,
     # FACE_SURFACE: ISO 10303-42 faceted_brep faces are planar face_surfaces bounded by poly_loops.
-    single, polygons, owner = _planar_regions(V, F)
+    single, polygons, owner, pairs = _planar_regions(V, F)
     Fs = F[single]
     ns = len(Fs)
     base = nv + 1
@@ -285,7 +285,7 @@ def step_chunks(V, F, name="metamold", counted=None):
         counted["faces"] = len(faces)
     shell, brep = k, k + 1
     yield f"#{shell}=CLOSED_SHELL('',("
-    refs = ["#" + str(faces[f]) for f in shell_order(F, owner).tolist()]
+    refs = ["#" + str(faces[f]) for f in shell_order(pairs, owner).tolist()]
     yield ",\n".join(",".join(refs[i:i + 12]) for i in range(0, len(refs), 12))
     yield f"));\n#{brep}=FACETED_BREP('{name}',#{shell});\n"
     k = brep + 1

@@ -162,7 +162,9 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         if lo < bmin[ax] or hi > bmax[ax]:
             # the slab passes the box face under the piece, and U_i, which reaches past
             # the box, would leave a recess there that the silicone fills
-            U = U ^ _past_box_face(box, ax, -sgn, 2.0 * diag)
+            far = 2.0 * diag        # wider than the box: no face in a side of the box
+            U = U ^ (slab(box, ax, bmin[ax], bmax[ax] + far, widen=far) if sgn > 0 else
+                     slab(box, ax, bmin[ax] - far, bmax[ax], widen=far))
         base = slab(box, ax, lo, hi) - U
         parts = largest_first(base)
         if parts:  # keep the body (stray slivers of other pieces' space)
@@ -201,20 +203,6 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
                      plain_walls=plain_walls)
 
 
-def _past_box_face(box, ax, sgn, far):
-    """The side of the box face ``sgn`` along its axis ``ax`` that holds the box, ``far``
-    wider than the box every other way (so that no face of it lies in a side of the box)."""
-    import manifold3d as m3
-    R, bmin, bmax = box_frame(box)
-    mn, mx = bmin - far, bmax + far
-    if sgn < 0:
-        mn[ax] = bmin[ax]
-    else:
-        mx[ax] = bmax[ax]
-    c = m3.Manifold.cube((mx - mn).tolist(), False).translate(mn.tolist())
-    return c.transform(np.hstack([R.T, np.zeros((3, 1))]))
-
-
 def _clear_of_other_metamolds(box, pour, metamolds, walls, wall_owner):
     """The walls less every other metamold's body outside the box.
 
@@ -228,9 +216,9 @@ def _clear_of_other_metamolds(box, pour, metamolds, walls, wall_owner):
     where this metamold's piece has no silicone on that face (the goblet's core: a whole
     leg of two walls), which the tests check on every design (assert_mold_contract) but
     the engine does not."""
-    R, bmin, bmax = box_frame(box)
+    R = box_frame(box)[0]
     axes = [nearest_box_axis(R, d) for d in pour]
-    inside = slab(box, 0, bmin[0], bmax[0])
+    inside = box_mesh_manifold(box)
     stubs = {}
     walls = list(walls)
     for j, (Vw, Fw) in enumerate(walls):

@@ -106,11 +106,12 @@ def nearest_box_axis(R, d):
     return int(np.argmax(np.abs(np.asarray(R) @ np.asarray(d, np.float64))))
 
 
-def slab(box, axis_k, lo, hi):
-    """The box between lo and hi along its axis ``axis_k`` (box-frame coordinates)."""
+def slab(box, axis_k, lo, hi, widen=0.0):
+    """The box between lo and hi along its axis ``axis_k`` (box-frame coordinates), and
+    ``widen`` past the box along the other two."""
     import manifold3d as m3
     R, bmin, bmax = box_frame(box)
-    mn, mx = bmin.copy(), bmax.copy()
+    mn, mx = bmin - widen, bmax + widen
     mn[axis_k], mx[axis_k] = lo, hi
     c = m3.Manifold.cube((mx - mn).tolist(), False).translate(mn.tolist())
     return c.transform(np.hstack([R.T, np.zeros((3, 1))]))

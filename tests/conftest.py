@@ -76,23 +76,44 @@ def assert_mold_contract(V, F, res, regions=None, pocket_surface=None):
             if f["type"] in ("vent", "spout") and not f.get("pipe"):
                 tilt = np.degrees(np.arccos(min(1.0, abs(np.asarray(f["axis"]) @ up))))
                 assert tilt <= 10.0 + 1e-6, (i, f["type"], f.get("outer"), tilt)
-    # no metamold overlaps any wall (they share one frame), and each piece's silicone is
-    # held: half a millimetre out of every face where it meets a side of the box (not its
-    # back) stands its metamold or one of its walls (no recess the silicone would fill)
+    assert_walls_clear_and_holding(res["pieces"], res["metamolds"], res["walls"],
+                                   res["wall_owner"], b, res["pour_directions"])
+    # every STL as written (float32 corners) is a closed oriented 2-manifold without slivers
+    from MetamoldWorkbench.core.io.meshio import stl_ready
+    for body in res["pieces"] + res["metamolds"] + res["walls"] + list(res.get("pipes", [])):
+        Vs, Fs = stl_ready(*body)
+        bad = ck.stl_defects(np.asarray(Vs, np.float32)[Fs])
+        assert not any(bad.values()), bad
+    # sum of silicone + model == box volume within 1 %
+    vb = float(np.prod(np.asarray(b["max"]) - np.asarray(b["min"])))
+    assert abs(sum(res["silicone_volumes_mm3"]) + res["resin_volume_mm3"] - vb) <= 0.01 * vb
+    assert len(res["metamolds"]) == P and len(res["metamold_bases"]) == P
+    assert abs(np.linalg.norm(r) - 1) < 1e-9
+    assert set(res["timings"]) == {"parting", "metamold"}
+    assert min(res["timings"].values()) >= 0
+
+
+def assert_walls_clear_and_holding(pieces, metamolds, walls, wall_owner, box, pour):
+    """No metamold overlaps any wall (they share one frame), and each piece's silicone is
+    held: half a millimetre out of every face where it meets a side of the box (not its
+    back) stands its metamold or one of its walls (no recess or gap the silicone would
+    fill)."""
     import manifold3d as m3
+    from MetamoldWorkbench.core.verify import checks as ck
+    from MetamoldWorkbench.core.geometry import mesh as mh
     from MetamoldWorkbench.core.mold.solids import inside
-    metamolds = [ck._M(m) for m in res["metamolds"]]
-    for j, (Vw, Fw) in enumerate(res["walls"]):
+    metamolds = [ck._M(m) for m in metamolds]
+    for j, (Vw, Fw) in enumerate(walls):
         W = ck._M((Vw, Fw))
         for i, m in enumerate(metamolds):
             ov = float((m ^ W).volume())
             assert ov < 1e-3, (i, j, ov)
-    R, lo, hi = (np.asarray(b[k], float) for k in ("axes", "min", "max"))
-    for i, (Vp, Fp) in enumerate(res["pieces"]):
-        up = np.asarray(res["pour_directions"][i], float)
+    R, lo, hi = (np.asarray(box[k], float) for k in ("axes", "min", "max"))
+    for i, (Vp, Fp) in enumerate(pieces):
+        up = np.asarray(pour[i], float)
         C = mh.face_centroids(Vp, Fp) @ R.T
         # walls that meet at a plane are one solid there (a point on it is inside)
-        own = [ck._M(w) for w, o in zip(res["walls"], res["wall_owner"]) if o == i]
+        own = [ck._M(w) for w, o in zip(walls, wall_owner) if o == i]
         held_by = m3.Manifold.batch_boolean(own + [metamolds[i]],
                                             m3.OpType.Add).to_mesh()
         held_by = [(np.asarray(held_by.vert_properties, float)[:, :3],
@@ -107,16 +128,3 @@ def assert_mold_contract(V, F, res, regions=None, pocket_surface=None):
                 Q = (C[on] + 0.5 * side * np.eye(3)[ax]) @ R
                 held = inside(held_by, Q)[0]
                 assert held.all(), (i, ax, side, int((~held).sum()))
-    # every STL as written (float32 corners) is a closed oriented 2-manifold without slivers
-    from MetamoldWorkbench.core.io.meshio import stl_ready
-    for body in res["pieces"] + res["metamolds"] + res["walls"] + list(res.get("pipes", [])):
-        Vs, Fs = stl_ready(*body)
-        bad = ck.stl_defects(np.asarray(Vs, np.float32)[Fs])
-        assert not any(bad.values()), bad
-    # sum of silicone + model == box volume within 1 %
-    vb = float(np.prod(np.asarray(b["max"]) - np.asarray(b["min"])))
-    assert abs(sum(res["silicone_volumes_mm3"]) + res["resin_volume_mm3"] - vb) <= 0.01 * vb
-    assert len(res["metamolds"]) == P and len(res["metamold_bases"]) == P
-    assert abs(np.linalg.norm(r) - 1) < 1e-9
-    assert set(res["timings"]) == {"parting", "metamold"}
-    assert min(res["timings"].values()) >= 0

@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-from conftest import SHARED_MODELS, assert_mold_contract
+from conftest import SHARED_MODELS, assert_mold_contract, assert_walls_clear_and_holding
 from MetamoldWorkbench.core.verify import checks as ck
 from MetamoldWorkbench.core.geometry import mesh as mh
 from MetamoldWorkbench.core.mold import metamold as mm
@@ -312,6 +312,44 @@ def test_three_pieces_hand_labelled():
         shell = np.asarray(f["position"]) + 0.5 * f["diameter"] * 1.2 * pr.icosphere(1.0, 1)[0]
         touched = sorted(set(np.nonzero(inside(res["pieces"], shell))[0].tolist()))
         assert touched == sorted(f["pieces"]), (touched, f["pieces"])
+
+
+def test_a_base_plate_past_the_box_leaves_the_other_pieces_walls_holding_them():
+    """Piece 1 pours up (+z) and its parting surface runs 2 mm over the box floor, so its
+    metamold's slab passes the floor (a base plate under the box). Piece 0, a block 2 mm
+    thick on the floor, pours along +x: its walls stand on the floor too. The plate must
+    not take the floor wall under piece 0's silicone, nor overlap any wall."""
+    import types
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    cube = lambda lo, hi: m3.Manifold.cube((np.subtract(hi, lo)).tolist(), False).translate(
+        list(map(float, lo)))
+    whole = cube([0, 0, 0], [100, 100, 100])
+    solids = [cube([50, 20, 0], [100, 80, 2])]
+    solids.append(whole - solids[0])
+    pour = np.array([[1.0, 0, 0], [0, 0, 1.0]])
+    box = {"axes": np.eye(3), "min": np.zeros(3), "max": np.full(3, 100.0), "pour": pour,
+           "resin": np.array([0, 0, 1.0])}
+    pieces = types.SimpleNamespace(meshes=[from_manifold(S) for S in solids], unclipped=solids)
+    parting = types.SimpleNamespace(box=box, P=2)
+    feats = types.SimpleNamespace(features=[[], []], pipes=[])
+    V = np.array([[10.0, 10, 10], [90, 90, 90]])
+    res = mm.build_metamolds(V, parting, pieces, feats)
+    assert ck.volume(res.metamolds[1]) > ck.volume(pieces.meshes[0])    # the plate is there
+    under = res.metamolds[1][0][:, 2].min()
+    assert -3.0 - 1e-6 <= under < -0.5, under
+    assert_walls_clear_and_holding(pieces.meshes, res.metamolds, res.walls, res.wall_owner,
+                                   box, pour)
+    # piece 0's floor walls keep their whole thickness under its silicone, and piece 1's
+    # plate stays under piece 1 only
+    from MetamoldWorkbench.core.mold.solids import inside
+    q = np.array([[x, y, z] for x in (60.0, 90.0) for y in (30.0, 70.0) for z in (-2.9, -0.1)])
+    own = [w for w, o in zip(res.walls, res.wall_owner) if o == 0]
+    assert inside(own, q).any(axis=0).all()
+    assert not inside([res.metamolds[1]], q)[0].any()
+    plate = np.array([[x, y, -0.5] for x in (10.0, 40.0) for y in (5.0, 50.0, 95.0)] +
+                     [[75.0, y, -0.5] for y in (5.0, 95.0)])       # beside piece 0's foot
+    assert inside([res.metamolds[1]], plate)[0].all()
 
 
 def test_checks_can_fail():

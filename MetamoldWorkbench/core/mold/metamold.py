@@ -146,12 +146,13 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
     pour = np.asarray(box["pour"])
     resin = np.asarray(box["resin"], np.float64)
     bases, metamolds, walls, wall_owner, mm_vol = [], [], [], [], []
+    axes = [nearest_box_axis(R, d) for d in pour]
+    tol = 1e-4 * diag
     for i in range(parting.P):
-        ax = nearest_box_axis(R, pour[i])
+        ax = axes[i]
         sgn = np.sign(R[ax] @ pour[i])
         Vp, _ = pieces.meshes[i]
         q = Vp @ R.T
-        tol = 1e-4 * diag
         onbox = np.any((np.abs(q - bmin) < tol) | (np.abs(q - bmax) < tol), axis=1)
         inner = q[~onbox, ax] if (~onbox).any() else q[:, ax]
         if sgn > 0:
@@ -159,13 +160,21 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         else:
             lo, hi = bmin[ax], inner.max() + wall_thickness_mm
         U = pieces.unclipped[i]
+        S = slab(box, ax, lo, hi)
         if lo < bmin[ax] or hi > bmax[ax]:
             # the slab passes the box face under the piece, and U_i, which reaches past
             # the box, would leave a recess there that the silicone fills
             far = 2.0 * diag        # wider than the box: no face in a side of the box
             U = U ^ (slab(box, ax, bmin[ax], bmax[ax] + far, widen=far) if sgn > 0 else
                      slab(box, ax, bmin[ax] - far, bmax[ax], widen=far))
-        base = slab(box, ax, lo, hi) - U
+            # the plate under the box leaves the face free where another piece's silicone
+            # meets it: that piece's walls stand there while it is cast
+            for j in range(parting.P):
+                if j != i and axes[j] != ax:
+                    prism = footprint_prism(box, ax, -sgn, pieces.meshes[j], far, tol)
+                    if prism is not None:
+                        S = S - prism
+        base = S - U
         parts = largest_first(base)
         if parts:  # keep the body (stray slivers of other pieces' space)
             base = parts[0]
@@ -203,6 +212,29 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
                      plain_walls=plain_walls)
 
 
+def footprint_prism(box, ax, out_sign, mesh, depth, tol):
+    """The prism ``depth`` mm out of the box face across axis ``ax`` (the side
+    ``out_sign``) over the faces of ``mesh`` (V, F) that lie in it (within ``tol``), a
+    manifold3d.Manifold; None where none does."""
+    import manifold3d as m3
+    R, bmin, bmax = box_frame(box)
+    plane = bmax[ax] if out_sign > 0 else bmin[ax]
+    V, F = np.asarray(mesh[0], np.float64), np.asarray(mesh[1], np.int64)
+    on = np.all(np.abs(V[F] @ R[ax] - plane) < tol, axis=1)
+    if not on.any():
+        return None
+    n = out_sign * R[ax]
+    u = R[(ax + 1) % 3]
+    v = np.cross(n, u)
+    tris = np.stack([V @ u, V @ v], -1)[F[on]]
+    e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
+    cw = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] < 0
+    tris[cw] = tris[cw][:, ::-1]        # counter-clockwise: the Positive fill unites them
+    section = m3.CrossSection([t for t in tris])
+    T = np.hstack([np.stack([u, v, n], 1), (plane * R[ax]).reshape(3, 1)])
+    return section.extrude(float(depth)).transform(T)
+
+
 def _clear_of_other_metamolds(box, pour, metamolds, walls, wall_owner):
     """The walls less every other metamold's body outside the box.
 
@@ -212,10 +244,9 @@ def _clear_of_other_metamolds(box, pour, metamolds, walls, wall_owner):
     where that piece comes within a wall's thickness of it. Each metamold is cast in its
     own walls, but the files share one frame and the CONTRACT has no metamold overlap any
     wall, so each wall gets a notch there. A rod's notch lies in the other piece's back,
-    where this metamold's own body stands behind the wall; a plate's is harmless only
-    where this metamold's piece has no silicone on that face (the goblet's core: a whole
-    leg of two walls), which the tests check on every design (assert_mold_contract) but
-    the engine does not."""
+    where this metamold's own body stands behind the wall; a plate leaves the face free
+    where this wall's piece meets it (``footprint_prism`` in :func:`build_metamolds`), so
+    its notch too lies where this metamold, not its silicone, stands behind the wall."""
     R = box_frame(box)[0]
     axes = [nearest_box_axis(R, d) for d in pour]
     inside = box_mesh_manifold(box)

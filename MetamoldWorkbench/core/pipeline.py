@@ -15,6 +15,7 @@ import hashlib
 import json
 import os
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -111,6 +112,26 @@ def file_digest(path):
     return h.hexdigest()
 
 
+class _CachedArrays(Mapping):
+    """A cached stage's arrays, read from its npz when one is first asked for: a re-run
+    whose later stages are cached never reads the faces x k fields."""
+
+    def __init__(self, path, names):
+        self._path, self._names, self._read = path, tuple(names), None
+
+    def __getitem__(self, name):
+        if self._read is None:
+            with np.load(self._path, allow_pickle=False) as z:
+                self._read = {k: z[k] for k in z.files}
+        return self._read[name]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self):
+        return len(self._names)
+
+
 class StageCache:
     """npz + json entries under ``root/<stage>/<key>``, written atomically."""
 
@@ -135,12 +156,12 @@ class StageCache:
             return None
         try:
             with np.load(base + ".npz", allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
+                names = list(z.files)
             with open(base + ".json") as fh:
                 meta = json.load(fh)
         except (OSError, ValueError, EOFError):
             return None
-        return arrays, meta
+        return _CachedArrays(base + ".npz", names), meta
 
     def put(self, stage, key, arrays, meta):
         if not self.enabled:
@@ -181,6 +202,20 @@ class Design:
         self.r = {}
         self.last_hit = False
         self.ran = []       # (stage, "cached" or "computed", seconds), in order
+        self._visible, self._packed_visibility = None, None
+
+    @property
+    def visible(self):
+        """(faces, k) bool, §4.2.1, unpacked from the visibility stage when first read (a
+        re-run from a cached segmentation never reads it)."""
+        if self._visible is None and self._packed_visibility is not None:
+            a, meta = self._packed_visibility
+            self._visible = np.unpackbits(a["visible"], axis=1, count=meta["k"]).astype(bool)
+        return self._visible
+
+    @visible.setter
+    def visible(self, value):
+        self._visible, self._packed_visibility = value, None
 
     def _run(self, stage, timing, params, parents, compute):
         """Fetch a stage from the cache or compute it; returns (arrays, meta)."""
@@ -282,7 +317,7 @@ class Design:
         a, meta = self._run("visibility", "visibility",
                             {"k": p.directions, "cap": p.cap_deg, "phi": p.phi_deg},
                             ["topology"], compute)
-        self.visible = np.unpackbits(a["visible"], axis=1, count=meta["k"]).astype(bool)
+        self._visible, self._packed_visibility = None, (a, meta)
 
     def stage_tubeness(self):
         from .fields import tubeness as tub
@@ -299,11 +334,10 @@ class Design:
     def stage_moldability(self):
         from .fields import moldability as mold
         arrays, _ = self.r["topology"]
-        t = self.r["tubeness"][0]["t"]
 
         def compute(progress):
-            m = mold.compute_moldability(arrays["V"], arrays["F"], self.visible, t,
-                                         progress=progress)
+            m = mold.compute_moldability(arrays["V"], arrays["F"], self.visible,
+                                         self.r["tubeness"][0]["t"], progress=progress)
             return {"m": np.asarray(m, np.float32)}, {}
 
         self._run("moldability", "moldability", {}, ["visibility", "tubeness"], compute)
@@ -313,10 +347,10 @@ class Design:
         from .segmentation import occlusion as occl
         p = self.params
         arrays, _ = self.r["topology"]
-        m = self.r["moldability"][0]["m"]
         prep = self.r["prepare"][0]
 
         def compute(progress):
+            m = self.r["moldability"][0]["m"]
             painted = painted_faces(prep["V"], prep["F"], p.painted)
             nmodel = len(prep["F"])
 
@@ -347,6 +381,11 @@ class Design:
                 res = solve(costs, min(p.time_limit_s, RESOLVE_TIME_LIMIT_S), mu=mu,
                             smoothing_m=m)
             labels = np.asarray(res["labels"], np.int64)
+            # before any mold is built: a piece that cannot come off its cast is refused
+            # (so a cached segmentation is one that passed)
+            occl.refuse_what_cannot_be_pulled(arrays["V"], arrays["F"][:nmodel],
+                                              labels[:nmodel], self.visible[:nmodel],
+                                              np.asarray(res["direction_index"], np.int64))
             labels_full = seg.transfer_labels(prep["V"], prep["F"], labels[:nmodel],
                                               prep["V_full"], prep["F_full"])
             meta = {"ilp": _jsonable(res["ilp"]), "removed_labels": int(res.get("removed_labels", 0))}
@@ -362,12 +401,6 @@ class Design:
                                 occl.SEEN_SHARE, occl.MAX_HIDDEN_REGION]},
                   ["moldability"],
                   compute)
-        # before any mold is built: a piece that cannot come off its cast is refused
-        seg_a = self.r["segmentation"][0]
-        nmodel = len(prep["F"])
-        occl.refuse_what_cannot_be_pulled(arrays["V"], arrays["F"][:nmodel],
-                                          seg_a["labels"][:nmodel], self.visible[:nmodel],
-                                          seg_a["direction_index"])
 
     def _typed(self, stage, timing, params, parents, compute, result_type):
         """:meth:`_run` for a stage whose result is a dataclass with ``to_cache`` /

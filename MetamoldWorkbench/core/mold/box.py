@@ -205,8 +205,9 @@ def _best_rotation(H, axes, clearance, step_deg=3.0):
     return best[1]
 
 
-def resin_air_risk(finder, V, F, up, tilt_deg=10.0, M=None):
+def resin_air_risk(finder, V, F, up, tilt_deg=10.0, M=None, at=None):
     """Retained maxima along ``up`` and how many of their vertical vents hit the model.
+    ``at``: (n, 3) the model point of each of the finder's vertices (None: the vertex).
 
     Returns (maxima (k,) int64, blocked (k,) bool).
     """
@@ -216,7 +217,7 @@ def resin_air_risk(finder, V, F, up, tilt_deg=10.0, M=None):
         span = float(np.ptp(V @ up)) + 10.0
         eps = 1e-3 * _mesh.bbox_diagonal(V)
         for k, v in enumerate(mx):
-            o = V[v] + eps * np.asarray(up) + finder.N[v] * eps
+            o = (V[v] if at is None else at[v]) + eps * np.asarray(up) + finder.N[v] * eps
             hits = M.ray_cast(o, o + span * np.asarray(up))
             blocked[k] = len(hits) > 0
     return mx, blocked
@@ -226,7 +227,8 @@ HULL_POINTS = 20000
 
 
 def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_cone=24,
-               compat_deg=6.0, tilt_deg=10.0, radius=None, model_manifold=None):
+               compat_deg=6.0, tilt_deg=10.0, radius=None, model_manifold=None,
+               surface=None):
     """Silicone pouring directions, mold box and resin pouring direction (§5.2).
 
     Parameters
@@ -234,6 +236,10 @@ def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_con
     V, F : model mesh; labels : (m,) int64 piece per face.
     piece_normals : (P, 3) best-fit parting-plane normal of each piece, towards the piece.
     clearance : float, mm between model and box walls.
+    surface : (Vs, Fs, Ls) or None, the segmented surface with its labels: the air traps
+        that rank the directions are found on it (where the features stage finds the
+        CONTRACT's pockets; a 1.4M-face model's own maxima took 14 s more), each retained
+        maximum then taken to the model's nearest vertex. None: on the model itself.
 
     Approximation: a convex hull of more than HULL_POINTS vertices (a smooth scan) is thinned
     to a regular subset to rank the candidate boxes; the chosen box is fitted to every vertex.
@@ -255,10 +261,15 @@ def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_con
         Hpts = Hpts[::int(np.ceil(len(Hpts) / HULL_POINTS))]
     cand = []
     traps = []
-    vmask = [np.zeros(len(V), bool) for _ in range(P)]
-    finder_all = MaximaFinder(V, F, radius)
+    Vs, Fs, Ls = (V, F, labels) if surface is None else surface
+    nearest = at = None
+    if surface is not None:
+        nearest = cKDTree(V).query(Vs, workers=-1)[1]
+        at = V[nearest]
+    vmask = [np.zeros(len(Vs), bool) for _ in range(P)]
+    finder_all = MaximaFinder(Vs, Fs, radius)
     for i in range(P):
-        vmask[i][np.unique(F[labels == i])] = True
+        vmask[i][np.unique(Fs[Ls == i])] = True
         finder = finder_all.masked(vmask[i])
         C = cone_directions(piece_normals[i], cone_deg, n_cone)
         cnt = np.array([len(_down_maxima(finder, c)) for c in C])
@@ -311,12 +322,15 @@ def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_con
                 # piece's pouring axis it would hold the silicone on its metamold, so resin
                 # directions along a pouring axis (within 10 degrees) come before air risk
                 across = sum(1 for d in tup if abs(up @ d) < np.cos(np.radians(10.0)))
-                mx, bl = resin_air_risk(finder_all, V, F, up, tilt_deg, model_manifold)
+                mx, bl = resin_air_risk(finder_all, Vs, Fs, up, tilt_deg, model_manifold,
+                                        at=at)
                 risk = len(mx) + 10 * int(bl.sum())
                 key = (height, across, risk, vol, dev)
                 if best is None or key < best[0]:
                     best = (key, axes, tup, up, mx, bl)
     _, axes, tup, up, mx, bl = best
+    if nearest is not None:
+        mx = nearest[mx]
     Q = V @ axes.T
     bmin = Q.min(axis=0) - clearance
     bmax = Q.max(axis=0) + clearance

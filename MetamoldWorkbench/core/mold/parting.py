@@ -653,9 +653,6 @@ def solve_parting(V, F, labels, directions, label_surface=None, sheets=None,
     centers, pn = piece_planes(V, F, labels, directions)
     prog(0.1, "mold box and pouring directions")
     M = model_manifold if model_manifold is not None else to_manifold(V, F)
-    box = _box.choose_box(V, F, labels, pn, clearance=clearance_mm, tilt_deg=tilt_deg,
-                          model_manifold=M)
-    prog(0.2, "parting surfaces: label fields")
     if label_surface is None:
         Vl, Fl, Ll = V, F, labels
     else:
@@ -664,6 +661,10 @@ def solve_parting(V, F, labels, directions, label_surface=None, sheets=None,
         if len(np.unique(Ll)) != P:
             raise MetamoldError("a piece vanished when cleaning the segmentation's small "
                                 "islands; try fewer pieces (--max-pieces)", 3)
+    box = _box.choose_box(V, F, labels, pn, clearance=clearance_mm, tilt_deg=tilt_deg,
+                          model_manifold=M,
+                          surface=None if label_surface is None else (Vl, Fl, Ll))
+    prog(0.2, "parting surfaces: label fields")
     far = None
     if P == 2 and far_field:
         seam = V[parting_line_points(F, labels == 0)]

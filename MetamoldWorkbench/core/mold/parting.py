@@ -99,9 +99,12 @@ def boundary_half_edges(F, face_mask):
     """(b, 2) int: the half-edges (a, b) of the face set whose twin is not in it."""
     FA = F[face_mask]
     he = np.stack([FA, np.roll(FA, -1, axis=1)], axis=2).reshape(-1, 2)
-    key = he[:, 0] * (F.max() + 1) + he[:, 1]
-    rkey = he[:, 1] * (F.max() + 1) + he[:, 0]
-    return he[~np.isin(key, rkey)]
+    n = int(F.max()) + 1
+    key = he[:, 0] * n + he[:, 1]
+    # a sorted search, not np.isin: a third of the time on a 1.4M-face model's pieces
+    twins = np.sort(he[:, 1] * n + he[:, 0])
+    at = np.minimum(np.searchsorted(twins, key), max(len(twins) - 1, 0))
+    return he[~(twins[at] == key)] if len(twins) else he
 
 
 def best_fit_plane(P):

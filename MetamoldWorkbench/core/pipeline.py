@@ -125,6 +125,9 @@ class _CachedArrays(Mapping):
                 self._read = {k: z[k] for k in z.files}
         return self._read[name]
 
+    def __contains__(self, name):
+        return name in self._names
+
     def __iter__(self):
         return iter(self._names)
 

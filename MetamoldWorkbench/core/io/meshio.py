@@ -433,15 +433,30 @@ def _fix_slivers(V, F, bad, crumb, sliver_area):
     # of a sliver: scanning the faces round the slivers' corners is scanning all of them
     # (scans of the whole mesh cost 40 s on an 800,000-face scan's piece)
     near = np.flatnonzero(np.isin(F, np.unique(F[bad])).any(axis=1))
+    # those faces by corner, kept up to date as faces change (a scan of all of them per
+    # query took 13 s on a 1.4M-face design's pieces)
+    around = {}
+    for f, row in zip(near.tolist(), F[near].tolist()):
+        for v in row:
+            around.setdefault(v, set()).add(f)
 
     def faces_of(v):
-        return set(near[(F[near] == v).any(axis=1)].tolist())
+        return set(around.get(v, ()))
 
     def face_with_edge(a, b):
-        G = F[near]
-        hit = near[((G[:, 0] == a) & (G[:, 1] == b)) | ((G[:, 1] == a) & (G[:, 2] == b))
-                   | ((G[:, 2] == a) & (G[:, 0] == b))]
-        return int(hit[0]) if len(hit) else None
+        hit = []
+        for f in around.get(a, ()):
+            x, y, z = F[f].tolist()
+            if (x, y) == (a, b) or (y, z) == (a, b) or (z, x) == (a, b):
+                hit.append(f)
+        return min(hit) if hit else None
+
+    def reset(f, row):
+        for v in F[f].tolist():
+            around.get(v, set()).discard(f)
+        F[f] = row
+        for v in row:
+            around.setdefault(v, set()).add(f)
 
     dead, touched, changed = set(), set(), False
 
@@ -462,7 +477,7 @@ def _fix_slivers(V, F, bad, crumb, sliver_area):
                                                      0.1 * crumb, sliver_area):
             return False
         for f in fq:
-            F[f] = np.where(F[f] == q, p, F[f])
+            reset(f, [p if u == q else u for u in F[f].tolist()])
         dead.update((t, t2))
         touched.update(fp | fq)
         changed = True
@@ -497,8 +512,8 @@ def _fix_slivers(V, F, bad, crumb, sliver_area):
             continue
         if _mesh.face_areas(V, np.array([(a, d, c), (d, b, c)])).min() <= sliver_area:
             continue
-        F[t] = (a, d, c)
-        F[t2] = (d, b, c)
+        reset(t, (a, d, c))
+        reset(t2, (d, b, c))
         touched |= {t, t2}
         changed = True
     if dead:

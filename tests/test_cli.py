@@ -10,6 +10,7 @@ import pytest
 from MetamoldWorkbench.core.io import meshio
 
 from MetamoldWorkbench.core import pipeline
+from MetamoldWorkbench.core.errors import MetamoldError
 
 from MetamoldWorkbench.core.geometry import primitives
 
@@ -211,6 +212,17 @@ def test_cache_is_keyed_by_parameters_and_atomic(tmp_path):
         fh.write(b"PK\x03\x04 partial")
     assert c.get("visibility", k2) is None
     assert not [f for f in os.listdir(os.path.dirname(base)) if ".part" in f]
+    # An entry is read when an array is first asked for; a damaged one then says so in a
+    # line that names the file and what to do.
+    c.put("visibility", k3, {"a": np.arange(1000), "b": np.ones(3)}, {})
+    path = os.path.join(str(tmp_path), "visibility", k3 + ".npz")
+    blob = bytearray(open(path, "rb").read())
+    blob[200:260] = b"x" * 60
+    open(path, "wb").write(bytes(blob))
+    arrays, _ = c.get("visibility", k3)
+    assert "a" in arrays and "c" not in arrays and sorted(arrays) == ["a", "b"]
+    with pytest.raises(MetamoldError, match="is damaged .*--no-cache"):
+        arrays["a"]
 
 
 def test_segment_writes_labels_and_preview(tmp_path):

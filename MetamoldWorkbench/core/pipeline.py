@@ -15,6 +15,7 @@ import hashlib
 import json
 import os
 import time
+import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
@@ -121,8 +122,13 @@ class _CachedArrays(Mapping):
 
     def __getitem__(self, name):
         if self._read is None:
-            with np.load(self._path, allow_pickle=False) as z:
-                self._read = {k: z[k] for k in z.files}
+            try:
+                with np.load(self._path, allow_pickle=False) as z:
+                    self._read = {k: z[k] for k in z.files}
+            except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+                raise MetamoldError(f"the stage cache file {self._path} is damaged ({exc}); "
+                                    "run again with --no-cache, or with another --work "
+                                    "folder", MetamoldError.RESOURCES) from None
         return self._read[name]
 
     def __contains__(self, name):

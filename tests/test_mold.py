@@ -320,12 +320,9 @@ def test_a_base_plate_past_the_box_leaves_the_other_pieces_walls_holding_them():
     thick on the floor, pours along +x: its walls stand on the floor too. The plate must
     not take the floor wall under piece 0's silicone, nor overlap any wall."""
     import types
-    import manifold3d as m3
-    from MetamoldWorkbench.core.mold.solids import from_manifold
-    cube = lambda lo, hi: m3.Manifold.cube((np.subtract(hi, lo)).tolist(), False).translate(
-        list(map(float, lo)))
-    whole = cube([0, 0, 0], [100, 100, 100])
-    solids = [cube([50, 20, 0], [100, 80, 2])]
+    from MetamoldWorkbench.core.mold.solids import cube, from_manifold
+    whole = cube(np.zeros(3), np.full(3, 100.0))
+    solids = [cube(np.array([50.0, 20, 0]), np.array([100.0, 80, 2]))]
     solids.append(whole - solids[0])
     pour = np.array([[1.0, 0, 0], [0, 0, 1.0]])
     box = {"axes": np.eye(3), "min": np.zeros(3), "max": np.full(3, 100.0), "pour": pour,

@@ -300,6 +300,16 @@ def is_closed_manifold(F):
     return bool(len(counts) and np.all(counts == 2))
 
 
+def in_sorted(keys, pool):
+    """(len(keys),) bool: which of ``keys`` are in the sorted array ``pool`` (a binary
+    search: np.isin sorts both sides every call)."""
+    keys = np.asarray(keys)
+    if not len(pool) or not len(keys):
+        return np.zeros(len(keys), bool)
+    at = np.minimum(np.searchsorted(pool, keys), len(pool) - 1)
+    return pool[at] == keys
+
+
 def bad_half_edges(F, at=None):
     """How many directed edges of ``F`` are used twice or lack their reverse (0 on a closed,
     oriented 2-manifold); ``at``: only those with an end at that vertex."""

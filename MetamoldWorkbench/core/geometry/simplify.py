@@ -48,7 +48,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .mesh import edge_connected_count, is_closed_manifold, signed_volume, without_specks
+from .mesh import (edge_connected_count, in_sorted, is_closed_manifold, signed_volume,
+                   without_specks)
 
 #: the shares of the faces the quadric step tries, finest first
 SHARES = (0.6, 0.4, 0.25)
@@ -164,14 +165,6 @@ def _index_in(P, Q):
     return _SortedRows(Q).index(P)
 
 
-def _in_sorted(keys, pool):
-    """(len(keys),) bool: which of ``keys`` are in the sorted array ``pool``."""
-    if not len(pool):
-        return np.zeros(len(keys), bool)
-    at = np.minimum(np.searchsorted(pool, keys), len(pool) - 1)
-    return pool[at] == keys
-
-
 def on_hairs(V, F, hair_mm=HAIR_MM):
     """(n,) bool: the vertices of (V, F) whose faces are all thinner than ``hair_mm``
     (the smallest altitude of a triangle: twice its area over its longest edge)."""
@@ -213,15 +206,6 @@ def _triangle_keys(V, F):
     return np.ascontiguousarray(np.sort(corners, axis=1)).view(np.dtype((np.void, 72))).ravel()
 
 
-def _member(keys, pool):
-    """(len(keys),) bool: which of ``keys`` are in ``pool`` (void keys, sorted search)."""
-    if not len(pool) or not len(keys):
-        return np.zeros(len(keys), bool)
-    ps = np.sort(pool)
-    at = np.minimum(np.searchsorted(ps, keys), len(ps) - 1)
-    return ps[at] == keys
-
-
 def _measured(exact, V1, F1, prev=None, tolerance_mm=np.inf):
     """:func:`deviation` of (V1, F1) to ``exact`` (an _Exact), reusing ``prev``, the
     _Measured of an earlier try of the same exact body, where it gives the same answer.
@@ -232,7 +216,7 @@ def _measured(exact, V1, F1, prev=None, tolerance_mm=np.inf):
     stands in for it, and is replaced by the measured distance wherever it could be the
     largest or beyond ``tolerance_mm`` (where the next try keeps faces). The largest
     distance and the places beyond the tolerance are those of measuring everything."""
-    V0, F0 = exact.V, exact.F
+    V0 = exact.V
     n0 = len(V0)
     keys1 = _triangle_keys(V1, F1)
     d0 = np.zeros(n0)
@@ -245,7 +229,7 @@ def _measured(exact, V1, F1, prev=None, tolerance_mm=np.inf):
     bound = np.zeros(n0, bool)
     if prev is not None:
         bound = ask & prev.has_near
-        bound[bound] = _member(prev.near[bound], keys1)
+        bound[bound] = in_sorted(prev.near[bound], np.sort(keys1))
         d0[bound], near[bound], has_near[bound] = prev.d0[bound], prev.near[bound], True
     tree = _tree(V1, F1) if len(F1) else None
 
@@ -280,11 +264,11 @@ def _on_exact(exact, V1, F1, E1, at=None):
     at = exact.rows.index(V1) if at is None else at
     a, b = at[E1[:, 0]], at[E1[:, 1]]
     edge = (a >= 0) & (b >= 0)
-    edge[edge] = _in_sorted(np.minimum(a, b)[edge] * n0 + np.maximum(a, b)[edge],
+    edge[edge] = in_sorted(np.minimum(a, b)[edge] * n0 + np.maximum(a, b)[edge],
                             exact.edge_keys)
     G = np.sort(at[F1], axis=1)
     face = G[:, 0] >= 0
-    face[face] = _in_sorted((G[face, 0] * n0 + G[face, 1]) * n0 + G[face, 2],
+    face[face] = in_sorted((G[face, 0] * n0 + G[face, 1]) * n0 + G[face, 2],
                             exact.face_keys)
     return np.concatenate([at >= 0, edge, face])
 

@@ -187,7 +187,7 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         for wmesh in _l_walls(box, ax, lo, hi, wall_thickness_mm, sgn, number=i):
             walls.append(wmesh)
             wall_owner.append(i)
-    walls = _clear_of_other_metamolds(box, pour, metamolds, walls, wall_owner)
+    walls = _clear_of_other_metamolds(box, axes, metamolds, walls, wall_owner)
     pipes, solids_of = [], {}
     for pipe in feats.pipes:
         k = pipe["piece"]
@@ -235,7 +235,7 @@ def footprint_prism(box, ax, out_sign, mesh, depth, tol):
     return section.extrude(float(depth)).transform(T)
 
 
-def _clear_of_other_metamolds(box, pour, metamolds, walls, wall_owner):
+def _clear_of_other_metamolds(box, axes, metamolds, walls, wall_owner):
     """The walls less every other metamold's body outside the box.
 
     A design whose pieces pour along different box axes stands each metamold's walls on
@@ -246,9 +246,8 @@ def _clear_of_other_metamolds(box, pour, metamolds, walls, wall_owner):
     wall, so each wall gets a notch there. A rod's notch lies in the other piece's back,
     where this metamold's own body stands behind the wall; a plate leaves the face free
     where this wall's piece meets it (``footprint_prism`` in :func:`build_metamolds`), so
-    its notch too lies where this metamold, not its silicone, stands behind the wall."""
-    R = box_frame(box)[0]
-    axes = [nearest_box_axis(R, d) for d in pour]
+    its notch too lies where this metamold, not its silicone, stands behind the wall.
+    ``axes``: each metamold's pouring axis in the box frame (:func:`nearest_box_axis`)."""
     inside = box_mesh_manifold(box)
     stubs = {}
     walls = list(walls)

@@ -100,11 +100,7 @@ def boundary_half_edges(F, face_mask):
     FA = F[face_mask]
     he = np.stack([FA, np.roll(FA, -1, axis=1)], axis=2).reshape(-1, 2)
     n = int(F.max()) + 1
-    key = he[:, 0] * n + he[:, 1]
-    # a sorted search, not np.isin: a third of the time on a 1.4M-face model's pieces
-    twins = np.sort(he[:, 1] * n + he[:, 0])
-    at = np.minimum(np.searchsorted(twins, key), max(len(twins) - 1, 0))
-    return he[~(twins[at] == key)] if len(twins) else he
+    return he[~_mesh.in_sorted(he[:, 0] * n + he[:, 1], np.sort(he[:, 1] * n + he[:, 0]))]
 
 
 def best_fit_plane(P):

@@ -282,16 +282,17 @@ def marching_tets(phi):
 
 
 def _outer_part(mask, shape):
-    """Flat indices of the grid points of ``mask`` (N,) bool in its connected parts (6-
+    """(N,) bool: the grid points of ``mask`` (N,) bool in its connected parts (6-
     neighbours) that reach the grid's outer layer: a pocket of one side's far field in a
     concavity, enclosed by the other piece, would cast a bubble of silicone there."""
     from scipy import ndimage
-    grid = mask.reshape(shape)
-    parts, _ = ndimage.label(grid)
+    parts, count = ndimage.label(mask.reshape(shape))
     rim = np.concatenate([parts[[0, -1]].ravel(), parts[:, [0, -1]].ravel(),
                           parts[:, :, [0, -1]].ravel()])
-    keep = np.unique(rim[rim > 0])
-    return np.flatnonzero(np.isin(parts.ravel(), keep))
+    reaches = np.zeros(count + 1, bool)
+    reaches[rim] = True
+    reaches[0] = False
+    return reaches[parts.ravel()]
 
 
 def _far_nodes(X, shape, h, Vx, shell_points, dist, fixed, far_plane):
@@ -322,7 +323,7 @@ def _far_nodes(X, shape, h, Vx, shell_points, dist, fixed, far_plane):
         return np.zeros(0, np.int64), c, n, None
     cand = beyond & ~fixed
     side = (X - c) @ n > 0
-    far = np.union1d(_outer_part(cand & side, shape), _outer_part(cand & ~side, shape))
+    far = np.flatnonzero(_outer_part(cand & side, shape) | _outer_part(cand & ~side, shape))
     span = (float(reach[far].min()), float(reach[far].max())) if len(far) else None
     return far, c, n, span
 

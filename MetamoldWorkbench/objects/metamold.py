@@ -80,19 +80,19 @@ class Metamold(BaseProxy):
             pts, tris = topology
             obj.DammedMesh = Mesh.Mesh(([V(*map(float, p)) for p in pts],
                                         [tuple(int(i) for i in t) for t in tris]))
-            obj.BaseShape = mesh_solid(topology)
+            obj.BaseShape = Part.Shape()    # read from DammedMesh where it is asked for
             obj.BaseShapeKey = key
         _save_base_shape_where_needed(obj)
-        shape = base_shape(obj)
-        if shape.isNull():
-            raise ValueError(f"{obj.Label}: its base body is empty; rebuild the mold")
         # a feature that did not recompute (its own error is shown) is left out
         others = [f for f in obj.Features if proxy_type(f) != "SealingDam" and not f.Shape.isNull()]
+        # the features on the mesh make the Shape without the base's own B-rep (half a
+        # second on a metamold of 8,000 faces)
         meshed = (body_with_features(obj.DammedMesh, others)
                   if others and obj.DammedMesh.CountFacets > 0 else None)
-        if meshed is not None:
-            shape = meshed
-        elif others:    # no base mesh, or not one shell: OpenCASCADE's booleans
+        shape = meshed if meshed is not None else base_shape(obj)
+        if shape.isNull():
+            raise ValueError(f"{obj.Label}: its base body is empty; rebuild the mold")
+        if meshed is None and others:   # no base mesh, or not one shell: OCC's booleans
             adds = [f.Shape for f in others if getattr(f, "Operation", "Add") == "Add"]
             subs = [f.Shape for f in others if getattr(f, "Operation", "") == "Subtract"]
             if adds:

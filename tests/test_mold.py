@@ -600,6 +600,26 @@ def test_a_parting_line_that_touches_itself_at_a_vertex_still_has_its_plane():
 
 
 
+def test_a_piece_on_a_dished_base_faces_away_from_the_model():
+    """A box whose base is dished 1.5 mm up into it (a bottle's or a can's base): piece 1
+    is the base, pulled sideways as a flat face may be. Its parting line is the base's rim,
+    and its points lie on that plane or above it, inside the model; its silicone lies
+    below, where its faces look. The plane's normal points down for it, up for the rest:
+    pointed up, the base's silicone would be poured from above, through the model, into a
+    metamold closed round it (a tapered star at the defaults was built so)."""
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold import parting as mp
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    dish = m3.Manifold.sphere(1.0, 96).scale((15.0, 15.0, 1.5)).translate((20.0, 20.0, 0.0))
+    V, F = from_manifold(m3.Manifold.cube((40.0, 40.0, 20.0)) - dish)
+    lab = (mh.face_centroids(V, F)[:, 2] < 1.6).astype(np.int64)     # the base and its dish
+    line = mp.parting_line_points(F, lab == 1)
+    assert np.allclose(V[line][:, 2], 0.0)
+    assert V[np.unique(F[lab == 1])][:, 2].mean() > 0.1     # above the rim's plane
+    _, normals = mp.piece_planes(V, F, lab, np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]))
+    assert normals[1][2] < -1.0 + 1e-9 and normals[0][2] > 1.0 - 1e-9
+
+
 def test_a_membrane_that_touches_itself_at_a_point_still_makes_a_blade():
     """A membrane of two patches that meet at one vertex (where it touches the model at a
     point, as on a CAD part with holes): its boundary passes twice through that vertex.

@@ -103,6 +103,11 @@ def boundary_half_edges(F, face_mask):
     return he[~_mesh.in_sorted(he[:, 0] * n + he[:, 1], np.sort(he[:, 1] * n + he[:, 0]))]
 
 
+#: a piece's faces face one side of its parting plane when their area normals sum, along
+#: the plane's normal, to more than this share of their area (piece_planes)
+FACING_SHARE = 0.05
+
+
 def best_fit_plane(P):
     """Least-squares plane of points P (k, 3): (centroid (3,), unit normal (3,))."""
     c = P.mean(axis=0)
@@ -113,19 +118,32 @@ def best_fit_plane(P):
 def piece_planes(V, F, labels, directions=None):
     """Best-fit plane of each piece's parting line(s), normal towards the piece (§5.1, S_C).
 
+    "Towards the piece" is the side the piece's silicone lies on: where its faces' outward
+    normals point, summed by area. A flat face or a shallow recess (a dished base) has its
+    points on the plane or behind it, so the side of its points would put the silicone
+    inside the model. Where the normals sum to almost nothing along the plane's normal (a
+    piece that is most of a closed surface, or a band round it), the side its points lie
+    on decides.
+
     Returns
     -------
     centers (P, 3) float64, normals (P, 3) float64 (unit).
     """
     P = int(labels.max()) + 1
     C, N = [], []
+    area_normals = 0.5 * np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    areas = np.linalg.norm(area_normals, axis=1)
     for i in range(P):
         line = parting_line_points(F, labels == i)
         if not len(line):
             raise MetamoldError(f"piece {i} has no parting line", 2)
         c, n = best_fit_plane(V[line])
-        cA = V[np.unique(F[labels == i])].mean(axis=0)
-        if (cA - c) @ n < 0:
+        sel = labels == i
+        outward = float(area_normals[sel].sum(axis=0) @ n)
+        if abs(outward) > FACING_SHARE * float(areas[sel].sum()):
+            if outward < 0:
+                n = -n
+        elif (V[np.unique(F[sel])].mean(axis=0) - c) @ n < 0:
             n = -n
         if directions is not None and abs(n @ directions[i]) > 0.5 and n @ directions[i] < 0:
             n = -n

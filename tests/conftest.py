@@ -53,6 +53,7 @@ def assert_mold_contract(V, F, res, regions=None, pocket_surface=None):
     for i, p in enumerate(res["pieces"]):
         assert ck.is_closed_manifold(p)
         assert ck.components(p) == 1
+        assert mh.edge_connected_count(p[1]) == 1, i     # no hollow inside (a void)
         others = [q for j, q in enumerate(res["pieces"]) if j != i]
         assert ck.piece_is_ball_when_plugged(p, res["vents"], res["spout"], r, (V, F), others,
                                              region=regions[i] if regions else None), i
@@ -60,8 +61,11 @@ def assert_mold_contract(V, F, res, regions=None, pocket_surface=None):
         assert ok, ov
         # reported silicone volume == volume of the piece's mesh within 0.5 %
         assert abs(res["silicone_volumes_mm3"][i] - ck.volume(p)) <= 0.005 * ck.volume(p)
+    # one shell each: decompose() keeps a hollow with the body round it, and a metamold
+    # closed round its own piece's silicone would be such a body
     for m in res["metamolds"] + res["walls"]:
         assert ck.is_closed_manifold(m) and ck.components(m) == 1
+        assert mh.edge_connected_count(m[1]) == 1
     # the CONTRACT's pockets (prominence along the surface): each vented, or listed unvented
     surface = pocket_surface or (V, F)
     listed = np.asarray([u["position"] for u in res.get("unvented_pockets", [])]).reshape(-1, 3)

@@ -620,6 +620,27 @@ def test_a_piece_on_a_dished_base_faces_away_from_the_model():
     assert normals[1][2] < -1.0 + 1e-9 and normals[0][2] > 1.0 - 1e-9
 
 
+def test_pouring_candidates_leave_out_directions_the_piece_is_hidden_from():
+    """A piece's silicone is poured and lifted off its metamold along a box axis near its
+    parting plane's normal (§5.2), unless its faces are hidden from there: a mug's core,
+    whose parting line runs down the mug's inside, has its plane on edge (normal along y)
+    while it comes out upwards (z)."""
+    from MetamoldWorkbench.core.mold import box as bx
+    y, z = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    # hidden from everything but the directions near z: the cone round z, every one
+    C = bx.pour_candidates(y, z, lambda c: np.where(c @ z > 0.8, 0.05, 0.7))
+    assert len(C) == 25 and np.all(C @ z > np.cos(np.radians(20.0)) - 1e-9)
+    # less than half hidden from all of them: the paper's cone round the normal
+    C = bx.pour_candidates(y, z, lambda c: np.full(len(c), 0.45))
+    assert len(C) == 25 and np.all(C @ y > np.cos(np.radians(20.0)) - 1e-9)
+    # within the normal's cone, those that hide more than half of it are left out
+    x = np.array([1.0, 0.0, 0.0])
+    C = bx.pour_candidates(y, z, lambda c: np.where(c @ x > 0.1, 0.6, 0.05))
+    assert 0 < len(C) < 25 and np.all(C @ x <= 0.1) and np.all(C @ y > 0.9)
+    # without the hidden shares: the cone round the normal
+    assert np.allclose(bx.pour_candidates(y, z, None), bx.cone_directions(y))
+
+
 def test_a_membrane_that_touches_itself_at_a_point_still_makes_a_blade():
     """A membrane of two patches that meet at one vertex (where it touches the model at a
     point, as on a CAD part with holes): its boundary passes twice through that vertex.

@@ -398,9 +398,13 @@ class Design:
             labels_full = seg.transfer_labels(prep["V"], prep["F"], labels[:nmodel],
                                               prep["V_full"], prep["F_full"])
             meta = {"ilp": _jsonable(res["ilp"]), "removed_labels": int(res.get("removed_labels", 0))}
+            hidden = occl.hidden_shares(arrays["V"], arrays["F"][:nmodel], labels[:nmodel],
+                                        self.visible[:nmodel])
             return ({"labels": labels, "labels_full": np.asarray(labels_full, np.int64),
                      "directions": np.asarray(res["directions"], np.float64),
-                     "direction_index": np.asarray(res["direction_index"], np.int64)}, meta)
+                     "direction_index": np.asarray(res["direction_index"], np.int64),
+                     "hidden_share": hidden, "candidates": np.asarray(self.D, np.float64)},
+                    meta)
 
         self._run("segmentation", "segmentation",
                   {"T": p.max_pieces, "lam": p.lam, "fixed": p.fixed_directions,
@@ -468,7 +472,8 @@ class Design:
                     V, F, seg["labels_full"], directions,
                     label_surface=(prep["V"], prep["F"], seg["labels"][:len(prep["F"])]),
                     sheets=sheets, clearance_mm=p.clearance_mm, grid_cells=cells,
-                    model_manifold=M(), progress=progress, far_field=far), mp.Parting)
+                    model_manifold=M(), progress=progress, far_field=far,
+                    hidden=(seg["candidates"], seg["hidden_share"])), mp.Parting)
             pieces = self._typed(
                 "pieces", "parting", {"blade": p.blade_mm}, ["parting"],
                 lambda progress: mpc.build_pieces(

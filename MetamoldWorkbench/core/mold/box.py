@@ -226,15 +226,44 @@ def resin_air_risk(finder, V, F, up, tilt_deg=10.0, M=None, at=None):
 HULL_POINTS = 20000
 
 
+def pour_candidates(normal, direction, hidden_of, cone_deg=20.0, n_cone=24):
+    """A piece's candidate silicone pouring directions (§5.2): the cone round its parting
+    plane's normal, less the directions that more than POUR_HIDDEN_MAX of its area is
+    hidden from: the model stands over most of the piece there, so its silicone would be
+    poured under the model, into a metamold closed over it. Where none is left (the core
+    inside a mug, whose parting line runs down the mug's inside, so its plane stands on
+    edge) the cone round its pulling ``direction``, which sees it. ``hidden_of``:
+    callable, (c, 3) -> (c,) hidden shares, or None (the cone round the normal)."""
+    C = cone_directions(normal, cone_deg, n_cone)
+    if hidden_of is None:
+        return C
+    limit = max(POUR_HIDDEN_MAX,
+                float(hidden_of(np.asarray(direction, np.float64)[None, :])[0]))
+    for cone in (C, cone_directions(direction, cone_deg, n_cone)):
+        ok = hidden_of(cone) <= limit
+        if ok.any():
+            return cone[ok]
+    return np.asarray(direction, np.float64)[None, :]
+
+
+#: the largest share of a piece's area its pouring direction may hide (pour_candidates;
+#: the shared models' cones hide at most 32%, a mug's core 63-95% round its plane's normal)
+POUR_HIDDEN_MAX = 0.5
+
+
 def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_cone=24,
                compat_deg=6.0, tilt_deg=10.0, radius=None, model_manifold=None,
-               surface=None):
+               surface=None, directions=None, hidden=None):
     """Silicone pouring directions, mold box and resin pouring direction (§5.2).
 
     Parameters
     ----------
     V, F : model mesh; labels : (m,) int64 piece per face.
     piece_normals : (P, 3) best-fit parting-plane normal of each piece, towards the piece.
+    directions : (P, 3) each piece's pulling direction; hidden : (D (k, 3) candidate
+        directions, (P, k) share of each piece's area hidden from each) or None: each
+        piece's candidates are :func:`pour_candidates` (the nearest of D stands for a cone
+        direction). Without them, the cone round the normal (the paper's).
     clearance : float, mm between model and box walls.
     surface : (Vs, Fs, Ls) or None, the segmented surface with its labels: the air traps
         that rank the directions are found on it (where the features stage finds the
@@ -267,11 +296,17 @@ def choose_box(V, F, labels, piece_normals, clearance=10.0, cone_deg=20.0, n_con
         nearest = cKDTree(V).query(Vs, workers=-1)[1]
         at = V[nearest]
     vmask = [np.zeros(len(Vs), bool) for _ in range(P)]
+    D_tree = cKDTree(np.asarray(hidden[0], np.float64)) if hidden is not None else None
     finder_all = MaximaFinder(Vs, Fs, radius)
     for i in range(P):
         vmask[i][np.unique(Fs[Ls == i])] = True
         finder = finder_all.masked(vmask[i])
-        C = cone_directions(piece_normals[i], cone_deg, n_cone)
+        hidden_of = None
+        if hidden is not None and directions is not None:
+            def hidden_of(c, i=i):
+                return np.asarray(hidden[1][i])[D_tree.query(c)[1]]
+        C = pour_candidates(piece_normals[i], None if directions is None else directions[i],
+                            hidden_of, cone_deg, n_cone)
         cnt = np.array([len(_down_maxima(finder, c)) for c in C])
         keep = cnt <= cnt.min()
         cand.append(C[keep])

@@ -650,10 +650,11 @@ class Parting:
 
 def solve_parting(V, F, labels, directions, label_surface=None, sheets=None,
                   clearance_mm=10.0, tilt_deg=10.0, grid_cells=110, model_manifold=None,
-                  progress=None, clean_islands=True, far_field=True):
+                  progress=None, clean_islands=True, far_field=True, hidden=None):
     """Labels cleaned, the box and pouring directions (``box.choose_box``) and the label
     fields on the box's grid (:class:`PartingField`, with the parting line's best-fit plane
-    as its far field when ``far_field`` and there are two pieces); see
+    as its far field when ``far_field`` and there are two pieces); ``hidden``: (candidate
+    directions (k, 3), each piece's hidden share from each (P, k)), see ``choose_box``;
     ``metamold.build_mold`` for the other parameters. Returns :class:`Parting`."""
     import time
     from . import box as _box
@@ -681,7 +682,8 @@ def solve_parting(V, F, labels, directions, label_surface=None, sheets=None,
                                 "islands; try fewer pieces (--max-pieces)", 3)
     box = _box.choose_box(V, F, labels, pn, clearance=clearance_mm, tilt_deg=tilt_deg,
                           model_manifold=M,
-                          surface=None if label_surface is None else (Vl, Fl, Ll))
+                          surface=None if label_surface is None else (Vl, Fl, Ll),
+                          directions=directions, hidden=hidden)
     prog(0.2, "parting surfaces: label fields")
     far = None
     if P == 2 and far_field:

@@ -57,6 +57,20 @@ def occluded(V, F, labels, visible, direction_index):
     return out
 
 
+def hidden_shares(V, F, labels, visible):
+    """(P, k) float64: the share of each piece's area hidden from each candidate direction
+    (§4.2.1's relaxed visibility). The mold box (``mold.box.choose_box``) pours a piece's
+    silicone, and lifts it off its metamold, along a direction from which its faces are
+    about as visible as from the direction it is pulled off the cast along."""
+    A = _mesh.face_areas(V, F)
+    vis = np.asarray(visible, bool)
+    out = []
+    for i in range(int(np.max(labels)) + 1):
+        sel = labels == i
+        out.append(1.0 - (A[sel] @ vis[sel]) / max(float(A[sel].sum()), 1e-300))
+    return np.asarray(out, np.float64)
+
+
 def held_regions(V, F, labels, visible, direction_index, max_region=MAX_HIDDEN_REGION):
     """The faces of each connected region hidden from its piece's direction that is larger
     than ``max_region`` of the piece (what :func:`refuse_what_cannot_be_pulled` refuses),

@@ -184,9 +184,11 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         mmesh = from_manifold(_apply_features(to_manifold(*base_mesh), feats.features[i]))
         if _mesh.edge_connected_count(mmesh[1]) != 1:
             # a hollow closed inside the print: the silicone it shapes could not be poured
-            raise MetamoldError(f"metamold {i} came out with a closed hollow inside it, so "
-                                f"silicone piece {i} could be neither poured nor lifted off; "
-                                "try a different segmentation (--faces or --directions)", 3)
+            raise MetamoldError(f"metamold {i} came out closed round a hollow: silicone "
+                                f"piece {i} is shut in by the model and the other pieces on "
+                                "the side it would be poured from, so it could be neither "
+                                "poured nor lifted off; try fewer pieces (--max-pieces 2) or "
+                                "another segmentation (--faces, --directions)", 3)
         metamolds.append(mmesh)
         mm_vol.append(float(to_manifold(*mmesh).volume()))
         for wmesh in _l_walls(box, ax, lo, hi, wall_thickness_mm, sgn, number=i):

@@ -71,7 +71,7 @@ def main():
     dams = [f for f in mm.Features if _type(f) == "SealingDam"]
     if dams:
         edit("edit_dam_width_s", dams[0], "Width", 0.5)
-        out["faces_after_dam_edit"] = len(mm.BaseShape.Faces)
+        out["faces_after_dam_edit"] = mm.DammedMesh.CountFacets     # as base_faces
         edit("edit_vent_after_dam_s", rod, "Diameter", -1.0)
         step("step_after_dam_edit")
     FreeCAD.closeDocument(doc.Name)

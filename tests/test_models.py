@@ -240,6 +240,41 @@ def test_new_shapes_at_the_defaults_are_parted_once(shape, tmp_path):
     check(d)
 
 
+def _tapered_star():
+    """A five-point star 15 mm thick whose top is 0.6 of its base: a flat underside, and
+    sides that lean in."""
+    import manifold3d as m3
+    from MetamoldWorkbench.core.mold.solids import from_manifold
+    pts = [((30.0 if k % 2 == 0 else 12.0) * np.cos(np.pi / 2 + k * np.pi / 5),
+            (30.0 if k % 2 == 0 else 12.0) * np.sin(np.pi / 2 + k * np.pi / 5))
+           for k in range(10)]
+    return from_manifold(m3.CrossSection([pts]).extrude(15.0, 0, 0.0, (0.6, 0.6)))
+
+
+@pytest.mark.slow
+def test_a_tapered_star_has_its_flat_underside_poured_from_below(tmp_path):
+    """At the defaults (--size 100) the star's underside is a piece of its own, pulled
+    sideways along the face. Its parting line's plane is the face itself, and it was
+    taken to face up, into the model: its silicone was to be poured from above and its
+    metamold was built closed round it (a hollow in the print; FreeCAD refused the
+    document). Now it is poured from below and every CONTRACT point holds, one shell per
+    piece, metamold and wall included."""
+    path = str(tmp_path / "star.stl")
+    meshio.write_stl(path, *_tapered_star())
+    d = Design(path, DesignParams(size=100.0), str(tmp_path / "work"), Reporter("quiet"),
+               use_cache=False)
+    d.run()
+    V, F, res = check(d)
+    labels = np.asarray(d.r["segmentation"][0]["labels_full"], np.int64)
+    N = M.face_normals(V, F)
+    for i, up in enumerate(np.asarray(res["pour_directions"], float)):
+        faces_look = (N[labels == i] * M.face_areas(V, F)[labels == i, None]).sum(axis=0)
+        assert faces_look @ up > 0, (i, up)      # poured from the side its faces look at
+    under = np.flatnonzero(N[:, 2] < -0.99)
+    base = np.bincount(labels[under]).argmax()
+    assert res["pour_directions"][base][2] < -0.9
+
+
 @pytest.mark.slow
 def test_a_goblet_at_the_defaults_gets_a_dam_on_every_seam(tmp_path):
     """The goblet of test_air_and_demolding (three pieces: the bowl's core pulled up, two

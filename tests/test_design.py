@@ -242,3 +242,38 @@ def test_a_document_build_that_fails_leaves_nothing(tmp_path, sphere_run):
     assert r.returncode == 3, r.stderr[-2000:]
     assert r.stderr.strip().splitlines()[-1].endswith("the document broke here")
     assert sorted(os.listdir(tmp_path)) == ["bin"]
+
+
+def test_a_shut_in_piece_is_segmented_again_with_one_piece_fewer(tmp_path):
+    """Where a metamold closes round its piece (a tray's or a mug's inside split between
+    three pieces, one capped by another), the design segments again with at most one
+    piece fewer (the fields from the stage cache), down to two; at two it stops with the
+    one-line refusal. The stages are stand-ins that record their calls."""
+    from MetamoldWorkbench.core.errors import ShutInPiece
+    from MetamoldWorkbench.core.pipeline import Design, DesignParams
+    from MetamoldWorkbench.core.progress import Reporter
+    d = Design(str(tmp_path / "m.stl"), DesignParams(), str(tmp_path / "work"),
+               Reporter("quiet"))
+    calls, shut = [], {"left": 1}
+
+    def segmentation():
+        calls.append(("segmentation", d.params.max_pieces))
+        d.r["segmentation"] = ({"directions": np.zeros((d.params.max_pieces, 3))}, {})
+
+    def mold():
+        calls.append(("mold", d.params.max_pieces))
+        if shut["left"]:
+            shut["left"] -= 1
+            raise ShutInPiece(1)
+    for name in ("visibility", "tubeness", "moldability"):
+        setattr(d, f"stage_{name}", lambda name=name: calls.append((name, None)))
+    d.stage_segmentation, d.stage_mold = segmentation, mold
+    d.stage_segmentation()
+    d._mold_with_fewer_pieces_if_shut_in()
+    assert d.params.max_pieces == 2
+    assert calls == [("segmentation", 3), ("mold", 3), ("visibility", None),
+                     ("tubeness", None), ("moldability", None), ("segmentation", 2),
+                     ("mold", 2)]
+    shut["left"] = 1
+    with pytest.raises(ShutInPiece, match="closed round a hollow"):
+        d._mold_with_fewer_pieces_if_shut_in()      # two pieces: nothing fewer to try

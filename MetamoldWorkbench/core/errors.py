@@ -25,6 +25,21 @@ class MetamoldError(Exception):
         self.exit_code = int(exit_code)
 
 
+class ShutInPiece(MetamoldError):
+    """A silicone piece is shut in by the model and the other pieces on the side it is
+    poured from, so its metamold closes round it (a hollow in the print): neither poured
+    nor lifted off. The pipeline segments again with one piece fewer (the CONTRACT's T is
+    a bound) before it gives up with this message."""
+
+    def __init__(self, index):
+        self.index = int(index)
+        super().__init__(f"metamold {index} came out closed round a hollow: silicone piece "
+                         f"{index} is shut in by the model and the other pieces on the side "
+                         "it would be poured from, so it could be neither poured nor lifted "
+                         "off; try fewer pieces (--max-pieces 2) or another segmentation "
+                         "(--faces, --directions)", 3)
+
+
 class LinkedPiece(MetamoldError):
     """A silicone piece has a handle, so it would lock onto the cast (CONTRACT: every piece
     a topological ball once its channels are plugged). The pipeline retries it on a finer

@@ -11,6 +11,7 @@ its parameters and the keys of the stages it reads, written to a temporary file 
 so a killed run never leaves a half-written entry and changing a late parameter (a vent
 diameter) never recomputes an early stage (visibility).
 """
+import dataclasses
 import hashlib
 import json
 import os
@@ -22,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import parallel
-from .errors import LinkedPiece, MetamoldError
+from .errors import LinkedPiece, MetamoldError, ShutInPiece
 from .params import BY_NAME
 
 #: the model's longest side is at least this many pour-spout diameters: a smaller model is
@@ -285,9 +286,31 @@ class Design:
             return
         for name in ("topology", "visibility", "tubeness", "moldability", "segmentation",
                      "mold"):
-            getattr(self, f"stage_{name}")()
+            if name == "mold":
+                self._mold_with_fewer_pieces_if_shut_in()
+            else:
+                getattr(self, f"stage_{name}")()
             if until == name:
                 return
+
+    def _mold_with_fewer_pieces_if_shut_in(self):
+        """The mold stage; where a piece is shut in (a container's inside split between
+        pieces, one capped by another over the opening), the segmentation again with at
+        most one piece fewer, down to two (the CONTRACT's T bounds the pieces)."""
+        while True:
+            try:
+                return self.stage_mold()
+            except ShutInPiece as exc:
+                pieces = len(self.r["segmentation"][0]["directions"])
+                if pieces <= 2:
+                    raise
+                self.report.info(f"silicone piece {exc.index} is shut in by the model and "
+                                 "the other pieces; segmenting again with at most "
+                                 f"{pieces - 1} pieces")
+                self.params = dataclasses.replace(self.params, max_pieces=pieces - 1)
+                # the mold stage let go of the fields; the stage cache has them
+                for name in ("visibility", "tubeness", "moldability", "segmentation"):
+                    getattr(self, f"stage_{name}")()
 
     def stage_topology(self):
         arrays, meta = self.r["prepare"]

@@ -35,7 +35,7 @@ from .box import box_mesh_manifold
 from .pieces import membrane_blade  # noqa: F401  (scripting API)
 from .solids import (box_frame, feature_solid, from_manifold, largest_first,
                      nearest_box_axis, pack_meshes, slab, to_manifold, unpack_meshes)
-from ..errors import LinkedPiece, MetamoldError
+from ..errors import LinkedPiece, MetamoldError, ShutInPiece
 
 #: the side walls rise this far (mm) past the box face, the silicone piece's flat back: the
 #: silicone is poured to that level, this far below the walls' top edge
@@ -184,11 +184,7 @@ def build_metamolds(V, parting, pieces, feats, wall_thickness_mm=3.0, progress=N
         mmesh = from_manifold(_apply_features(to_manifold(*base_mesh), feats.features[i]))
         if _mesh.edge_connected_count(mmesh[1]) != 1:
             # a hollow closed inside the print: the silicone it shapes could not be poured
-            raise MetamoldError(f"metamold {i} came out closed round a hollow: silicone "
-                                f"piece {i} is shut in by the model and the other pieces on "
-                                "the side it would be poured from, so it could be neither "
-                                "poured nor lifted off; try fewer pieces (--max-pieces 2) or "
-                                "another segmentation (--faces, --directions)", 3)
+            raise ShutInPiece(i)
         metamolds.append(mmesh)
         mm_vol.append(float(to_manifold(*mmesh).volume()))
         for wmesh in _l_walls(box, ax, lo, hi, wall_thickness_mm, sgn, number=i):

@@ -126,6 +126,24 @@ def opencl_problem():
     return None
 
 
+#: below this much free space where the environment goes, a failed set-up says the disk
+#: is full (the engine's packages take about 1 GB; pip then fails with "No space left")
+FULL_DISK_MB = 500
+
+
+def why_full(venv):
+    """'the disk that holds VENV has only N MB free: free some space' where it has under
+    FULL_DISK_MB, else None."""
+    folder = os.path.abspath(venv)
+    while not os.path.exists(folder):
+        folder = os.path.dirname(folder)
+    free_mb = shutil.disk_usage(folder).free / 2 ** 20
+    if free_mb >= FULL_DISK_MB:
+        return None
+    return (f"the disk that holds {venv} has only {free_mb:.0f} MB free (the engine's "
+            "packages take about 1 GB): free some space")
+
+
 def _run(cmd, **kw):
     say("$ " + " ".join(cmd))
     return subprocess.call(cmd, **kw)
@@ -183,8 +201,9 @@ def make(venv=DEFAULT_VENV, python=None, extras=(), latest=False, force=False):
     say("installing the engine's packages" + (f" at the versions of {os.path.relpath(lock, ROOT)}"
                                               if lock else ""))
     if _pip(py, args) != 0:
-        say("error: installing the packages failed (see pip's message above); check the "
-            "connection to the package index and run this again")
+        say("error: installing the packages failed (see pip's message above); "
+            + (why_full(venv) or "check the connection to the package index") +
+            " and run this again")
         return 3
     problem = opencl_problem()
     if problem:

@@ -206,3 +206,19 @@ def test_make_setup_in_an_addon_manager_clone_keeps_it_and_the_workbench_loads(t
     assert r.returncode == 0, r.stdout + r.stderr
     assert "another install of the workbench" in r.stdout
     assert clone.is_dir() and not clone.is_symlink() and (clone / "InitGui.py").is_file()
+
+
+def test_a_failed_set_up_on_a_full_disk_says_so(tmp_path, monkeypatch):
+    """pip's "No space left on device" is one line among hundreds; the set-up's own last
+    line names the disk and how much is free, where too little is, and otherwise points
+    at the package index as before."""
+    import collections
+    usage = collections.namedtuple("usage", "total used free")
+    monkeypatch.setattr(engine_env.shutil, "disk_usage",
+                        lambda path: usage(10 * 2 ** 30, 10 * 2 ** 30 - 120 * 2 ** 20,
+                                           120 * 2 ** 20))
+    why = engine_env.why_full(str(tmp_path / "not" / "yet" / ".venv"))
+    assert "has only 120 MB free" in why and "free some space" in why
+    monkeypatch.setattr(engine_env.shutil, "disk_usage",
+                        lambda path: usage(10 * 2 ** 30, 0, 5 * 2 ** 30))
+    assert engine_env.why_full(str(tmp_path / ".venv")) is None

@@ -426,8 +426,7 @@ class Design:
             return ({"labels": labels, "labels_full": np.asarray(labels_full, np.int64),
                      "directions": np.asarray(res["directions"], np.float64),
                      "direction_index": np.asarray(res["direction_index"], np.int64),
-                     "hidden_share": hidden, "candidates": np.asarray(self.D, np.float64)},
-                    meta)
+                     "hidden_share": hidden}, meta)
 
         self._run("segmentation", "segmentation",
                   {"T": p.max_pieces, "lam": p.lam, "fixed": p.fixed_directions,
@@ -496,7 +495,7 @@ class Design:
                     label_surface=(prep["V"], prep["F"], seg["labels"][:len(prep["F"])]),
                     sheets=sheets, clearance_mm=p.clearance_mm, grid_cells=cells,
                     model_manifold=M(), progress=progress, far_field=far,
-                    hidden=(seg["candidates"], seg["hidden_share"])), mp.Parting)
+                    hidden=(self.D, seg["hidden_share"])), mp.Parting)
             pieces = self._typed(
                 "pieces", "parting", {"blade": p.blade_mm}, ["parting"],
                 lambda progress: mpc.build_pieces(

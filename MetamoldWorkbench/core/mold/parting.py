@@ -131,16 +131,16 @@ def piece_planes(V, F, labels, directions=None):
     """
     P = int(labels.max()) + 1
     C, N = [], []
-    area_normals = 0.5 * np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
-    areas = np.linalg.norm(area_normals, axis=1)
+    normals = _mesh.face_normals_raw(V, F)      # twice each face's area long
+    twice_areas = np.linalg.norm(normals, axis=1)
     for i in range(P):
         line = parting_line_points(F, labels == i)
         if not len(line):
             raise MetamoldError(f"piece {i} has no parting line", 2)
         c, n = best_fit_plane(V[line])
         sel = labels == i
-        outward = float(area_normals[sel].sum(axis=0) @ n)
-        if abs(outward) > FACING_SHARE * float(areas[sel].sum()):
+        outward = float(normals[sel].sum(axis=0) @ n)
+        if abs(outward) > FACING_SHARE * float(twice_areas[sel].sum()):
             if outward < 0:
                 n = -n
         elif (V[np.unique(F[sel])].mean(axis=0) - c) @ n < 0:

@@ -59,9 +59,8 @@ def occluded(V, F, labels, visible, direction_index):
 
 def hidden_shares(V, F, labels, visible):
     """(P, k) float64: the share of each piece's area hidden from each candidate direction
-    (§4.2.1's relaxed visibility). The mold box (``mold.box.choose_box``) pours a piece's
-    silicone, and lifts it off its metamold, along a direction from which its faces are
-    about as visible as from the direction it is pulled off the cast along."""
+    (§4.2.1's relaxed visibility). The mold box (``mold.box.pour_candidates``) pours no
+    piece's silicone along a direction that hides most of it."""
     A = _mesh.face_areas(V, F)
     vis = np.asarray(visible, bool)
     out = []

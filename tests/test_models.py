@@ -213,6 +213,17 @@ def _cad_part():
     return from_manifold(part - m3.Manifold.cube((30, 6, 20)).translate((25, 3, -5)))
 
 
+def design_at_the_defaults(tmp_path, name, mesh, reporter=None):
+    """The whole design of ``mesh`` (V, F), written as NAME.stl, at the defaults with
+    --size 100 and no stage cache, as a new user runs it; the Design after run()."""
+    path = str(tmp_path / f"{name}.stl")
+    meshio.write_stl(path, *mesh)
+    d = Design(path, DesignParams(size=100.0), str(tmp_path / "work"),
+               reporter or Reporter("quiet"), use_cache=False)
+    d.run()
+    return d
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("shape", ["knight", "cad_part"])
 def test_new_shapes_at_the_defaults_are_parted_once(shape, tmp_path):
@@ -225,16 +236,12 @@ def test_new_shapes_at_the_defaults_are_parted_once(shape, tmp_path):
     and meets the CONTRACT."""
     V, F = {"knight": _knight, "cad_part": _cad_part}[shape]()
     assert M.genus(V, F) == {"knight": 0, "cad_part": 6}[shape]
-    path = str(tmp_path / f"{shape}.stl")
-    meshio.write_stl(path, V, F)
     lines = []
 
     class Listen(Reporter):
         def info(self, message):
             lines.append(message)
-    d = Design(path, DesignParams(size=100.0), str(tmp_path / "work"), Listen("quiet"),
-               use_cache=False)
-    d.run()
+    d = design_at_the_defaults(tmp_path, shape, (V, F), Listen("quiet"))
     assert not [ln for ln in lines if "rebuilding the parting" in ln], lines
     assert [s for s, _, _ in d.ran].count("parting") == 1
     check(d)
@@ -259,11 +266,7 @@ def test_a_tapered_star_has_its_flat_underside_poured_from_below(tmp_path):
     metamold was built closed round it (a hollow in the print; FreeCAD refused the
     document). Now it is poured from below and every CONTRACT point holds, one shell per
     piece, metamold and wall included."""
-    path = str(tmp_path / "star.stl")
-    meshio.write_stl(path, *_tapered_star())
-    d = Design(path, DesignParams(size=100.0), str(tmp_path / "work"), Reporter("quiet"),
-               use_cache=False)
-    d.run()
+    d = design_at_the_defaults(tmp_path, "star", _tapered_star())
     V, F, res = check(d)
     labels = np.asarray(d.r["segmentation"][0]["labels_full"], np.int64)
     N = M.face_normals(V, F)
@@ -284,11 +287,7 @@ def test_a_goblet_at_the_defaults_gets_a_dam_on_every_seam(tmp_path):
     than two keys is in skipped_features."""
     from test_air_and_demolding import _goblet
     from MetamoldWorkbench.core.io.outdir import seams
-    path = str(tmp_path / "goblet.stl")
-    meshio.write_stl(path, *_goblet())
-    d = Design(path, DesignParams(size=100.0), str(tmp_path / "work"), Reporter("quiet"),
-               use_cache=False)
-    d.run()
+    d = design_at_the_defaults(tmp_path, "goblet", _goblet())
     V, F, res = check(d)
     table = seams(res, F)
     assert len(res["pieces"]) == 3 and len(table) == 3
